@@ -1,0 +1,377 @@
+//! A binary bounding volume hierarchy: binned surface-area-heuristic build (12 bins on the
+//! centroid axis of largest extent; Wald 2007), built in parallel with rayon, flattened
+//! depth-first into 32-byte nodes, traversed front-to-back with a small stack.
+//! The slab test widens tmax by 1 + 2γ(3) so that floating-point error never culls a box
+//! the ray really enters (pbrt-v4 Bounds3::IntersectP).
+
+use super::{Aabb, Accel, PrimGeom};
+use crate::geometry::mesh::RayShear;
+use crate::geometry::{Hit, Ray};
+use crate::math::{gamma, Vec3};
+
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+struct Node {
+    min: [f32; 3],
+    /// Leaf: first primitive slot. Interior: index of the second child (the first is next).
+    offset: u32,
+    max: [f32; 3],
+    /// Number of primitives; 0 for an interior node.
+    count: u16,
+    axis: u16,
+}
+
+pub struct Bvh {
+    nodes: Vec<Node>,
+    /// Primitive geometry in leaf order.
+    geom: Vec<PrimGeom>,
+    /// Leaf slot → index in the caller's primitive list.
+    order: Vec<u32>,
+}
+
+const BINS: usize = 12;
+const MAX_LEAF: usize = 4;
+const PARALLEL_THRESHOLD: usize = 8192;
+const MAX_SAH_DEPTH: u32 = 64;
+const STACK: usize = 128;
+
+struct BuildPrim {
+    bounds: Aabb,
+    centroid: Vec3,
+    index: u32,
+}
+
+impl Bvh {
+    pub fn build(prims: &[PrimGeom]) -> Bvh {
+        let mut bp: Vec<BuildPrim> = prims
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let b = p.bounds();
+                BuildPrim {
+                    bounds: b,
+                    centroid: b.centroid(),
+                    index: i as u32,
+                }
+            })
+            .collect();
+        let nodes = if bp.is_empty() {
+            Vec::new()
+        } else {
+            build_rec(&mut bp, 0, 0)
+        };
+        let order: Vec<u32> = bp.iter().map(|p| p.index).collect();
+        let geom = order.iter().map(|&i| prims[i as usize]).collect();
+        Bvh { nodes, geom, order }
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Bytes used by nodes and primitive copies.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<Node>()
+            + self.geom.len() * std::mem::size_of::<PrimGeom>()
+            + self.order.len() * 4
+    }
+
+    #[inline]
+    fn traverse<const ANY: bool>(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let sh = RayShear::new(ray.d);
+        let inv = Vec3::ONE / ray.d;
+        let neg = [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0];
+        let mut tmax = tmax;
+        let mut best: Option<Hit> = None;
+        let mut stack = [0u32; STACK];
+        let mut sp = 0usize;
+        let mut idx = 0u32;
+        let widen = 1.0 + 2.0 * gamma(3);
+        loop {
+            let node = &self.nodes[idx as usize];
+            if hit_box(node, ray.o, inv, tmax * widen) {
+                if node.count > 0 {
+                    let first = node.offset as usize;
+                    for slot in first..first + node.count as usize {
+                        if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
+                            if ANY {
+                                return Some(Hit {
+                                    t,
+                                    prim: self.order[slot],
+                                    uv,
+                                });
+                            }
+                            tmax = t;
+                            best = Some(Hit {
+                                t,
+                                prim: self.order[slot],
+                                uv,
+                            });
+                        }
+                    }
+                    if sp == 0 {
+                        break;
+                    }
+                    sp -= 1;
+                    idx = stack[sp];
+                } else if neg[node.axis as usize] {
+                    stack[sp] = idx + 1;
+                    sp += 1;
+                    idx = node.offset;
+                } else {
+                    stack[sp] = node.offset;
+                    sp += 1;
+                    idx += 1;
+                }
+            } else {
+                if sp == 0 {
+                    break;
+                }
+                sp -= 1;
+                idx = stack[sp];
+            }
+        }
+        best
+    }
+}
+
+#[inline]
+fn hit_box(n: &Node, o: Vec3, inv: Vec3, tmax: f32) -> bool {
+    let t0 = (Vec3::from(n.min) - o) * inv;
+    let t1 = (Vec3::from(n.max) - o) * inv;
+    let tnear = t0.min(t1);
+    let tfar = t0.max(t1);
+    // NaN (0 · ∞ when the origin lies on a slab plane) must not cull: max/min ignore NaN.
+    let tn = tnear.x.max(tnear.y).max(tnear.z).max(0.0);
+    let tf = tfar.x.min(tfar.y).min(tfar.z).min(tmax);
+    tn <= tf
+}
+
+impl Accel for Bvh {
+    fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        self.traverse::<false>(ray, tmax)
+    }
+    fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
+        self.traverse::<true>(ray, tmax).is_some()
+    }
+}
+
+fn make_leaf(prims: &[BuildPrim], bounds: Aabb, first: usize) -> Vec<Node> {
+    vec![Node {
+        min: bounds.min.into(),
+        offset: first as u32,
+        max: bounds.max.into(),
+        count: prims.len() as u16,
+        axis: 0,
+    }]
+}
+
+/// Builds the subtree of `prims` (which occupy slots first.. of the final order).
+fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
+    let bounds = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(&p.bounds));
+    let n = prims.len();
+    if n <= 1 {
+        return make_leaf(prims, bounds, first);
+    }
+    let cb = prims.iter().fold(Aabb::EMPTY, |b, p| b.grow(p.centroid));
+    let ext = cb.max - cb.min;
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    let mid = if ext[axis] <= 0.0 || !ext[axis].is_finite() || depth >= MAX_SAH_DEPTH {
+        // Past MAX_SAH_DEPTH, median splits bound the depth by log2(n) so the stack can't overflow.
+        // All centroids coincide: split in the middle of the list (or make a leaf).
+        if n <= MAX_LEAF {
+            return make_leaf(prims, bounds, first);
+        }
+        n / 2
+    } else {
+        let lo = cb.min[axis];
+        let scale = BINS as f32 / ext[axis];
+        let bin_of = |p: &BuildPrim| (((p.centroid[axis] - lo) * scale) as usize).min(BINS - 1);
+        let mut counts = [0usize; BINS];
+        let mut bb = [Aabb::EMPTY; BINS];
+        for p in prims.iter() {
+            let b = bin_of(p);
+            counts[b] += 1;
+            bb[b] = bb[b].union(&p.bounds);
+        }
+        // Sweep: cost of splitting after bin i.
+        let mut left_area = [0.0f32; BINS - 1];
+        let mut left_count = [0usize; BINS - 1];
+        let mut acc = Aabb::EMPTY;
+        let mut cnt = 0;
+        for i in 0..BINS - 1 {
+            acc = acc.union(&bb[i]);
+            cnt += counts[i];
+            left_area[i] = acc.area();
+            left_count[i] = cnt;
+        }
+        let mut best = (f32::INFINITY, 0usize);
+        let mut acc = Aabb::EMPTY;
+        let mut cnt = 0;
+        for i in (0..BINS - 1).rev() {
+            acc = acc.union(&bb[i + 1]);
+            cnt += counts[i + 1];
+            if left_count[i] == 0 || cnt == 0 {
+                continue;
+            }
+            let cost = left_area[i] * left_count[i] as f32 + acc.area() * cnt as f32;
+            if cost < best.0 {
+                best = (cost, i);
+            }
+        }
+        // Traversal cost 1 relative to one primitive test.
+        let leaf_cost = n as f32;
+        let split_cost = 0.125 + best.0 / bounds.area().max(f32::MIN_POSITIVE);
+        if n <= MAX_LEAF && leaf_cost <= split_cost {
+            return make_leaf(prims, bounds, first);
+        }
+        if best.0.is_infinite() {
+            n / 2
+        } else {
+            let split = best.1;
+            let mut i = 0;
+            let mut j = n;
+            while i < j {
+                if bin_of(&prims[i]) <= split {
+                    i += 1;
+                } else {
+                    j -= 1;
+                    prims.swap(i, j);
+                }
+            }
+            if i == 0 || i == n {
+                n / 2
+            } else {
+                i
+            }
+        }
+    };
+    let (left, right) = prims.split_at_mut(mid);
+    let (mut ln, rn) = if n > PARALLEL_THRESHOLD {
+        rayon::join(
+            || build_rec(left, first, depth + 1),
+            || build_rec(right, first + mid, depth + 1),
+        )
+    } else {
+        (
+            build_rec(left, first, depth + 1),
+            build_rec(right, first + mid, depth + 1),
+        )
+    };
+    let mut nodes = Vec::with_capacity(1 + ln.len() + rn.len());
+    let second = 1 + ln.len();
+    nodes.push(Node {
+        min: bounds.min.into(),
+        offset: second as u32,
+        max: bounds.max.into(),
+        count: 0,
+        axis: axis as u16,
+    });
+    for node in ln.iter_mut() {
+        if node.count == 0 {
+            node.offset += 1;
+        }
+    }
+    nodes.extend(ln);
+    nodes.extend(rn.into_iter().map(|mut node| {
+        if node.count == 0 {
+            node.offset += second as u32;
+        }
+        node
+    }));
+    nodes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::BruteForce;
+    use crate::geometry::sphere::Sphere;
+    use crate::sampler::Sampler;
+
+    fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<PrimGeom> {
+        let mut s = Sampler::new(seed, 0, 0);
+        let mut v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
+        let mut prims = Vec::new();
+        for i in 0..n {
+            let a = v(&mut s);
+            let prim = if i % 17 == 0 {
+                PrimGeom::Sphere(Sphere {
+                    center: a,
+                    radius: 0.05 + 0.2 * s.next_1d(),
+                })
+            } else if degenerate && i % 5 == 0 {
+                // Zero-area triangles: a repeated vertex or collinear points.
+                let b = v(&mut s);
+                if i % 2 == 0 {
+                    PrimGeom::Triangle([a, a, b])
+                } else {
+                    PrimGeom::Triangle([a, (a + b) * 0.5, b])
+                }
+            } else if degenerate && i % 7 == 0 {
+                // Many triangles sharing one centroid.
+                PrimGeom::Triangle([Vec3::ZERO, Vec3::X, Vec3::Y])
+            } else {
+                let b = a + (v(&mut s) * 0.2);
+                let c = a + (v(&mut s) * 0.2);
+                PrimGeom::Triangle([a, b, c])
+            };
+            prims.push(prim);
+        }
+        prims
+    }
+
+    fn check(prims: Vec<PrimGeom>, seed: u64) {
+        let bvh = Bvh::build(&prims);
+        let brute = BruteForce { prims };
+        let mut s = Sampler::new(seed, 1, 0);
+        for i in 0..4000 {
+            let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 6.0 - 3.0;
+            let mut d = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - 1.0;
+            if i % 10 == 0 {
+                d = Vec3::new(0.0, 0.0, d.z.signum()); // axis-aligned rays: infinite inverse components
+            }
+            let ray = Ray::new(o, d);
+            let tmax = if i % 3 == 0 { 2.0 } else { f32::INFINITY };
+            let a = bvh.intersect(&ray, tmax);
+            let b = brute.intersect(&ray, tmax);
+            match (a, b) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    assert_eq!(a.t, b.t, "ray {i}: different nearest t");
+                }
+                _ => panic!("ray {i}: bvh {:?} vs brute force {:?}", a, b),
+            }
+            assert_eq!(bvh.occluded(&ray, tmax), brute.occluded(&ray, tmax));
+        }
+    }
+
+    #[test]
+    fn equals_brute_force_random() {
+        check(random_scene(1, 3000, false), 2);
+    }
+
+    #[test]
+    fn equals_brute_force_degenerate() {
+        check(random_scene(3, 3000, true), 4);
+    }
+
+    #[test]
+    fn small_and_empty() {
+        check(random_scene(5, 1, false), 6);
+        check(random_scene(7, 3, true), 8);
+        let empty = Bvh::build(&[]);
+        assert!(empty
+            .intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY)
+            .is_none());
+    }
+}

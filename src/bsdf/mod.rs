@@ -1,0 +1,237 @@
+//! Surface scattering models. All directions are in the local shading frame (z = shading
+//! normal); `wo` points toward the viewer, `wi` toward the light, as in pbrt.
+//!
+//! `eval` returns f(wo, wi)·|cos θi| and `pdf` the solid-angle density of `sample`;
+//! `sample` returns the weight f·|cos θi| / pdf. Delta lobes have eval = pdf = 0 and are only
+//! reached by sampling. One-sided models are black when wo is below the surface, as in Mitsuba.
+
+mod conductor;
+mod dielectric;
+mod diffuse;
+
+pub use conductor::Conductor;
+pub use dielectric::{Dielectric, ThinDielectric};
+pub use diffuse::Diffuse;
+
+use crate::math::{Color, Vec2, Vec3};
+
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    pub wi: Vec3,
+    /// f · |cos θi| / pdf (for a chosen delta lobe: its weight divided by its probability).
+    pub weight: Color,
+    /// Solid-angle pdf; for delta lobes, the discrete probability of the chosen lobe.
+    pub pdf: f32,
+    pub delta: bool,
+    /// Relative index of refraction crossed (n_t / n_i); 1 for reflection.
+    pub eta: f32,
+}
+
+/// One deterministic lobe of a smooth (delta) BSDF: used to choose or to split.
+#[derive(Clone, Copy, Debug)]
+pub struct DeltaLobe {
+    pub wi: Vec3,
+    /// f · |cos θi| integrated over the delta: the lobe's full contribution weight.
+    pub weight: Color,
+    /// The probability with which `sample` picks this lobe.
+    pub prob: f32,
+    pub eta: f32,
+}
+
+/// A BSDF that is not itself a `twosided` wrapper.
+#[derive(Clone, Debug)]
+pub enum Bxdf {
+    Diffuse(Diffuse),
+    Conductor(Conductor),
+    Dielectric(Dielectric),
+    ThinDielectric(ThinDielectric),
+}
+
+#[derive(Clone, Debug)]
+pub enum Bsdf {
+    /// One-sided (or, for dielectrics, naturally two-sided).
+    Single(Bxdf),
+    /// Mitsuba's `twosided`: the back face shows `back` (usually the same model) mirrored.
+    TwoSided { front: Bxdf, back: Bxdf },
+}
+
+impl Bxdf {
+    fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
+        match self {
+            Bxdf::Diffuse(b) => b.eval(wo, wi),
+            _ => Color::ZERO,
+        }
+    }
+    fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        match self {
+            Bxdf::Diffuse(b) => b.pdf(wo, wi),
+            _ => 0.0,
+        }
+    }
+    fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        match self {
+            Bxdf::Diffuse(b) => b.sample(wo, u2),
+            _ => {
+                let lobes = self.delta_lobes(wo);
+                let [a, b] = lobes;
+                let l = if u1 < a.prob { a } else { b };
+                if l.prob <= 0.0 {
+                    return None;
+                }
+                let weight = l.weight / l.prob;
+                if weight == Color::ZERO {
+                    return None;
+                }
+                Some(BsdfSample {
+                    wi: l.wi,
+                    weight,
+                    pdf: l.prob,
+                    delta: true,
+                    eta: l.eta,
+                })
+            }
+        }
+    }
+    fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
+        match self {
+            Bxdf::Diffuse(_) => [DeltaLobe::NONE; 2],
+            Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
+            Bxdf::Dielectric(b) => b.lobes(wo),
+            Bxdf::ThinDielectric(b) => b.lobes(wo),
+        }
+    }
+    fn is_delta(&self) -> bool {
+        !matches!(self, Bxdf::Diffuse(_))
+    }
+    fn albedo(&self, wo: Vec3) -> Color {
+        match self {
+            Bxdf::Diffuse(b) => {
+                if wo.z > 0.0 {
+                    b.reflectance
+                } else {
+                    Color::ZERO
+                }
+            }
+            _ => {
+                let [a, b] = self.delta_lobes(wo);
+                a.weight + b.weight
+            }
+        }
+    }
+}
+
+impl DeltaLobe {
+    pub const NONE: DeltaLobe = DeltaLobe {
+        wi: Vec3::Z,
+        weight: Color::ZERO,
+        prob: 0.0,
+        eta: 1.0,
+    };
+}
+
+#[inline]
+fn flip(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, v.y, -v.z)
+}
+
+impl Bsdf {
+    /// Picks the side: for twosided, a back-facing wo uses the back model in a mirrored frame.
+    #[inline]
+    fn side(&self, wo: Vec3) -> (&Bxdf, bool) {
+        match self {
+            Bsdf::Single(b) => (b, false),
+            Bsdf::TwoSided { front, back } => {
+                if wo.z < 0.0 {
+                    (back, true)
+                } else {
+                    (front, false)
+                }
+            }
+        }
+    }
+
+    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
+        match self.side(wo) {
+            (b, false) => b.eval(wo, wi),
+            (b, true) => b.eval(flip(wo), flip(wi)),
+        }
+    }
+
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        match self.side(wo) {
+            (b, false) => b.pdf(wo, wi),
+            (b, true) => b.pdf(flip(wo), flip(wi)),
+        }
+    }
+
+    /// Samples a direction with u1 choosing a lobe and u2 the direction within it.
+    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        match self.side(wo) {
+            (b, false) => b.sample(wo, u1, u2),
+            (b, true) => b.sample(flip(wo), u1, u2).map(|mut s| {
+                s.wi = flip(s.wi);
+                s
+            }),
+        }
+    }
+
+    /// The deterministic lobes of a delta BSDF (unused entries have prob 0 and weight 0).
+    pub fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
+        match self.side(wo) {
+            (b, false) => b.delta_lobes(wo),
+            (b, true) => b.delta_lobes(flip(wo)).map(|mut l| {
+                l.wi = flip(l.wi);
+                l
+            }),
+        }
+    }
+
+    /// True when every lobe is a delta: light sampling is pointless there.
+    pub fn is_delta(&self) -> bool {
+        match self {
+            Bsdf::Single(b) => b.is_delta(),
+            Bsdf::TwoSided { front, back } => front.is_delta() && back.is_delta(),
+        }
+    }
+
+    /// Directional albedo: the expected sample weight ∫ f |cos| dωi for viewing direction wo.
+    pub fn albedo(&self, wo: Vec3) -> Color {
+        match self.side(wo) {
+            (b, false) => b.albedo(wo),
+            (b, true) => b.albedo(flip(wo)),
+        }
+    }
+}
+
+/// Mitsuba's named indices of refraction (`int_ior="bk7"`, `ext_ior="air"`, …).
+pub fn named_ior(name: &str) -> Option<f32> {
+    Some(match name {
+        "vacuum" => 1.0,
+        "helium" => 1.000036,
+        "hydrogen" => 1.000132,
+        "air" => 1.000277,
+        "carbon dioxide" => 1.00045,
+        "water" => 1.3330,
+        "acetone" => 1.36,
+        "ethanol" => 1.361,
+        "carbon tetrachloride" => 1.461,
+        "glycerol" => 1.4729,
+        "benzene" => 1.501,
+        "silicone oil" => 1.52045,
+        "bromine" => 1.661,
+        "water ice" => 1.31,
+        "fused quartz" => 1.458,
+        "pyrex" => 1.470,
+        "acrylic glass" => 1.49,
+        "polypropylene" => 1.49,
+        "bk7" => 1.5046,
+        "sodium chloride" => 1.544,
+        "amber" => 1.55,
+        "pet" => 1.575,
+        "diamond" => 2.419,
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests;

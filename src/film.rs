@@ -1,0 +1,253 @@
+//! Reconstruction filters and the film: per-pixel mean and variance of the samples.
+//!
+//! Filters are applied by filter importance sampling (pbrt-v4 §8.8): each sample's position
+//! is drawn from the separable filter about its pixel centre and carries weight
+//! f(x)/(p(x)·∫f), so every sample belongs to exactly one pixel (no locks, no splatting),
+//! and the expected pixel value is the filter-weighted average of radiance, as in Mitsuba.
+
+use crate::math::{Color, Distribution1D, Vec2};
+
+#[derive(Clone, Debug)]
+pub enum Filter {
+    /// Radius 0.5: the pixel's own square.
+    Box,
+    Tent {
+        radius: f32,
+    },
+    /// Mitsuba's gaussian: exp(−x²/2σ²) − exp(−r²/2σ²) on [−r, r] with r = 4σ.
+    Gaussian {
+        stddev: f32,
+        table: Box<FilterTable>,
+    },
+}
+
+/// A tabulated 1D filter for sampling: piecewise-constant pdf over `bins` cells.
+#[derive(Clone, Debug)]
+pub struct FilterTable {
+    radius: f32,
+    distr: Distribution1D,
+    integral: f32,
+}
+
+impl Filter {
+    pub fn gaussian(stddev: f32) -> Filter {
+        let radius = 4.0 * stddev;
+        let f = |x: f32| gaussian_eval(x, stddev, radius);
+        let bins = 1024;
+        let w: Vec<f32> = (0..bins)
+            .map(|i| {
+                // Average of f over the cell (16-point midpoint rule).
+                let a = -radius + 2.0 * radius * i as f32 / bins as f32;
+                let h = 2.0 * radius / bins as f32;
+                (0..16)
+                    .map(|k| f(a + h * (k as f32 + 0.5) / 16.0))
+                    .sum::<f32>()
+                    / 16.0
+            })
+            .collect();
+        let integral = w.iter().sum::<f32>() * 2.0 * radius / bins as f32;
+        let distr = Distribution1D::new(&w).expect("gaussian filter has positive weight");
+        Filter::Gaussian {
+            stddev,
+            table: Box::new(FilterTable {
+                radius,
+                distr,
+                integral,
+            }),
+        }
+    }
+
+    pub fn radius(&self) -> f32 {
+        match self {
+            Filter::Box => 0.5,
+            Filter::Tent { radius } => *radius,
+            Filter::Gaussian { stddev, .. } => 4.0 * stddev,
+        }
+    }
+
+    /// Offset from the pixel centre and the sample weight.
+    #[inline]
+    pub fn sample(&self, u: Vec2) -> (Vec2, f32) {
+        match self {
+            Filter::Box => (u - Vec2::splat(0.5), 1.0),
+            Filter::Tent { radius } => (
+                Vec2::new(sample_tent(u.x, *radius), sample_tent(u.y, *radius)),
+                1.0,
+            ),
+            Filter::Gaussian { stddev, table } => {
+                let (x, wx) = table.sample(u.x, *stddev);
+                let (y, wy) = table.sample(u.y, *stddev);
+                (Vec2::new(x, y), wx * wy)
+            }
+        }
+    }
+}
+
+fn gaussian_eval(x: f32, stddev: f32, radius: f32) -> f32 {
+    let a = -1.0 / (2.0 * stddev * stddev);
+    ((a * x * x).exp() - (a * radius * radius).exp()).max(0.0)
+}
+
+impl FilterTable {
+    fn sample(&self, u: f32, stddev: f32) -> (f32, f32) {
+        let (i, ur) = self.distr.sample(u);
+        let n = self.distr.len() as f32;
+        let h = 2.0 * self.radius / n;
+        let x = -self.radius + h * (i as f32 + ur);
+        let pdf = self.distr.pmf(i) / h;
+        let w = gaussian_eval(x, stddev, self.radius) / (pdf * self.integral);
+        (x, w)
+    }
+}
+
+fn sample_tent(u: f32, r: f32) -> f32 {
+    if u < 0.5 {
+        -r + r * (2.0 * u).sqrt()
+    } else {
+        r - r * (2.0 - 2.0 * u).sqrt()
+    }
+}
+
+/// Running sums per pixel; the mean and the variance of the mean come out at the end.
+#[derive(Clone, Debug)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    count: Vec<u32>,
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32) -> Film {
+        let n = width as usize * height as usize;
+        Film {
+            width,
+            height,
+            sum: vec![[0.0; 3]; n],
+            sum_sq: vec![[0.0; 3]; n],
+            count: vec![0; n],
+        }
+    }
+
+    /// Bytes a film of this size holds (for refusing absurd resolutions up front).
+    pub fn bytes_for(width: u64, height: u64) -> u64 {
+        // sums, squares, counts, and the float images written at the end.
+        width * height * (24 + 24 + 4 + 12 + 12 + 4)
+    }
+
+    #[inline]
+    pub fn add(&mut self, index: usize, value: Color) {
+        let s = &mut self.sum[index];
+        let q = &mut self.sum_sq[index];
+        for c in 0..3 {
+            let v = value[c] as f64;
+            s[c] += v;
+            q[c] += v * v;
+        }
+        self.count[index] += 1;
+    }
+
+    /// Adds a block of accumulated pixel sums (from one tile) at pixel indices `idx`.
+    pub fn merge(&mut self, idx: &[usize], sum: &[[f64; 3]], sum_sq: &[[f64; 3]], count: &[u32]) {
+        for (k, &i) in idx.iter().enumerate() {
+            for c in 0..3 {
+                self.sum[i][c] += sum[k][c];
+                self.sum_sq[i][c] += sum_sq[k][c];
+            }
+            self.count[i] += count[k];
+        }
+    }
+
+    pub fn count(&self, i: usize) -> u32 {
+        self.count[i]
+    }
+
+    pub fn mean(&self, i: usize) -> Color {
+        let n = self.count[i].max(1) as f64;
+        let s = self.sum[i];
+        Color::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32)
+    }
+
+    /// Variance of the pixel mean: s² / n with the unbiased sample variance s².
+    pub fn variance_of_mean(&self, i: usize) -> Color {
+        let n = self.count[i] as f64;
+        if n < 2.0 {
+            return Color::ZERO;
+        }
+        let mut v = [0f32; 3];
+        for (c, out) in v.iter_mut().enumerate() {
+            let m = self.sum[i][c] / n;
+            let var = ((self.sum_sq[i][c] / n - m * m) * n / (n - 1.0)).max(0.0);
+            *out = (var / n) as f32;
+        }
+        Color::from(v)
+    }
+
+    pub fn mean_image(&self) -> Vec<Color> {
+        (0..self.count.len()).map(|i| self.mean(i)).collect()
+    }
+
+    pub fn variance_image(&self) -> Vec<Color> {
+        (0..self.count.len())
+            .map(|i| self.variance_of_mean(i))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Sampler;
+
+    #[test]
+    fn filter_weights_have_unit_mean_and_right_spread() {
+        // E[w] = 1 and E[w·x²] = ∫f x² / ∫f: checked against a direct quadrature, 5 SE.
+        for filter in [
+            Filter::Box,
+            Filter::Tent { radius: 1.0 },
+            Filter::gaussian(0.5),
+        ] {
+            let r = filter.radius();
+            let n = 200_000;
+            let mut s = Sampler::new(9, 0, 0);
+            let (mut sw, mut sw2, mut sx2) = (0.0f64, 0.0f64, 0.0f64);
+            for _ in 0..n {
+                let (o, w) = filter.sample(s.next_2d());
+                assert!(o.x.abs() <= r && o.y.abs() <= r);
+                sw += w as f64;
+                sw2 += (w as f64).powi(2);
+                sx2 += w as f64 * (o.x as f64).powi(2);
+            }
+            let mean = sw / n as f64;
+            let se = ((sw2 / n as f64 - mean * mean).max(1e-12) / n as f64).sqrt();
+            assert!((mean - 1.0).abs() < 5.0 * se + 1e-6, "E[w] = {mean}");
+            let f = |x: f64| match &filter {
+                Filter::Box => 1.0,
+                Filter::Tent { radius } => (1.0 - x.abs() / *radius as f64).max(0.0),
+                Filter::Gaussian { stddev, .. } => gaussian_eval(x as f32, *stddev, r) as f64,
+            };
+            let m = 100_000;
+            let (mut num, mut den) = (0.0, 0.0);
+            for i in 0..m {
+                let x = -(r as f64) + 2.0 * r as f64 * (i as f64 + 0.5) / m as f64;
+                num += f(x) * x * x;
+                den += f(x);
+            }
+            let exact = num / den;
+            let got = sx2 / n as f64;
+            assert!((got - exact).abs() < 0.01 * exact, "E[x²] {got} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn film_mean_and_variance() {
+        let mut f = Film::new(1, 1);
+        for v in [1.0, 2.0, 3.0, 4.0] {
+            f.add(0, Color::splat(v));
+        }
+        assert_eq!(f.mean(0), Color::splat(2.5));
+        // Sample variance 5/3, variance of the mean 5/12.
+        assert!((f.variance_of_mean(0).x - 5.0 / 12.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,246 @@
+//! Triangle meshes in world space and the watertight ray–triangle test of
+//! Woop, Benthin and Wald (JCGT 2013), as used by pbrt-v4: the ray is sheared so that it
+//! runs along +z, edge functions are evaluated in 2D, and an edge function of exactly zero
+//! is recomputed in double precision, so that no ray slips between two adjacent triangles.
+
+use crate::geometry::Ray;
+use crate::math::{gamma, Frame, Vec2, Vec3};
+
+#[derive(Clone, Debug, Default)]
+pub struct TriangleMesh {
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (world space, unit), or empty for face normals.
+    pub normals: Vec<Vec3>,
+    pub indices: Vec<[u32; 3]>,
+}
+
+impl TriangleMesh {
+    pub fn triangle(&self, i: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[i];
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
+    }
+
+    pub fn triangle_area(&self, i: usize) -> f32 {
+        let [a, b, c] = self.triangle(i);
+        0.5 * (b - a).cross(c - a).length()
+    }
+
+    /// Geometric normal of a triangle from its winding (counter-clockwise = front).
+    pub fn face_normal(&self, i: usize) -> Vec3 {
+        let [a, b, c] = self.triangle(i);
+        (b - a).cross(c - a).normalize()
+    }
+
+    /// Point, error bound, geometric normal and shading normal at barycentrics (b1, b2).
+    pub fn surface(&self, i: usize, uv: Vec2, flip: bool) -> (Vec3, Vec3, Vec3, Frame) {
+        let [a, b, c] = self.triangle(i);
+        let (b1, b2) = (uv.x, uv.y);
+        let b0 = 1.0 - b1 - b2;
+        let p = a * b0 + b * b1 + c * b2;
+        let p_error = ((a * b0).abs() + (b * b1).abs() + (c * b2).abs()) * gamma(7);
+        let mut ng = (b - a).cross(c - a).normalize();
+        if flip {
+            ng = -ng;
+        }
+        let ns = if self.normals.is_empty() {
+            ng
+        } else {
+            let [ia, ib, ic] = self.indices[i];
+            let n = self.normals[ia as usize] * b0
+                + self.normals[ib as usize] * b1
+                + self.normals[ic as usize] * b2;
+            let n = if flip { -n } else { n };
+            let len = n.length();
+            if len > 0.0 && len.is_finite() {
+                n / len
+            } else {
+                ng
+            }
+        };
+        (p, p_error, ng, Frame::from_normal(ns))
+    }
+
+    /// Area-weighted vertex normals, used when a mesh file has none (as Mitsuba does).
+    pub fn compute_vertex_normals(&mut self) {
+        let mut n = vec![Vec3::ZERO; self.positions.len()];
+        for t in &self.indices {
+            let [a, b, c] = t.map(|i| self.positions[i as usize]);
+            let fnrm = (b - a).cross(c - a);
+            for &i in t {
+                n[i as usize] += fnrm;
+            }
+        }
+        self.normals = n
+            .into_iter()
+            .map(|v| {
+                let l = v.length();
+                if l > 0.0 {
+                    v / l
+                } else {
+                    Vec3::Z
+                }
+            })
+            .collect();
+    }
+}
+
+/// Per-ray constants of the watertight test: the permutation making z the dominant axis
+/// and the shear that maps the ray direction onto +z.
+#[derive(Clone, Copy, Debug)]
+pub struct RayShear {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl RayShear {
+    pub fn new(d: Vec3) -> RayShear {
+        let a = d.abs();
+        let kz = if a.x > a.y && a.x > a.z {
+            0
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let dz = d[kz];
+        RayShear {
+            kx,
+            ky,
+            kz,
+            sx: -d[kx] / dz,
+            sy: -d[ky] / dz,
+            sz: 1.0 / dz,
+        }
+    }
+}
+
+/// Watertight intersection; returns (t, b1, b2) with t in (0, tmax).
+#[inline]
+pub fn intersect_triangle(
+    ray: &Ray,
+    sh: &RayShear,
+    tmax: f32,
+    p0: Vec3,
+    p1: Vec3,
+    p2: Vec3,
+) -> Option<(f32, f32, f32)> {
+    let a = p0 - ray.o;
+    let b = p1 - ray.o;
+    let c = p2 - ray.o;
+    let (ax, ay, az) = (a[sh.kx], a[sh.ky], a[sh.kz]);
+    let (bx, by, bz) = (b[sh.kx], b[sh.ky], b[sh.kz]);
+    let (cx, cy, cz) = (c[sh.kx], c[sh.ky], c[sh.kz]);
+    let ax = ax + sh.sx * az;
+    let ay = ay + sh.sy * az;
+    let bx = bx + sh.sx * bz;
+    let by = by + sh.sy * bz;
+    let cx = cx + sh.sx * cz;
+    let cy = cy + sh.sy * cz;
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        u = (cx as f64 * by as f64 - cy as f64 * bx as f64) as f32;
+        v = (ax as f64 * cy as f64 - ay as f64 * cx as f64) as f32;
+        w = (bx as f64 * ay as f64 - by as f64 * ax as f64) as f32;
+    }
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    let az = sh.sz * az;
+    let bz = sh.sz * bz;
+    let cz = sh.sz * cz;
+    let t_scaled = u * az + v * bz + w * cz;
+    if (det < 0.0 && (t_scaled >= 0.0 || t_scaled < tmax * det))
+        || (det > 0.0 && (t_scaled <= 0.0 || t_scaled > tmax * det))
+    {
+        return None;
+    }
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    // Conservative check that t is positive beyond the error of its computation (pbrt-v4).
+    let max_zt = az.abs().max(bz.abs()).max(cz.abs());
+    let delta_z = gamma(3) * max_zt;
+    let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
+    let max_yt = ay.abs().max(by.abs()).max(cy.abs());
+    let delta_x = gamma(5) * (max_xt + max_zt);
+    let delta_y = gamma(5) * (max_yt + max_zt);
+    let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+    let max_e = u.abs().max(v.abs()).max(w.abs());
+    let delta_t =
+        3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
+    if t <= delta_t {
+        return None;
+    }
+    // u weighs p0, v weighs p1, w weighs p2.
+    Some((t, v * inv_det, w * inv_det))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hits_inside_misses_outside() {
+        let (p0, p1, p2) = (
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        );
+        let ray = Ray::new(Vec3::new(0.25, 0.25, 1.0), Vec3::new(0.0, 0.0, -1.0));
+        let sh = RayShear::new(ray.d);
+        let (t, b1, b2) = intersect_triangle(&ray, &sh, f32::INFINITY, p0, p1, p2).unwrap();
+        assert!((t - 1.0).abs() < 1e-6 && (b1 - 0.25).abs() < 1e-6 && (b2 - 0.25).abs() < 1e-6);
+        let ray = Ray::new(Vec3::new(0.75, 0.75, 1.0), Vec3::new(0.0, 0.0, -1.0));
+        assert!(
+            intersect_triangle(&ray, &RayShear::new(ray.d), f32::INFINITY, p0, p1, p2).is_none()
+        );
+    }
+
+    #[test]
+    fn shared_edge_is_watertight() {
+        // Rays aimed exactly at the shared diagonal of a quad hit exactly one of the halves or both,
+        // never neither.
+        let q = [
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ];
+        let mut s = crate::sampler::Sampler::new(3, 0, 0);
+        for _ in 0..20_000 {
+            let x = s.next_1d() * 2.0 - 1.0;
+            let o = Vec3::new(
+                s.next_1d() * 4.0 - 2.0,
+                s.next_1d() * 4.0 - 2.0,
+                1.0 + s.next_1d(),
+            );
+            let target = Vec3::new(x, x, 0.0);
+            let ray = Ray::new(o, target - o);
+            let sh = RayShear::new(ray.d);
+            let h1 = intersect_triangle(&ray, &sh, f32::INFINITY, q[0], q[1], q[2]);
+            let h2 = intersect_triangle(&ray, &sh, f32::INFINITY, q[0], q[2], q[3]);
+            assert!(
+                h1.is_some() || h2.is_some(),
+                "ray through the diagonal leaked"
+            );
+        }
+    }
+}

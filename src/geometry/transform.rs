@@ -1,0 +1,51 @@
+//! Affine transforms of points, vectors and normals, with the error bound of a transformed
+//! point (pbrt-v4 Transform::operator() with error).
+
+use crate::math::{gamma, Mat4, Vec3};
+
+#[derive(Clone, Copy, Debug)]
+pub struct Transform {
+    pub m: Mat4,
+    pub inv: Mat4,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform {
+            m: Mat4::IDENTITY,
+            inv: Mat4::IDENTITY,
+        }
+    }
+}
+
+impl Transform {
+    pub fn new(m: Mat4) -> Transform {
+        Transform {
+            m,
+            inv: m.inverse(),
+        }
+    }
+    pub fn point(&self, p: Vec3) -> Vec3 {
+        self.m.transform_point3(p)
+    }
+    pub fn vector(&self, v: Vec3) -> Vec3 {
+        self.m.transform_vector3(v)
+    }
+    /// Normals transform by the inverse transpose.
+    pub fn normal(&self, n: Vec3) -> Vec3 {
+        self.inv.transpose().transform_vector3(n)
+    }
+    /// Whether the transform flips handedness (negative determinant of the linear part).
+    pub fn swaps_handedness(&self) -> bool {
+        glam::Mat3::from_mat4(self.m).determinant() < 0.0
+    }
+    /// Error bound of a point transformed by this matrix (pbrt's γ(3) bound).
+    pub fn point_error(&self, p: Vec3) -> Vec3 {
+        let m = self.m;
+        let abs_sum = |row: usize| {
+            let r = m.row(row);
+            (r.x * p.x).abs() + (r.y * p.y).abs() + (r.z * p.z).abs() + r.w.abs()
+        };
+        Vec3::new(abs_sum(0), abs_sum(1), abs_sum(2)) * gamma(3)
+    }
+}

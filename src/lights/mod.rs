@@ -1,0 +1,276 @@
+//! Light sources: area emitters on shapes, a uniform environment (`constant`) and point lights.
+//!
+//! `sample` returns radiance arriving at a reference point with the solid-angle pdf of the
+//! chosen direction (not including the probability of choosing this light); `pdf` gives the
+//! same density for a direction found by BSDF sampling, for multiple importance sampling.
+//!
+//! Spheres seen from outside are sampled uniformly in the cone they subtend (pbrt-v4 §6.2.4);
+//! from inside or from their own surface, uniformly by area. Both `sample` and `pdf` decide
+//! inside/outside with the same predicate ([`sphere_sees_cone`]): a disagreement there is what
+//! biases Mitsuba 3.9's sphere furnace.
+//! Triangle meshes are sampled by area (triangle chosen ∝ area, then uniformly on it).
+
+use crate::geometry::sphere::Sphere;
+use crate::math::{
+    square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI,
+};
+use crate::scene::shape::{Shape, ShapeGeom};
+use std::f32::consts::PI;
+
+#[derive(Clone, Debug)]
+pub enum Light {
+    Area {
+        shape: u32,
+        radiance: Color,
+        triangles: Option<Distribution1D>,
+        area: f32,
+    },
+    Constant {
+        radiance: Color,
+    },
+    Point {
+        position: Vec3,
+        intensity: Color,
+    },
+}
+
+/// A sampled light direction as seen from a reference point.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Unit direction from the reference point toward the light.
+    pub wi: Vec3,
+    /// Radiance (or, for a point light, intensity / distance²) arriving along -wi.
+    pub li: Color,
+    /// Solid-angle pdf; for delta lights 1.
+    pub pdf: f32,
+    pub delta: bool,
+    /// The light point (unused when `infinite`), its error bound and geometric normal.
+    pub p: Vec3,
+    pub p_error: Vec3,
+    pub n: Vec3,
+    pub infinite: bool,
+}
+
+/// True when the reference point is far enough outside the sphere for cone sampling.
+/// Points on the surface (within a relative 1e-4) count as inside: area sampling is valid
+/// everywhere, and this same test is used by both `sample` and `pdf`.
+#[inline]
+pub fn sphere_sees_cone(s: &Sphere, p: Vec3) -> bool {
+    let d2 = (p - s.center).as_dvec3().length_squared();
+    let r2 = (s.radius as f64) * (s.radius as f64);
+    d2 > r2 * (1.0 + 1e-4)
+}
+
+impl Light {
+    /// Rough emitted power, used to choose lights in proportion to it.
+    pub fn power(&self, scene_radius: f32) -> f32 {
+        let mean = |c: Color| (c.x + c.y + c.z) / 3.0;
+        match self {
+            Light::Area { radiance, area, .. } => PI * area * mean(*radiance),
+            Light::Constant { radiance } => {
+                4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance)
+            }
+            Light::Point { intensity, .. } => 4.0 * PI * mean(*intensity),
+        }
+    }
+
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Light::Point { .. })
+    }
+
+    /// Radiance leaving an area light at a point with shading normal `n` toward `wo`.
+    #[inline]
+    pub fn emitted(&self, n: Vec3, wo: Vec3) -> Color {
+        match self {
+            Light::Area { radiance, .. } if n.dot(wo) > 0.0 => *radiance,
+            _ => Color::ZERO,
+        }
+    }
+
+    pub fn sample(&self, shapes: &[Shape], p_ref: Vec3, u: Vec2) -> Option<LightSample> {
+        match self {
+            Light::Point {
+                position,
+                intensity,
+            } => {
+                let d = *position - p_ref;
+                let d2 = d.length_squared();
+                if d2 == 0.0 {
+                    return None;
+                }
+                Some(LightSample {
+                    wi: d / d2.sqrt(),
+                    li: *intensity / d2,
+                    pdf: 1.0,
+                    delta: true,
+                    p: *position,
+                    p_error: Vec3::ZERO,
+                    n: Vec3::ZERO,
+                    infinite: false,
+                })
+            }
+            Light::Constant { radiance } => Some(LightSample {
+                wi: square_to_uniform_sphere(u),
+                li: *radiance,
+                pdf: INV_4PI,
+                delta: false,
+                p: Vec3::ZERO,
+                p_error: Vec3::ZERO,
+                n: Vec3::ZERO,
+                infinite: true,
+            }),
+            Light::Area {
+                shape,
+                radiance,
+                triangles,
+                area,
+            } => {
+                let shape = &shapes[*shape as usize];
+                match &shape.geom {
+                    ShapeGeom::Sphere(s) if sphere_sees_cone(s, p_ref) => {
+                        sample_sphere_cone(s, shape.flip_normals, *radiance, p_ref, u)
+                    }
+                    ShapeGeom::Sphere(s) => {
+                        let n = square_to_uniform_sphere(u);
+                        let (p, err, n) = s.surface(s.center + n * s.radius);
+                        let ns = if shape.flip_normals { -n } else { n };
+                        finish_area_sample(p, err, n, ns, *radiance, 1.0 / area, p_ref)
+                    }
+                    ShapeGeom::Mesh(m) => {
+                        let (tri, ur) = triangles.as_ref()?.sample(u.x);
+                        let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
+                        let (p, err, ng, frame) =
+                            m.surface(tri, Vec2::new(b1, b2), shape.flip_normals);
+                        finish_area_sample(p, err, ng, frame.n, *radiance, 1.0 / area, p_ref)
+                    }
+                }
+            }
+        }
+    }
+
+    /// Solid-angle pdf of sampling direction toward light point `p_l` (geometric normal `n_l`)
+    /// from `p_ref`. For the environment, `p_l` and `n_l` are ignored.
+    pub fn pdf(&self, shapes: &[Shape], p_ref: Vec3, p_l: Vec3, n_l: Vec3) -> f32 {
+        match self {
+            Light::Point { .. } => 0.0,
+            Light::Constant { .. } => INV_4PI,
+            Light::Area { shape, area, .. } => {
+                let shape = &shapes[*shape as usize];
+                if let ShapeGeom::Sphere(s) = &shape.geom {
+                    if sphere_sees_cone(s, p_ref) {
+                        return 1.0 / (2.0 * PI * one_minus_cos_max(s, p_ref));
+                    }
+                }
+                let d = p_l - p_ref;
+                let d2 = d.length_squared();
+                let cos = (n_l.dot(d) / d2.sqrt()).abs();
+                if cos == 0.0 || d2 == 0.0 {
+                    return 0.0;
+                }
+                d2 / (cos * area)
+            }
+        }
+    }
+}
+
+fn finish_area_sample(
+    p: Vec3,
+    p_error: Vec3,
+    ng: Vec3,
+    ns: Vec3,
+    radiance: Color,
+    pdf_area: f32,
+    p_ref: Vec3,
+) -> Option<LightSample> {
+    let d = p - p_ref;
+    let d2 = d.length_squared();
+    if d2 == 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let wi = d / dist;
+    let cos = ng.dot(wi).abs();
+    if cos == 0.0 {
+        return None;
+    }
+    let li = if ns.dot(-wi) > 0.0 {
+        radiance
+    } else {
+        Color::ZERO
+    };
+    Some(LightSample {
+        wi,
+        li,
+        pdf: pdf_area * d2 / cos,
+        delta: false,
+        p,
+        p_error,
+        n: ng,
+        infinite: false,
+    })
+}
+
+/// 1 − cos θmax of the cone a sphere subtends, accurate for distant spheres.
+fn one_minus_cos_max(s: &Sphere, p: Vec3) -> f32 {
+    let d2 = (p - s.center).length_squared();
+    let sin2 = (s.radius * s.radius / d2).min(1.0);
+    if sin2 < 0.000_685_23 {
+        // Taylor expansion: 1 − √(1 − x) ≈ x/2 + x²/8.
+        sin2 / 2.0 + sin2 * sin2 / 8.0
+    } else {
+        1.0 - (1.0 - sin2).max(0.0).sqrt()
+    }
+}
+
+fn sample_sphere_cone(
+    s: &Sphere,
+    flip: bool,
+    radiance: Color,
+    p_ref: Vec3,
+    u: Vec2,
+) -> Option<LightSample> {
+    let dc = (s.center - p_ref).length();
+    let sin_max = s.radius / dc;
+    let sin2_max = sin_max * sin_max;
+    let cos_max = (1.0 - sin2_max).max(0.0).sqrt();
+    let omc = one_minus_cos_max(s, p_ref);
+    let mut cos_t = (cos_max - 1.0) * u.x + 1.0;
+    let mut sin2_t = 1.0 - cos_t * cos_t;
+    if sin2_max < 0.000_685_23 {
+        sin2_t = sin2_max * u.x;
+        cos_t = (1.0 - sin2_t).sqrt();
+    }
+    // Angle α from the centre to the sampled point on the sphere (pbrt-v4 Sphere::Sample).
+    let cos_a = sin2_t / sin_max + cos_t * (1.0 - sin2_t / sin2_max).max(0.0).sqrt();
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    let frame = Frame::from_normal((s.center - p_ref) / dc);
+    let w = Vec3::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a);
+    let n = frame.to_world(-w);
+    let (p, err, n) = s.surface(s.center + n * s.radius);
+    let d = p - p_ref;
+    let dist = d.length();
+    if dist == 0.0 {
+        return None;
+    }
+    let wi = d / dist;
+    let ns = if flip { -n } else { n };
+    let li = if ns.dot(-wi) > 0.0 {
+        radiance
+    } else {
+        Color::ZERO
+    };
+    Some(LightSample {
+        wi,
+        li,
+        pdf: 1.0 / (2.0 * PI * omc),
+        delta: false,
+        p,
+        p_error: err,
+        n,
+        infinite: false,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,197 @@
+//! χ² tests of light sampling against `pdf`, seen from inside, outside and on a sphere,
+//! and from points in front of a rectangle; plus E[1/pdf] = subtended solid angle.
+
+use super::*;
+use crate::accel::PrimGeom;
+use crate::chi2::chi2_sphere;
+use crate::geometry::mesh::{RayShear, TriangleMesh};
+use crate::geometry::Ray;
+use crate::sampler::Sampler;
+
+fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
+    Shape {
+        geom: ShapeGeom::Sphere(Sphere {
+            center: c,
+            radius: r,
+        }),
+        bsdf: 0,
+        light: Some(0),
+        flip_normals: flip,
+        name: "s".into(),
+    }
+}
+
+fn rect_shape() -> Shape {
+    // [-1,1]² in z = 1, front facing −z, slightly non-square and non-uniform triangles.
+    let m = TriangleMesh {
+        positions: vec![
+            Vec3::new(-1.0, -1.0, 1.0),
+            Vec3::new(1.5, -1.0, 1.0),
+            Vec3::new(1.5, 1.0, 1.0),
+            Vec3::new(-1.0, 1.0, 1.0),
+        ],
+        normals: vec![],
+        indices: vec![[0, 2, 1], [0, 3, 2]],
+    };
+    Shape {
+        geom: ShapeGeom::Mesh(m),
+        bsdf: 0,
+        light: Some(0),
+        flip_normals: false,
+        name: "r".into(),
+    }
+}
+
+fn area_light(shape: &Shape) -> Light {
+    let triangles = match &shape.geom {
+        ShapeGeom::Mesh(m) => Distribution1D::new(
+            &(0..m.indices.len())
+                .map(|i| m.triangle_area(i))
+                .collect::<Vec<_>>(),
+        ),
+        _ => None,
+    };
+    Light::Area {
+        shape: 0,
+        radiance: Color::ONE,
+        triangles,
+        area: shape.area(),
+    }
+}
+
+/// The light point a direction from p reaches first (for pdf evaluation in the χ² test).
+fn first_hit(shape: &Shape, p: Vec3, d: Vec3) -> Option<(Vec3, Vec3)> {
+    let ray = Ray::new(p, d);
+    let sh = RayShear::new(d);
+    match &shape.geom {
+        ShapeGeom::Sphere(s) => s.intersect(&ray, f32::INFINITY).map(|t| {
+            let (q, _, n) = s.surface(ray.at(t));
+            (q, n)
+        }),
+        ShapeGeom::Mesh(m) => (0..m.indices.len()).find_map(|i| {
+            let [a, b, c] = m.triangle(i);
+            PrimGeom::Triangle([a, b, c])
+                .intersect(&ray, &sh, f32::INFINITY)
+                .map(|(t, _)| (ray.at(t), m.face_normal(i)))
+        }),
+    }
+}
+
+fn check(shape: Shape, p: Vec3, label: &str) {
+    let shapes = vec![shape];
+    let light = area_light(&shapes[0]);
+    let mut s = Sampler::new(21, 0, 0);
+    let r = chi2_sphere(
+        200_000,
+        16,
+        32,
+        |_| light.sample(&shapes, p, s.next_2d()).map(|ls| ls.wi),
+        |d| match first_hit(&shapes[0], p, d) {
+            // From inside a sphere the first hit is the only one; from outside the cone
+            // sampler only reaches the near side.
+            Some((q, n)) => light.pdf(&shapes, p, q, n) as f64,
+            None => 0.0,
+        },
+    );
+    assert!(
+        r.p_value > 1e-3,
+        "{label}: chi2 {} dof {} p {}",
+        r.statistic,
+        r.dof,
+        r.p_value
+    );
+    assert!(
+        (r.pdf_integral - 1.0).abs() < 0.02,
+        "{label}: ∫pdf {}",
+        r.pdf_integral
+    );
+    // The pdf reported by sample equals pdf() at the sampled point.
+    for _ in 0..1000 {
+        if let Some(ls) = light.sample(&shapes, p, s.next_2d()) {
+            let q = light.pdf(&shapes, p, ls.p, ls.n);
+            assert!(
+                (q - ls.pdf).abs() <= 1e-3 * q.max(1.0),
+                "{label}: sample pdf {} vs pdf {}",
+                ls.pdf,
+                q
+            );
+        }
+    }
+}
+
+#[test]
+fn sphere_from_outside_cone() {
+    check(
+        sphere_shape(Vec3::new(0.2, 0.1, 3.0), 1.0, false),
+        Vec3::ZERO,
+        "sphere outside",
+    );
+    // A distant small sphere exercises the Taylor branch.
+    let shapes = vec![sphere_shape(Vec3::new(0.0, 0.0, 100.0), 1.0, false)];
+    let light = area_light(&shapes[0]);
+    let mut s = Sampler::new(1, 0, 0);
+    // E[1/pdf] over samples = solid angle 2π(1 − cos θmax).
+    let n = 10_000;
+    let mut sum = 0.0f64;
+    for _ in 0..n {
+        let ls = light.sample(&shapes, Vec3::ZERO, s.next_2d()).unwrap();
+        sum += 1.0 / ls.pdf as f64;
+        assert!(ls.wi.z > 0.9999);
+    }
+    let exact = 2.0 * std::f64::consts::PI * (1.0 - (1.0 - 1e-4f64).sqrt());
+    assert!((sum / n as f64 - exact).abs() < 1e-3 * exact);
+}
+
+#[test]
+fn sphere_from_inside_area() {
+    check(
+        sphere_shape(Vec3::ZERO, 1.0, true),
+        Vec3::new(0.3, -0.2, 0.1),
+        "sphere inside",
+    );
+}
+
+#[test]
+fn sphere_from_its_surface_is_consistent() {
+    // A point on the sphere (as in a furnace): sample and pdf must agree it is "inside".
+    let shapes = vec![sphere_shape(Vec3::ZERO, 1.0, true)];
+    let light = area_light(&shapes[0]);
+    let p = Vec3::new(0.6, 0.0, 0.8);
+    assert!(!sphere_sees_cone(
+        match &shapes[0].geom {
+            ShapeGeom::Sphere(s) => s,
+            _ => unreachable!(),
+        },
+        p * 1.00001
+    ));
+    let mut s = Sampler::new(2, 0, 0);
+    for _ in 0..1000 {
+        if let Some(ls) = light.sample(&shapes, p, s.next_2d()) {
+            let q = light.pdf(&shapes, p, ls.p, ls.n);
+            assert!((q - ls.pdf).abs() <= 1e-3 * q.max(1.0));
+        }
+    }
+}
+
+#[test]
+fn rectangle_by_area() {
+    check(rect_shape(), Vec3::new(0.1, 0.3, 0.0), "rectangle");
+    check(rect_shape(), Vec3::new(2.5, -0.3, 0.7), "rectangle grazing");
+}
+
+#[test]
+fn environment_uniform() {
+    let shapes: Vec<Shape> = vec![];
+    let light = Light::Constant {
+        radiance: Color::ONE,
+    };
+    let mut s = Sampler::new(3, 0, 0);
+    let r = chi2_sphere(
+        100_000,
+        10,
+        20,
+        |_| light.sample(&shapes, Vec3::ZERO, s.next_2d()).map(|l| l.wi),
+        |_| INV_4PI as f64,
+    );
+    assert!(r.p_value > 1e-3);
+}

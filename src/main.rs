@@ -1,0 +1,309 @@
+//! The `roulette` command line: `render` and `bench`.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use roulette::image::{write_exr, write_png, ExrMeta};
+use roulette::render::{render, RenderOptions, RenderOutput, INTERRUPT};
+use roulette::scene::{build, Scene};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+mod bench;
+
+#[derive(Parser)]
+#[command(
+    name = "roulette",
+    version,
+    about = "A path tracer about how light paths end"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a Mitsuba 3 XML scene (or builtin:cornell-box, the default).
+    Render(RenderArgs),
+    /// Measure samples/s, rays/s and BVH build time on the Cornell box and a 1M-triangle scene.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scene file (Mitsuba 3 XML) or builtin:NAME.
+    #[arg(default_value = "builtin:cornell-box")]
+    scene: String,
+    /// Output file (.exr or .png); default: <stem>.exr and <stem>.png in the current folder.
+    #[arg(short = 'o', long = "output")]
+    output: Option<PathBuf>,
+    /// Samples per pixel (overrides the scene's sample_count).
+    #[arg(long)]
+    spp: Option<u64>,
+    /// Seed of the random numbers (overrides the sampler's seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Set a scene parameter, as Mitsuba's -D (repeatable): -D spp=1024 -D res=512.
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    defines: Vec<String>,
+    /// Override the integrator's max_depth (Mitsuba's counting; -1 = unbounded).
+    #[arg(long, allow_hyphen_values = true)]
+    max_depth: Option<i64>,
+    /// Override the integrator's rr_depth.
+    #[arg(long)]
+    rr_depth: Option<u32>,
+    /// Exposure in stops for PNG output.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
+    /// Also write the variance of each pixel's mean as EXR channels variance.R/G/B.
+    #[arg(long)]
+    variance: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// An error the user caused (bad input): exit code 2.
+#[derive(Debug)]
+struct UserError(String);
+impl std::fmt::Display for UserError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for UserError {}
+
+fn user(msg: impl Into<String>) -> anyhow::Error {
+    UserError(msg.into()).into()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Render(a) => cmd_render(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<UserError>().is_some()
+                || e.downcast_ref::<roulette::scene::error::SceneError>()
+                    .is_some()
+            {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+pub fn parse_defines(defs: &[String]) -> Result<HashMap<String, String>> {
+    let mut m = HashMap::new();
+    for d in defs {
+        let Some((k, v)) = d.split_once('=') else {
+            return Err(user(format!("-D {d}: expected NAME=VALUE")));
+        };
+        if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(user(format!("-D {d}: '{k}' is not a valid parameter name")));
+        }
+        m.insert(k.to_string(), v.to_string());
+    }
+    Ok(m)
+}
+
+/// Loads a scene and applies command-line overrides.
+pub fn load_scene(
+    source: &str,
+    defines: &[String],
+    max_depth: Option<i64>,
+    rr_depth: Option<u32>,
+) -> Result<roulette::scene::SceneDesc> {
+    let params = parse_defines(defines)?;
+    let mut desc = build::load(source, &params)?;
+    for w in &desc.warnings {
+        eprintln!("{w}");
+    }
+    if let Some(d) = max_depth {
+        desc.integrator.max_depth = match d {
+            -1 => None,
+            d if (0..=u32::MAX as i64).contains(&d) => Some(d as u32),
+            d => {
+                return Err(user(format!(
+                    "--max-depth {d}: must be -1 (unbounded) or ≥ 0"
+                )))
+            }
+        };
+    }
+    if let Some(r) = rr_depth {
+        desc.integrator.rr_depth = r;
+    }
+    Ok(desc)
+}
+
+fn stem_of(source: &str) -> String {
+    if let Some(n) = source.strip_prefix("builtin:") {
+        return n.to_string();
+    }
+    Path::new(source)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "render".into())
+}
+
+fn cmd_render(a: RenderArgs) -> Result<()> {
+    let mut desc = load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth)?;
+    if let Some(spp) = a.spp {
+        desc.spp = build::check_spp(spp).map_err(user)?;
+    }
+    if let Some(seed) = a.seed {
+        desc.seed = seed;
+    }
+    if a.threads == Some(0) {
+        return Err(user("--threads must be at least 1"));
+    }
+    if !a.exposure.is_finite() {
+        return Err(user("--exposure must be a finite number"));
+    }
+    let outputs: Vec<PathBuf> = match &a.output {
+        Some(p) => {
+            match p
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase)
+                .as_deref()
+            {
+                Some("exr") | Some("png") => {}
+                _ => {
+                    return Err(user(format!(
+                        "-o {}: the extension must be .exr or .png",
+                        p.display()
+                    )))
+                }
+            }
+            vec![p.clone()]
+        }
+        None => {
+            let s = stem_of(&a.scene);
+            vec![
+                PathBuf::from(format!("{s}.exr")),
+                PathBuf::from(format!("{s}.png")),
+            ]
+        }
+    };
+    let load_start = std::time::Instant::now();
+    let scene = Scene::new(desc);
+    let load_secs = load_start.elapsed().as_secs_f64();
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing the tiles in flight and writing the samples so far (Ctrl-C again to abort)");
+    });
+    let opts = RenderOptions {
+        spp: scene.spp,
+        seed: scene.seed,
+        threads: a.threads,
+        progress: !a.quiet,
+    };
+    let out = render(&scene, &opts);
+    for p in &outputs {
+        write_output(p, &scene, &out, a.variance, a.exposure)?;
+    }
+    print_summary(&a.scene, &scene, &out, load_secs, &outputs);
+    if out.interrupted {
+        bail!("render interrupted; the images hold the samples finished so far");
+    }
+    Ok(())
+}
+
+fn write_output(
+    p: &Path,
+    scene: &Scene,
+    out: &RenderOutput,
+    variance: bool,
+    exposure: f32,
+) -> Result<()> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let mean = out.film.mean_image();
+    let is_exr = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr {
+        let var = variance.then(|| out.film.variance_image());
+        let meta = ExrMeta {
+            spp: out.spp,
+            seconds: out.seconds,
+            seed: scene.seed,
+        };
+        write_exr(p, w, h, &mean, var.as_deref(), &meta)
+    } else {
+        write_png(p, w, h, &mean, exposure)
+    }
+    .with_context(|| format!("writing {}", p.display()))
+}
+
+fn print_summary(
+    source: &str,
+    scene: &Scene,
+    out: &RenderOutput,
+    load_secs: f64,
+    outputs: &[PathBuf],
+) {
+    let s = &out.stats;
+    let secs = out.seconds.max(1e-9);
+    let paths = s.paths().max(1) as f64;
+    let names = ["escape", "absorption", "roulette", "cutoff"];
+    let ends: Vec<String> = names
+        .iter()
+        .zip(s.ended.iter())
+        .map(|(n, &c)| format!("{n} {:.1}%", 100.0 * c as f64 / paths))
+        .collect();
+    eprintln!(
+        "{source}: {}×{} at {} spp{}",
+        scene.camera.width,
+        scene.camera.height,
+        out.spp,
+        if out.interrupted {
+            " (interrupted)"
+        } else {
+            ""
+        }
+    );
+    eprintln!(
+        "  scene: {} shapes, {} triangles, {} lights; load + BVH {:.3} s (BVH {:.3} s)",
+        scene.shapes.len(),
+        scene.triangle_count,
+        scene.lights.len(),
+        load_secs,
+        scene.bvh_build_seconds
+    );
+    eprintln!(
+        "  time {:.3} s, {:.3} M samples/s, {:.2} M rays/s, {:.2} rays/sample, mean path length {:.2}",
+        out.seconds,
+        s.samples as f64 / secs / 1e6,
+        s.rays as f64 / secs / 1e6,
+        s.rays as f64 / (s.samples.max(1) as f64),
+        s.mean_path_length()
+    );
+    eprintln!("  paths ended by: {}", ends.join(", "));
+    if s.roulette_survivals > 0 {
+        eprintln!(
+            "  roulette weight 1/q: mean {:.3}, max {:.3}",
+            s.roulette_weight_sum / s.roulette_survivals as f64,
+            s.roulette_weight_max
+        );
+    }
+    eprintln!(
+        "  NaN/Inf samples: {} (not written to the image)",
+        s.nonfinite
+    );
+    let names: Vec<String> = outputs.iter().map(|p| p.display().to_string()).collect();
+    eprintln!("  wrote {}", names.join(", "));
+}

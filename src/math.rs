@@ -1,0 +1,304 @@
+//! Small numeric helpers shared by the whole renderer: colours, orthonormal frames,
+//! floating-point error bounds (pbrt's γ(n)) and the sampling warps used by BSDFs and lights.
+//!
+//! Colours are linear RGB in a `glam::Vec3`; there is no spectral mode.
+
+pub use glam::{Mat3, Mat4, Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// Linear RGB radiance or reflectance.
+pub type Color = Vec3;
+
+pub const INV_PI: f32 = 1.0 / PI;
+pub const INV_4PI: f32 = 1.0 / (4.0 * PI);
+
+/// Machine epsilon for f32 rounding (half an ulp of 1), as in pbrt.
+pub const MACHINE_EPS: f32 = f32::EPSILON * 0.5;
+
+/// γ(n) = nε / (1 − nε): the bound on the relative error of n chained f32 operations.
+#[inline]
+pub fn gamma(n: i32) -> f32 {
+    (n as f32 * MACHINE_EPS) / (1.0 - n as f32 * MACHINE_EPS)
+}
+
+/// Largest channel.
+#[inline]
+pub fn max_comp(c: Color) -> f32 {
+    c.x.max(c.y).max(c.z)
+}
+
+/// Rec. 709 luminance.
+#[inline]
+pub fn luminance(c: Color) -> f32 {
+    0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z
+}
+
+#[inline]
+pub fn is_finite3(c: Vec3) -> bool {
+    c.x.is_finite() && c.y.is_finite() && c.z.is_finite()
+}
+
+/// The next representable f32 above / below `v` (used to round offset ray origins outward).
+#[inline]
+pub fn next_float_up(v: f32) -> f32 {
+    if v.is_infinite() && v > 0.0 {
+        return v;
+    }
+    let v = if v == -0.0 { 0.0 } else { v };
+    let bits = v.to_bits();
+    let bits = if v >= 0.0 { bits + 1 } else { bits - 1 };
+    f32::from_bits(bits)
+}
+
+#[inline]
+pub fn next_float_down(v: f32) -> f32 {
+    if v.is_infinite() && v < 0.0 {
+        return v;
+    }
+    let v = if v == 0.0 { -0.0 } else { v };
+    let bits = v.to_bits();
+    let bits = if v > 0.0 { bits - 1 } else { bits + 1 };
+    f32::from_bits(bits)
+}
+
+/// An orthonormal frame whose z axis is a given unit normal (Duff et al. 2017).
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    pub s: Vec3,
+    pub t: Vec3,
+    pub n: Vec3,
+}
+
+impl Frame {
+    pub fn from_normal(n: Vec3) -> Frame {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        let s = Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+        let t = Vec3::new(b, sign + n.y * n.y * a, -n.y);
+        Frame { s, t, n }
+    }
+    #[inline]
+    pub fn to_local(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
+    }
+    #[inline]
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.s * v.x + self.t * v.y + self.n * v.z
+    }
+}
+
+/// Power heuristic with β = 2 for two strategies with one sample each.
+#[inline]
+pub fn power_heuristic(pdf_a: f32, pdf_b: f32) -> f32 {
+    let a2 = pdf_a * pdf_a;
+    let b2 = pdf_b * pdf_b;
+    if a2 == 0.0 {
+        return 0.0;
+    }
+    if !a2.is_finite() {
+        return 1.0;
+    }
+    a2 / (a2 + b2)
+}
+
+/// Concentric map of the unit square to the unit disk (Shirley & Chiu).
+pub fn square_to_disk_concentric(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o.x == 0.0 && o.y == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, theta) = if o.x.abs() > o.y.abs() {
+        (o.x, (PI / 4.0) * (o.y / o.x))
+    } else {
+        (o.y, PI / 2.0 - (PI / 4.0) * (o.x / o.y))
+    };
+    Vec2::new(r * theta.cos(), r * theta.sin())
+}
+
+/// Cosine-weighted hemisphere about +z; pdf = cos θ / π.
+pub fn square_to_cosine_hemisphere(u: Vec2) -> Vec3 {
+    let d = square_to_disk_concentric(u);
+    let z = (1.0 - d.length_squared()).max(0.0).sqrt();
+    Vec3::new(d.x, d.y, z)
+}
+
+/// Uniform direction on the unit sphere; pdf = 1 / 4π.
+pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// Uniform direction in the cone of half-angle acos(cos_max) about +z; pdf = 1 / (2π(1 − cos_max)).
+pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
+    let cos_t = (1.0 - u.x) + u.x * cos_max;
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+}
+
+/// Uniform barycentrics on a triangle (returns b1, b2), area-preserving (Heitz 2019 style fold).
+pub fn square_to_triangle(u: Vec2) -> (f32, f32) {
+    let su0 = u.x.sqrt();
+    (1.0 - su0, u.y * su0)
+}
+
+/// A discrete distribution with a CDF table, sampled by binary search.
+#[derive(Clone, Debug, Default)]
+pub struct Distribution1D {
+    cdf: Vec<f32>,
+    pmf: Vec<f32>,
+    total: f64,
+}
+
+impl Distribution1D {
+    /// Builds from non-negative weights. Returns None when the weights sum to zero.
+    pub fn new(weights: &[f32]) -> Option<Self> {
+        let total: f64 = weights.iter().map(|&w| w.max(0.0) as f64).sum();
+        if total <= 0.0 || !total.is_finite() {
+            return None;
+        }
+        let mut cdf = Vec::with_capacity(weights.len());
+        let mut acc = 0.0f64;
+        for &w in weights {
+            acc += w.max(0.0) as f64;
+            cdf.push((acc / total) as f32);
+        }
+        *cdf.last_mut().unwrap() = 1.0;
+        let pmf = weights
+            .iter()
+            .map(|&w| (w.max(0.0) as f64 / total) as f32)
+            .collect();
+        Some(Distribution1D { cdf, pmf, total })
+    }
+    pub fn len(&self) -> usize {
+        self.pmf.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.pmf.is_empty()
+    }
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.pmf[i]
+    }
+    /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
+    pub fn sample(&self, u: f32) -> (usize, f32) {
+        let mut i = self
+            .cdf
+            .partition_point(|&c| c <= u)
+            .min(self.cdf.len() - 1);
+        // Skip zero-probability entries that share a CDF value.
+        while self.pmf[i] == 0.0 && i + 1 < self.pmf.len() {
+            i += 1;
+        }
+        let lo = if i == 0 { 0.0 } else { self.cdf[i - 1] };
+        let p = self.pmf[i];
+        let ur = if p > 0.0 {
+            ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON)
+        } else {
+            0.0
+        };
+        (i, ur)
+    }
+}
+
+/// Exact unpolarised Fresnel reflectance of a dielectric interface.
+/// `cos_i` is the cosine on the incident side (may be negative: then the ray is inside),
+/// `eta` = n_inside / n_outside. Returns (F, cos_t, eta_it, eta_ti) as in Mitsuba's
+/// `fresnel()`: cos_t carries the sign for the transmitted direction.
+pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> (f32, f32, f32, f32) {
+    if eta == 1.0 {
+        return (0.0, -cos_i, 1.0, 1.0);
+    }
+    let outside = cos_i >= 0.0;
+    let eta_it = if outside { eta } else { 1.0 / eta };
+    let eta_ti = 1.0 / eta_it;
+    let cos_t_sqr = 1.0 - eta_ti * eta_ti * (1.0 - cos_i * cos_i);
+    let cos_i_abs = cos_i.abs();
+    if cos_t_sqr <= 0.0 {
+        return (1.0, 0.0, eta_it, eta_ti);
+    }
+    let cos_t_abs = cos_t_sqr.sqrt();
+    let a_s = (cos_i_abs - eta_it * cos_t_abs) / (cos_i_abs + eta_it * cos_t_abs);
+    let a_p = (eta_it * cos_i_abs - cos_t_abs) / (eta_it * cos_i_abs + cos_t_abs);
+    let r = 0.5 * (a_s * a_s + a_p * a_p);
+    let cos_t = if outside { -cos_t_abs } else { cos_t_abs };
+    (r, cos_t, eta_it, eta_ti)
+}
+
+/// Fresnel reflectance of a conductor with complex index eta + ik (per channel), unpolarised.
+pub fn fresnel_conductor(cos_i: f32, eta: Color, k: Color) -> Color {
+    let f = |eta: f32, k: f32| -> f32 {
+        let c = cos_i.clamp(0.0, 1.0);
+        let c2 = c * c;
+        let s2 = 1.0 - c2;
+        let eta2 = eta * eta;
+        let k2 = k * k;
+        let t0 = eta2 - k2 - s2;
+        let a2b2 = (t0 * t0 + 4.0 * eta2 * k2).max(0.0).sqrt();
+        let t1 = a2b2 + c2;
+        let a = (0.5 * (a2b2 + t0)).max(0.0).sqrt();
+        let t2 = 2.0 * c * a;
+        let rs = (t1 - t2) / (t1 + t2);
+        let t3 = c2 * a2b2 + s2 * s2;
+        let t4 = t2 * s2;
+        let rp = rs * (t3 - t4) / (t3 + t4);
+        0.5 * (rp + rs)
+    };
+    Color::new(f(eta.x, k.x), f(eta.y, k.y), f(eta.z, k.z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_is_orthonormal() {
+        for n in [
+            Vec3::Z,
+            -Vec3::Z,
+            Vec3::new(0.3, -0.5, 0.8).normalize(),
+            Vec3::X,
+        ] {
+            let f = Frame::from_normal(n);
+            assert!(f.s.dot(f.t).abs() < 1e-6 && f.s.dot(f.n).abs() < 1e-6);
+            assert!((f.s.length() - 1.0).abs() < 1e-6 && (f.t.length() - 1.0).abs() < 1e-6);
+            let v = Vec3::new(0.1, 0.2, 0.3);
+            assert!((f.to_world(f.to_local(v)) - v).length() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn fresnel_limits() {
+        // Normal incidence: ((n-1)/(n+1))^2.
+        let (f, _, _, _) = fresnel_dielectric(1.0, 1.5);
+        assert!((f - 0.04).abs() < 1e-6);
+        // Total internal reflection from inside at grazing angles.
+        let (f, _, _, _) = fresnel_dielectric(-0.1, 1.5);
+        assert_eq!(f, 1.0);
+        // A conductor with k = 0 is a dielectric.
+        let c = fresnel_conductor(0.7, Color::splat(1.5), Color::ZERO);
+        let (fd, _, _, _) = fresnel_dielectric(0.7, 1.5);
+        assert!((c.x - fd).abs() < 1e-5);
+    }
+
+    #[test]
+    fn distribution_samples_pmf() {
+        let d = Distribution1D::new(&[1.0, 0.0, 3.0]).unwrap();
+        assert_eq!(d.sample(0.1).0, 0);
+        assert_eq!(d.sample(0.25).0, 2);
+        assert_eq!(d.sample(0.99).0, 2);
+        assert!((d.pmf(2) - 0.75).abs() < 1e-7);
+        assert!(Distribution1D::new(&[0.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn next_float() {
+        assert!(next_float_up(1.0) > 1.0 && next_float_down(1.0) < 1.0);
+        assert!(next_float_up(0.0) > 0.0 && next_float_down(0.0) < 0.0);
+    }
+}

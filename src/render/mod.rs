@@ -1,0 +1,169 @@
+//! The render driver: passes over 16×16 tiles, tiles in parallel with rayon, no locks in the
+//! per-ray path. Each tile accumulates into its own buffer and tiles are merged in a fixed
+//! order, and every random number is a function of (seed, pixel, sample, dimension), so the
+//! image is bit-identical for any thread count. An interrupt stops at the next tile; every
+//! pixel keeps the samples it has (the film counts samples per pixel).
+
+pub mod progress;
+
+use crate::film::Film;
+use crate::integrator::{PathIntegrator, PathStats};
+use crate::math::{is_finite3, Vec2};
+use crate::sampler::Sampler;
+use crate::scene::Scene;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+pub const TILE: u32 = 16;
+
+#[derive(Clone, Debug, Default)]
+pub struct RenderOptions {
+    pub spp: u32,
+    pub seed: u64,
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Show progress on stderr.
+    pub progress: bool,
+}
+
+pub struct RenderOutput {
+    pub film: Film,
+    pub stats: PathStats,
+    pub seconds: f64,
+    pub interrupted: bool,
+    /// Samples per pixel requested.
+    pub spp: u32,
+}
+
+/// Set by the Ctrl-C handler; a render polls it between tiles.
+pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
+
+struct TileResult {
+    idx: Vec<usize>,
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    count: Vec<u32>,
+    stats: PathStats,
+}
+
+/// Splits spp into passes: small first passes (quick feedback), then up to 32 equal ones.
+fn passes(spp: u32) -> Vec<(u32, u32)> {
+    let chunk = (spp / 32).max(1);
+    let mut v = Vec::new();
+    let mut s = 0;
+    while s < spp {
+        let n = chunk.min(spp - s);
+        v.push((s, s + n));
+        s += n;
+    }
+    v
+}
+
+pub fn render(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
+    let run = || render_inner(scene, opts);
+    match opts.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map(|pool| pool.install(run))
+            .unwrap_or_else(|_| run()),
+        None => run(),
+    }
+}
+
+fn render_inner(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .collect();
+    let integrator = PathIntegrator::new(scene);
+    let mut film = Film::new(w, h);
+    let mut stats = PathStats::default();
+    let total = w as u64 * h as u64 * opts.spp as u64;
+    let done = AtomicU64::new(0);
+    let progress = progress::Progress::new(total, opts.progress);
+    let start = Instant::now();
+    let mut interrupted = false;
+    for (s0, s1) in passes(opts.spp) {
+        let results: Vec<Option<TileResult>> = tiles
+            .par_iter()
+            .map(|&(x0, y0)| {
+                if INTERRUPT.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let r = render_tile(scene, &integrator, opts.seed, x0, y0, s0, s1);
+                let n = r.count.iter().map(|&c| c as u64).sum::<u64>() + r.stats.nonfinite;
+                let d = done.fetch_add(n, Ordering::Relaxed) + n;
+                progress.update(d);
+                Some(r)
+            })
+            .collect();
+        for r in results.into_iter().flatten() {
+            film.merge(&r.idx, &r.sum, &r.sum_sq, &r.count);
+            stats.merge(&r.stats);
+        }
+        if INTERRUPT.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+    }
+    progress.finish();
+    RenderOutput {
+        film,
+        stats,
+        seconds: start.elapsed().as_secs_f64(),
+        interrupted,
+        spp: opts.spp,
+    }
+}
+
+fn render_tile(
+    scene: &Scene,
+    integrator: &PathIntegrator,
+    seed: u64,
+    x0: u32,
+    y0: u32,
+    s0: u32,
+    s1: u32,
+) -> TileResult {
+    let cam = &scene.camera;
+    let x1 = (x0 + TILE).min(cam.width);
+    let y1 = (y0 + TILE).min(cam.height);
+    let n = ((x1 - x0) * (y1 - y0)) as usize;
+    let mut r = TileResult {
+        idx: Vec::with_capacity(n),
+        sum: vec![[0.0; 3]; n],
+        sum_sq: vec![[0.0; 3]; n],
+        count: vec![0; n],
+        stats: PathStats::default(),
+    };
+    let mut k = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let pixel = y as u64 * cam.width as u64 + x as u64;
+            r.idx.push(pixel as usize);
+            for s in s0..s1 {
+                let mut sampler = Sampler::new(seed, pixel, s as u64);
+                let (offset, fw) = scene.filter.sample(sampler.next_2d());
+                let pos = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
+                let (ray, tmax) = cam.generate_ray(pos);
+                let l = integrator.li(ray, tmax, &mut sampler, &mut r.stats) * fw;
+                r.stats.samples += 1;
+                if !is_finite3(l) {
+                    // Counted in stats.nonfinite by the integrator; never written to the image.
+                    continue;
+                }
+                for c in 0..3 {
+                    let v = l[c] as f64;
+                    r.sum[k][c] += v;
+                    r.sum_sq[k][c] += v * v;
+                }
+                r.count[k] += 1;
+            }
+            k += 1;
+        }
+    }
+    r
+}

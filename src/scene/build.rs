@@ -1,0 +1,740 @@
+//! Turns the neutral XML tree into a [`SceneDesc`]: one function per kind of plugin.
+//! Unsupported plugins are errors naming file, line, tag and type; properties that nobody
+//! read become warnings with their location.
+
+use super::error::{Result, SceneError};
+use super::meshio;
+use super::shape::{Shape, ShapeGeom};
+use super::xml::{self, Object};
+use super::{IntegratorSettings, SceneDesc};
+use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, ThinDielectric};
+use crate::camera::{Camera, FovAxis};
+use crate::film::{Film, Filter};
+use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::sphere::Sphere;
+use crate::geometry::transform::Transform;
+use crate::math::{Color, Mat4, Vec3};
+use std::collections::HashMap;
+use std::path::Path;
+use std::rc::Rc;
+
+/// Built-in scenes, addressed as `builtin:NAME`.
+pub const BUILTINS: &[(&str, &str)] =
+    &[("cornell-box", include_str!("../../scenes/cornell-box.xml"))];
+
+/// Largest film the renderer will allocate (bytes); beyond it a render is refused.
+pub const MAX_FILM_BYTES: u64 = 8 << 30;
+
+/// Loads `builtin:NAME` or a Mitsuba XML file, with `-D` parameters.
+pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc> {
+    let doc = if let Some(name) = source.strip_prefix("builtin:") {
+        let (_, text) = BUILTINS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            let names: Vec<String> = BUILTINS
+                .iter()
+                .map(|(n, _)| format!("builtin:{n}"))
+                .collect();
+            SceneError::Msg(format!(
+                "unknown built-in scene '{source}' (available: {})",
+                names.join(", ")
+            ))
+        })?;
+        xml::parse_str(text, source, Path::new("."), params)?
+    } else {
+        xml::parse_file(Path::new(source), params)?
+    };
+    build(&doc.root)
+}
+
+fn unsupported(o: &Object, supported: &str) -> SceneError {
+    SceneError::at(
+        &o.loc,
+        format!(
+            "unsupported plugin {} (supported {} types: {supported})",
+            o.describe(),
+            o.tag
+        ),
+    )
+}
+
+pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
+    let mut warnings = Vec::new();
+    let mut integrator = IntegratorSettings::default();
+    let mut sensor = None;
+    let mut shapes = Vec::new();
+    let mut bsdfs = Vec::new();
+    let mut area_radiance = Vec::new();
+    let mut environment = None;
+    let mut point_lights = Vec::new();
+    let mut integrators = 0;
+    for c in &root.children {
+        match c.tag.as_str() {
+            "integrator" => {
+                integrators += 1;
+                if integrators > 1 {
+                    return Err(SceneError::at(&c.loc, "more than one <integrator>"));
+                }
+                integrator = build_integrator(c)?;
+            }
+            "sensor" => {
+                if sensor.is_some() {
+                    warnings.push(format!(
+                        "{}: warning: only the first <sensor> is rendered",
+                        c.loc
+                    ));
+                    continue;
+                }
+                sensor = Some(build_sensor(c)?);
+            }
+            "shape" => {
+                let (shape, bsdf, emitter, w) = build_shape(c, shapes.len())?;
+                warnings.extend(w);
+                let mut shape = shape;
+                shape.bsdf = bsdfs.len() as u32;
+                bsdfs.push(bsdf);
+                shapes.push(shape);
+                area_radiance.push(emitter);
+            }
+            "emitter" => match c.ty.as_str() {
+                "constant" => {
+                    if environment.is_some() {
+                        return Err(SceneError::at(&c.loc, "more than one environment emitter"));
+                    }
+                    environment = Some(non_negative(
+                        c,
+                        "radiance",
+                        c.color("radiance", Color::ONE)?,
+                    )?);
+                }
+                "point" => {
+                    let intensity =
+                        non_negative(c, "intensity", c.color("intensity", Color::ONE)?)?;
+                    let m = c.transform("to_world")?;
+                    let pos = match c.point_opt("position")? {
+                        Some(p) => p,
+                        None => m.transform_point3(Vec3::ZERO),
+                    };
+                    point_lights.push((pos, intensity));
+                }
+                "area" => {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        "an area emitter must be nested inside a <shape>",
+                    ))
+                }
+                _ => return Err(unsupported(c, "area (inside a shape), constant, point")),
+            },
+            // Declared for reference by id; built where they are used.
+            "bsdf" | "texture" => {
+                if c.id.is_none() {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        format!("a top-level <{}> needs an id to be used", c.tag),
+                    ));
+                }
+            }
+            other => {
+                return Err(SceneError::at(
+                    &c.loc,
+                    format!(
+                        "unsupported element <{other} type=\"{}\"> at scene level",
+                        c.ty
+                    ),
+                ))
+            }
+        }
+    }
+    let (camera, filter, spp, seed) = sensor.ok_or_else(|| {
+        SceneError::at(
+            &root.loc,
+            "the scene has no <sensor>: nothing to render from",
+        )
+    })?;
+    if shapes.is_empty() && environment.is_none() && point_lights.is_empty() {
+        warnings.push(format!("{}: warning: the scene is empty", root.loc));
+    }
+    let mut unused = Vec::new();
+    let mut seen = Vec::new();
+    root.unused(&mut unused, &mut seen);
+    warnings.extend(unused);
+    Ok(SceneDesc {
+        camera,
+        filter,
+        spp,
+        seed,
+        integrator,
+        shapes,
+        bsdfs,
+        area_radiance,
+        environment,
+        point_lights,
+        warnings,
+    })
+}
+
+fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {
+    if c.min_element() < 0.0 {
+        return Err(SceneError::at(
+            &o.loc_of(name),
+            format!("'{name}' of {} must not be negative", o.describe()),
+        ));
+    }
+    Ok(c)
+}
+
+fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
+    if o.ty != "path" {
+        return Err(unsupported(o, "path"));
+    }
+    let md = o.int("max_depth", -1)?;
+    let max_depth = match md {
+        -1 => None,
+        d if d >= 0 && d <= u32::MAX as i64 => Some(d as u32),
+        d => {
+            return Err(SceneError::at(
+                &o.loc_of("max_depth"),
+                format!("max_depth must be -1 (unbounded) or ≥ 0, found {d}"),
+            ))
+        }
+    };
+    let rr = o.int("rr_depth", 5)?;
+    if rr < 0 || rr > u32::MAX as i64 {
+        return Err(SceneError::at(
+            &o.loc_of("rr_depth"),
+            format!("rr_depth must be ≥ 0, found {rr}"),
+        ));
+    }
+    Ok(IntegratorSettings {
+        max_depth,
+        rr_depth: rr as u32,
+        hide_emitters: o.bool("hide_emitters", false)?,
+    })
+}
+
+type SensorParts = (Camera, Filter, u32, u64);
+
+fn build_sensor(o: &Object) -> Result<SensorParts> {
+    if o.ty != "perspective" {
+        return Err(unsupported(o, "perspective"));
+    }
+    let mut width = 768i64;
+    let mut height = 576i64;
+    let mut filter = Filter::gaussian(0.5);
+    let mut spp = 4i64;
+    let mut seed = 0i64;
+    for c in &o.children {
+        match c.tag.as_str() {
+            "film" => {
+                if c.ty != "hdrfilm" {
+                    return Err(unsupported(c, "hdrfilm"));
+                }
+                width = c.int("width", 768)?;
+                height = c.int("height", 576)?;
+                for ignored in [
+                    "pixel_format",
+                    "component_format",
+                    "file_format",
+                    "rfilter",
+                    "sample_border",
+                ] {
+                    c.touch(ignored);
+                }
+                if width < 1 || height < 1 {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        format!("film size {width}×{height}: width and height must be at least 1"),
+                    ));
+                }
+                let bytes = Film::bytes_for(width as u64, height as u64);
+                if width > 1 << 20 || height > 1 << 20 || bytes > MAX_FILM_BYTES {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        format!(
+                            "film size {width}×{height} would need about {:.1} GiB of memory (limit {} GiB); refusing",
+                            bytes as f64 / (1u64 << 30) as f64,
+                            MAX_FILM_BYTES >> 30
+                        ),
+                    ));
+                }
+                for f in &c.children {
+                    if f.tag != "rfilter" {
+                        return Err(SceneError::at(
+                            &f.loc,
+                            format!("unexpected {} inside <film>", f.describe()),
+                        ));
+                    }
+                    filter = match f.ty.as_str() {
+                        "box" => Filter::Box,
+                        "tent" => {
+                            let r = f.float("radius", 1.0)?;
+                            if r <= 0.0 {
+                                return Err(SceneError::at(&f.loc, "tent radius must be positive"));
+                            }
+                            Filter::Tent { radius: r }
+                        }
+                        "gaussian" => {
+                            let s = f.float("stddev", 0.5)?;
+                            if s <= 0.0 {
+                                return Err(SceneError::at(
+                                    &f.loc,
+                                    "gaussian stddev must be positive",
+                                ));
+                            }
+                            Filter::gaussian(s)
+                        }
+                        _ => return Err(unsupported(f, "box, tent, gaussian")),
+                    };
+                }
+            }
+            "sampler" => {
+                if c.ty != "independent" {
+                    return Err(unsupported(c, "independent"));
+                }
+                spp = c.int("sample_count", 4)?;
+                seed = c.int("seed", 0)?;
+            }
+            _ => {
+                return Err(SceneError::at(
+                    &c.loc,
+                    format!("unexpected {} inside a sensor", c.describe()),
+                ))
+            }
+        }
+    }
+    if spp < 1 || spp > u32::MAX as i64 {
+        return Err(SceneError::at(
+            &o.loc,
+            format!("sample_count must be between 1 and 2^32 − 1, found {spp}"),
+        ));
+    }
+    let fov = match (o.float_opt("fov")?, o.string_opt("focal_length")?) {
+        (Some(f), _) => f,
+        (None, fl) => {
+            // Mitsuba: a focal length on 35 mm film, measured along the diagonal.
+            let (s, loc) = fl.unwrap_or(("50mm".into(), o.loc.clone()));
+            let mm: f32 = s.trim_end_matches("mm").parse().map_err(|_| {
+                SceneError::at(&loc, format!("focal_length \"{s}\" is not like \"50mm\""))
+            })?;
+            if mm <= 0.0 {
+                return Err(SceneError::at(&loc, "focal_length must be positive"));
+            }
+            let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
+            return finish_camera(
+                o,
+                2.0 * (diag / (2.0 * mm)).atan().to_degrees(),
+                Some(FovAxis::Diagonal),
+                width,
+                height,
+                filter,
+                spp,
+                seed,
+            );
+        }
+    };
+    finish_camera(o, fov, None, width, height, filter, spp, seed)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish_camera(
+    o: &Object,
+    fov: f32,
+    axis_override: Option<FovAxis>,
+    width: i64,
+    height: i64,
+    filter: Filter,
+    spp: i64,
+    seed: i64,
+) -> Result<SensorParts> {
+    if !(fov > 0.0 && fov < 180.0) {
+        return Err(SceneError::at(
+            &o.loc_of("fov"),
+            format!("fov must be in (0, 180) degrees, found {fov}"),
+        ));
+    }
+    let axis = match o.string_opt("fov_axis")? {
+        None => FovAxis::X,
+        Some((s, loc)) => match s.as_str() {
+            "x" => FovAxis::X,
+            "y" => FovAxis::Y,
+            "smaller" => FovAxis::Smaller,
+            "larger" => FovAxis::Larger,
+            "diagonal" => FovAxis::Diagonal,
+            _ => {
+                return Err(SceneError::at(
+                    &loc,
+                    format!("fov_axis \"{s}\" is not one of x, y, smaller, larger, diagonal"),
+                ))
+            }
+        },
+    };
+    let axis = axis_override.unwrap_or(axis);
+    let near = o.float("near_clip", 1e-2)?;
+    let far = o.float("far_clip", 1e4)?;
+    if !(near > 0.0 && far > near) {
+        return Err(SceneError::at(
+            &o.loc,
+            format!("need 0 < near_clip < far_clip, found {near} and {far}"),
+        ));
+    }
+    let to_world = o.transform("to_world")?;
+    if !to_world.is_finite() || Transform::new(to_world).inv.is_nan() {
+        return Err(SceneError::at(
+            &o.loc_of("to_world"),
+            "the sensor's to_world is singular",
+        ));
+    }
+    let camera = Camera::new(to_world, fov, axis, near, far, width as u32, height as u32);
+    Ok((camera, filter, spp as u32, seed as u64))
+}
+
+type ShapeParts = (Shape, Bsdf, Option<Color>, Vec<String>);
+
+fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
+    let m = o.transform("to_world")?;
+    let xf = Transform::new(m);
+    if !m.is_finite() || !xf.inv.is_finite() {
+        return Err(SceneError::at(
+            &o.loc_of("to_world"),
+            format!("{}: to_world is singular", o.describe()),
+        ));
+    }
+    let flip_normals = o.bool("flip_normals", false)?;
+    let mut warnings = Vec::new();
+    let geom = match o.ty.as_str() {
+        "sphere" => {
+            let c = o.point_opt("center")?.unwrap_or(Vec3::ZERO);
+            let r = o.float("radius", 1.0)?;
+            if r <= 0.0 {
+                return Err(SceneError::at(
+                    &o.loc_of("radius"),
+                    "sphere radius must be positive",
+                ));
+            }
+            let sx = m.x_axis.truncate().length();
+            let sy = m.y_axis.truncate().length();
+            let sz = m.z_axis.truncate().length();
+            if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
+                return Err(SceneError::at(
+                    &o.loc_of("to_world"),
+                    "a sphere's to_world must scale uniformly (no ellipsoids)",
+                ));
+            }
+            ShapeGeom::Sphere(Sphere {
+                center: m.transform_point3(c),
+                radius: r * sx,
+            })
+        }
+        "rectangle" | "cube" | "disk" => {
+            let mut mesh = match o.ty.as_str() {
+                "rectangle" => rectangle(),
+                "cube" => cube(),
+                _ => disk(256),
+            };
+            // Mitsuba transforms these shapes' normals with to_world; a mirroring transform
+            // must not turn them inside out, so the winding follows the transformed normal.
+            if xf.swaps_handedness() {
+                for t in mesh.indices.iter_mut() {
+                    t.swap(1, 2);
+                }
+            }
+            transform_mesh(&mut mesh, &xf, true);
+            ShapeGeom::Mesh(mesh)
+        }
+        "obj" | "ply" => {
+            let (fname, loc) = o.string_opt("filename")?.ok_or_else(|| {
+                SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe()))
+            })?;
+            let path = o.dir.join(&fname);
+            let mut mesh = if o.ty == "obj" {
+                meshio::load_obj(&path)
+            } else {
+                meshio::load_ply(&path)
+            }
+            .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
+            let face_normals = o.bool("face_normals", false)?;
+            let dropped = meshio::validate(&mut mesh)
+                .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
+            if dropped > 0 {
+                warnings.push(format!(
+                    "{loc}: warning: mesh '{}': dropped {dropped} degenerate (zero-area) triangles",
+                    path.display()
+                ));
+            }
+            if mesh.indices.is_empty() {
+                return Err(SceneError::at(
+                    &loc,
+                    format!(
+                        "mesh '{}' has no (non-degenerate) triangles",
+                        path.display()
+                    ),
+                ));
+            }
+            if face_normals {
+                mesh.normals.clear();
+            } else if mesh.normals.is_empty() {
+                mesh.compute_vertex_normals();
+            }
+            transform_mesh(&mut mesh, &xf, face_normals);
+            ShapeGeom::Mesh(mesh)
+        }
+        _ => return Err(unsupported(o, "obj, ply, sphere, rectangle, cube, disk")),
+    };
+    if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere") {
+        o.touch("face_normals");
+    }
+    let mut bsdf = None;
+    let mut emitter = None;
+    for c in &o.children {
+        match c.tag.as_str() {
+            "bsdf" => {
+                if bsdf.is_some() {
+                    return Err(SceneError::at(&c.loc, "a shape can have only one bsdf"));
+                }
+                bsdf = Some(build_bsdf(c)?);
+            }
+            "emitter" => {
+                if c.ty != "area" {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        format!("{} cannot be attached to a shape (only area)", c.describe()),
+                    ));
+                }
+                if emitter.is_some() {
+                    return Err(SceneError::at(&c.loc, "a shape can have only one emitter"));
+                }
+                emitter = Some(non_negative(
+                    c,
+                    "radiance",
+                    c.color("radiance", Color::ONE)?,
+                )?);
+            }
+            _ => {
+                return Err(SceneError::at(
+                    &c.loc,
+                    format!("unexpected {} inside a shape", c.describe()),
+                ))
+            }
+        }
+    }
+    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse {
+        reflectance: Color::splat(0.5),
+    })));
+    let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
+    Ok((
+        Shape {
+            geom,
+            bsdf: 0,
+            light: None,
+            flip_normals,
+            name,
+        },
+        bsdf,
+        emitter,
+        warnings,
+    ))
+}
+
+fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {
+    for p in mesh.positions.iter_mut() {
+        *p = xf.point(*p);
+    }
+    if face_normals {
+        mesh.normals.clear();
+    }
+    for n in mesh.normals.iter_mut() {
+        *n = xf.normal(*n).normalize_or_zero();
+    }
+}
+
+fn rectangle() -> TriangleMesh {
+    TriangleMesh {
+        positions: vec![
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ],
+        normals: vec![],
+        indices: vec![[0, 1, 2], [0, 2, 3]],
+    }
+}
+
+fn cube() -> TriangleMesh {
+    let mut m = TriangleMesh::default();
+    // Each face: an outward axis n and two tangents (u, v) with u × v = n.
+    let faces = [
+        (Vec3::X, Vec3::Y, Vec3::Z),
+        (-Vec3::X, Vec3::Z, Vec3::Y),
+        (Vec3::Y, Vec3::Z, Vec3::X),
+        (-Vec3::Y, Vec3::X, Vec3::Z),
+        (Vec3::Z, Vec3::X, Vec3::Y),
+        (-Vec3::Z, Vec3::Y, Vec3::X),
+    ];
+    for (n, u, v) in faces {
+        let b = m.positions.len() as u32;
+        for (su, sv) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            m.positions.push(n + u * su + v * sv);
+        }
+        m.indices.push([b, b + 1, b + 2]);
+        m.indices.push([b, b + 2, b + 3]);
+    }
+    m
+}
+
+/// The unit disk in z = 0 facing +z, as a fan of `n` triangles.
+fn disk(n: u32) -> TriangleMesh {
+    let mut m = TriangleMesh {
+        positions: vec![Vec3::ZERO],
+        normals: vec![],
+        indices: vec![],
+    };
+    for i in 0..n {
+        let a = 2.0 * std::f32::consts::PI * i as f32 / n as f32;
+        m.positions.push(Vec3::new(a.cos(), a.sin(), 0.0));
+        m.indices.push([0, 1 + i, 1 + (i + 1) % n]);
+    }
+    m
+}
+
+fn color_or(o: &Object, name: &str, d: f32) -> Result<Color> {
+    non_negative(o, name, o.color(name, Color::splat(d))?)
+}
+
+fn ior(o: &Object, name: &str, default: f32) -> Result<f32> {
+    let loc = o.loc_of(name);
+    match o.string_opt(name) {
+        Ok(Some((s, loc))) => named_ior(&s).ok_or_else(|| {
+            SceneError::at(
+                &loc,
+                format!("unknown index of refraction name \"{s}\" for '{name}'"),
+            )
+        }),
+        Ok(None) => Ok(default),
+        // Not a string: a number.
+        Err(_) => {
+            let v = o.float(name, default)?;
+            if v <= 0.0 {
+                return Err(SceneError::at(&loc, format!("'{name}' must be positive")));
+            }
+            Ok(v)
+        }
+    }
+}
+
+fn build_bxdf(o: &Object) -> Result<Bxdf> {
+    for c in &o.children {
+        if c.tag == "texture" {
+            return Err(SceneError::at(
+                &c.loc,
+                format!(
+                    "textures are not supported yet ({}); use an rgb value",
+                    c.describe()
+                ),
+            ));
+        }
+    }
+    Ok(match o.ty.as_str() {
+        "diffuse" => Bxdf::Diffuse(Diffuse {
+            reflectance: color_or(o, "reflectance", 0.5)?,
+        }),
+        "conductor" => {
+            let specular_reflectance = color_or(o, "specular_reflectance", 1.0)?;
+            let material = o.string_opt("material")?;
+            let eta_k = match (&material, o.has("eta") || o.has("k")) {
+                (Some((m, loc)), _) if m != "none" => {
+                    return Err(SceneError::at(
+                        loc,
+                        format!("conductor material \"{m}\": named metals are not supported yet; give eta and k as rgb, or material=\"none\""),
+                    ))
+                }
+                (_, true) => Some((o.color("eta", Color::ONE)?, o.color("k", Color::ZERO)?)),
+                _ => None,
+            };
+            Bxdf::Conductor(Conductor {
+                specular_reflectance,
+                eta_k,
+            })
+        }
+        "dielectric" | "thindielectric" => {
+            let int = ior(o, "int_ior", 1.5046)?;
+            let ext = ior(o, "ext_ior", 1.000277)?;
+            let specular_reflectance = color_or(o, "specular_reflectance", 1.0)?;
+            let specular_transmittance = color_or(o, "specular_transmittance", 1.0)?;
+            if o.ty == "dielectric" {
+                Bxdf::Dielectric(Dielectric {
+                    eta: int / ext,
+                    specular_reflectance,
+                    specular_transmittance,
+                })
+            } else {
+                Bxdf::ThinDielectric(ThinDielectric {
+                    eta: int / ext,
+                    specular_reflectance,
+                    specular_transmittance,
+                })
+            }
+        }
+        _ => {
+            return Err(unsupported(
+                o,
+                "diffuse, conductor, dielectric, thindielectric, twosided",
+            ))
+        }
+    })
+}
+
+fn build_bsdf(o: &Object) -> Result<Bsdf> {
+    if o.ty != "twosided" {
+        if !o.children.is_empty() && o.children.iter().any(|c| c.tag == "bsdf") {
+            return Err(SceneError::at(
+                &o.loc,
+                format!("{} cannot contain a nested bsdf", o.describe()),
+            ));
+        }
+        return Ok(Bsdf::Single(build_bxdf(o)?));
+    }
+    let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
+    let make = |c: &Object| -> Result<Bxdf> {
+        if c.ty == "twosided" {
+            return Err(SceneError::at(
+                &c.loc,
+                "a twosided bsdf cannot contain another twosided",
+            ));
+        }
+        let b = build_bxdf(c)?;
+        if matches!(b, Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_)) {
+            return Err(SceneError::at(
+                &c.loc,
+                "twosided cannot wrap a dielectric (it is two-sided already)",
+            ));
+        }
+        Ok(b)
+    };
+    match nested.as_slice() {
+        [one] => {
+            let b = make(one)?;
+            Ok(Bsdf::TwoSided {
+                front: b.clone(),
+                back: b,
+            })
+        }
+        [front, back] => Ok(Bsdf::TwoSided {
+            front: make(front)?,
+            back: make(back)?,
+        }),
+        _ => Err(SceneError::at(
+            &o.loc,
+            "twosided needs one or two nested bsdfs",
+        )),
+    }
+}
+
+/// Scene-independent check used by the CLI for `--spp` and friends.
+pub fn check_spp(spp: u64) -> std::result::Result<u32, String> {
+    if spp == 0 {
+        return Err("--spp must be at least 1".into());
+    }
+    u32::try_from(spp).map_err(|_| format!("--spp {spp} is too large (at most {})", u32::MAX))
+}
+
+#[allow(dead_code)]
+fn _assert_mat4(_: Mat4) {}

@@ -1,0 +1,331 @@
+//! Mesh files: Wavefront OBJ (through tobj) and PLY (ASCII and binary, read here).
+//! Both return positions, optional normals and triangles in object space; validation
+//! (NaN vertices, bad indices, degenerate triangles) happens in [`validate`].
+
+use crate::geometry::mesh::TriangleMesh;
+use crate::math::Vec3;
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+
+pub fn load_obj(path: &Path) -> Result<TriangleMesh, String> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let (models, _materials) =
+        tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ: {e}"))?;
+    let mut mesh = TriangleMesh::default();
+    let mut all_have_normals = true;
+    for m in &models {
+        let base = mesh.positions.len() as u32;
+        let mm = &m.mesh;
+        for p in mm.positions.chunks_exact(3) {
+            mesh.positions.push(Vec3::new(p[0], p[1], p[2]));
+        }
+        if mm.normals.len() == mm.positions.len() {
+            for n in mm.normals.chunks_exact(3) {
+                mesh.normals.push(Vec3::new(n[0], n[1], n[2]));
+            }
+        } else {
+            all_have_normals = false;
+        }
+        for t in mm.indices.chunks_exact(3) {
+            mesh.indices.push([base + t[0], base + t[1], base + t[2]]);
+        }
+    }
+    if !all_have_normals {
+        mesh.normals.clear();
+    }
+    Ok(mesh)
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(s: &str) -> Option<Scalar> {
+        Some(match s {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+}
+
+struct PlyProp {
+    name: String,
+    ty: Scalar,
+    /// Some(count type) for list properties.
+    list: Option<Scalar>,
+}
+
+struct PlyElement {
+    name: String,
+    count: usize,
+    props: Vec<PlyProp>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Format {
+    Ascii,
+    Le,
+    Be,
+}
+
+fn read_scalar<R: Read>(r: &mut R, ty: Scalar, fmt: Format) -> Result<f64, String> {
+    let mut buf = [0u8; 8];
+    let n = ty.size();
+    r.read_exact(&mut buf[..n])
+        .map_err(|_| "PLY file ends before its data does".to_string())?;
+    let b = &mut buf[..n];
+    if fmt == Format::Be {
+        b.reverse();
+    }
+    Ok(match ty {
+        Scalar::I8 => b[0] as i8 as f64,
+        Scalar::U8 => b[0] as f64,
+        Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+        Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+        Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        Scalar::F64 => f64::from_le_bytes(buf),
+    })
+}
+
+pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
+    let f = std::fs::File::open(path).map_err(|e| format!("cannot open PLY file: {e}"))?;
+    let mut r = BufReader::new(f);
+    let mut line = String::new();
+    let mut header_line = 0;
+    let next_line = |r: &mut BufReader<std::fs::File>,
+                     line: &mut String,
+                     header_line: &mut usize|
+     -> Result<(), String> {
+        line.clear();
+        *header_line += 1;
+        let n = r
+            .read_line(line)
+            .map_err(|e| format!("cannot read PLY header: {e}"))?;
+        if n == 0 {
+            return Err("PLY header has no end_header".into());
+        }
+        Ok(())
+    };
+    next_line(&mut r, &mut line, &mut header_line)?;
+    if line.trim() != "ply" {
+        return Err("not a PLY file (first line is not 'ply')".into());
+    }
+    let mut fmt = None;
+    let mut elements: Vec<PlyElement> = Vec::new();
+    loop {
+        next_line(&mut r, &mut line, &mut header_line)?;
+        let toks: Vec<&str> = line.split_whitespace().collect();
+        match toks.as_slice() {
+            ["format", f, _] => {
+                fmt = Some(match *f {
+                    "ascii" => Format::Ascii,
+                    "binary_little_endian" => Format::Le,
+                    "binary_big_endian" => Format::Be,
+                    other => return Err(format!("PLY format '{other}' is unknown")),
+                })
+            }
+            ["comment", ..] | ["obj_info", ..] | [] => {}
+            ["element", name, count] => elements.push(PlyElement {
+                name: name.to_string(),
+                count: count
+                    .parse()
+                    .map_err(|_| format!("PLY element count '{count}' is not a number"))?,
+                props: Vec::new(),
+            }),
+            ["property", "list", ct, ty, name] => {
+                let el = elements
+                    .last_mut()
+                    .ok_or("PLY property before any element")?;
+                let (ct, ty) = (Scalar::parse(ct), Scalar::parse(ty));
+                match (ct, ty) {
+                    (Some(ct), Some(ty)) => el.props.push(PlyProp {
+                        name: name.to_string(),
+                        ty,
+                        list: Some(ct),
+                    }),
+                    _ => {
+                        return Err(format!(
+                            "PLY header line {header_line}: unknown property type"
+                        ))
+                    }
+                }
+            }
+            ["property", ty, name] => {
+                let el = elements
+                    .last_mut()
+                    .ok_or("PLY property before any element")?;
+                let ty = Scalar::parse(ty).ok_or(format!(
+                    "PLY header line {header_line}: unknown type '{ty}'"
+                ))?;
+                el.props.push(PlyProp {
+                    name: name.to_string(),
+                    ty,
+                    list: None,
+                });
+            }
+            ["end_header"] => break,
+            _ => {
+                return Err(format!(
+                    "PLY header line {header_line} is not understood: '{}'",
+                    line.trim()
+                ))
+            }
+        }
+    }
+    let fmt = fmt.ok_or("PLY header has no format line")?;
+    let mut mesh = TriangleMesh::default();
+    let mut rest = Vec::new();
+    let mut text_tokens: std::vec::IntoIter<String> = Vec::new().into_iter();
+    if fmt == Format::Ascii {
+        let mut s = String::new();
+        r.read_to_string(&mut s)
+            .map_err(|e| format!("cannot read PLY data: {e}"))?;
+        text_tokens = s
+            .split_whitespace()
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+            .into_iter();
+    } else {
+        r.read_to_end(&mut rest)
+            .map_err(|e| format!("cannot read PLY data: {e}"))?;
+    }
+    let mut cursor = std::io::Cursor::new(rest);
+    let mut read = |ty: Scalar| -> Result<f64, String> {
+        if fmt == Format::Ascii {
+            let t = text_tokens
+                .next()
+                .ok_or("PLY file ends before its data does")?;
+            t.parse::<f64>()
+                .map_err(|_| format!("PLY value '{t}' is not a number"))
+        } else {
+            read_scalar(&mut cursor, ty, fmt)
+        }
+    };
+    let mut has_normals = false;
+    for el in &elements {
+        let idx = |n: &str| el.props.iter().position(|p| p.name == n);
+        let (ix, iy, iz) = (idx("x"), idx("y"), idx("z"));
+        let (inx, iny, inz) = (idx("nx"), idx("ny"), idx("nz"));
+        let iface = idx("vertex_indices").or(idx("vertex_index"));
+        if el.name == "vertex" && (ix.is_none() || iy.is_none() || iz.is_none()) {
+            return Err("PLY vertex element lacks x, y or z".into());
+        }
+        has_normals |= el.name == "vertex" && inx.is_some() && iny.is_some() && inz.is_some();
+        let mut vals = vec![0f64; el.props.len()];
+        let mut list = Vec::new();
+        for _ in 0..el.count {
+            for (k, p) in el.props.iter().enumerate() {
+                match p.list {
+                    None => vals[k] = read(p.ty)?,
+                    Some(ct) => {
+                        let n = read(ct)?;
+                        if !(0.0..=1e6).contains(&n) {
+                            return Err(format!("PLY list length {n} is invalid"));
+                        }
+                        let items: Vec<f64> = (0..n as usize)
+                            .map(|_| read(p.ty))
+                            .collect::<Result<_, _>>()?;
+                        if Some(k) == iface {
+                            list = items;
+                        }
+                    }
+                }
+            }
+            if el.name == "vertex" {
+                mesh.positions.push(Vec3::new(
+                    vals[ix.unwrap()] as f32,
+                    vals[iy.unwrap()] as f32,
+                    vals[iz.unwrap()] as f32,
+                ));
+                if let (Some(a), Some(b), Some(c)) = (inx, iny, inz) {
+                    mesh.normals
+                        .push(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32));
+                }
+            } else if el.name == "face" {
+                if list.len() < 3 {
+                    return Err(format!("PLY face with {} vertices", list.len()));
+                }
+                for i in 1..list.len() - 1 {
+                    mesh.indices
+                        .push([list[0] as u32, list[i] as u32, list[i + 1] as u32]);
+                }
+            }
+        }
+    }
+    if !has_normals {
+        mesh.normals.clear();
+    }
+    Ok(mesh)
+}
+
+/// Checks a loaded mesh: finite vertices and in-range indices are required; triangles of
+/// zero area are dropped and counted. Returns the number dropped.
+pub fn validate(mesh: &mut TriangleMesh) -> Result<usize, String> {
+    if let Some((i, p)) = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !p.is_finite())
+    {
+        return Err(format!("vertex {i} has a non-finite position {p}"));
+    }
+    if !mesh.normals.is_empty() && mesh.normals.len() != mesh.positions.len() {
+        return Err("normal count differs from vertex count".into());
+    }
+    let nv = mesh.positions.len() as u32;
+    if let Some((i, t)) = mesh
+        .indices
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&v| v >= nv))
+    {
+        return Err(format!(
+            "triangle {i} refers to vertex {:?}, but there are only {nv} vertices",
+            t
+        ));
+    }
+    let before = mesh.indices.len();
+    let positions = &mesh.positions;
+    mesh.indices.retain(|t| {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        n.length_squared() > 0.0 && n.is_finite()
+    });
+    for n in mesh.normals.iter_mut() {
+        if !n.is_finite() || n.length_squared() == 0.0 {
+            *n = Vec3::ZERO;
+        }
+    }
+    Ok(before - mesh.indices.len())
+}

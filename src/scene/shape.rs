@@ -1,0 +1,70 @@
+//! Render-time shapes: a triangle mesh or an analytic sphere, with its material and emitter.
+
+use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::sphere::Sphere;
+use crate::geometry::SurfaceInteraction;
+use crate::math::{Frame, Vec2, Vec3};
+
+#[derive(Clone, Debug)]
+pub enum ShapeGeom {
+    Mesh(TriangleMesh),
+    Sphere(Sphere),
+}
+
+#[derive(Clone, Debug)]
+pub struct Shape {
+    pub geom: ShapeGeom,
+    /// Index into the scene's BSDFs.
+    pub bsdf: u32,
+    /// Index into the scene's lights when the shape carries an area emitter.
+    pub light: Option<u32>,
+    /// Mitsuba's flip_normals: inverts the side that is "front" (for BSDFs and emitters).
+    pub flip_normals: bool,
+    /// Name for messages (the XML id, or "shape #i").
+    pub name: String,
+}
+
+impl Shape {
+    pub fn area(&self) -> f32 {
+        match &self.geom {
+            ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.triangle_area(i)).sum(),
+            ShapeGeom::Sphere(s) => s.area(),
+        }
+    }
+
+    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres).
+    pub fn interaction(
+        &self,
+        shape_index: u32,
+        sub: u32,
+        uv: Vec2,
+        p_ray: Vec3,
+        t: f32,
+    ) -> SurfaceInteraction {
+        match &self.geom {
+            ShapeGeom::Mesh(m) => {
+                let (p, p_error, ng, frame) = m.surface(sub as usize, uv, self.flip_normals);
+                SurfaceInteraction {
+                    p,
+                    p_error,
+                    ng,
+                    frame,
+                    t,
+                    shape: shape_index,
+                }
+            }
+            ShapeGeom::Sphere(s) => {
+                let (p, p_error, n) = s.surface(p_ray);
+                let n = if self.flip_normals { -n } else { n };
+                SurfaceInteraction {
+                    p,
+                    p_error,
+                    ng: n,
+                    frame: Frame::from_normal(n),
+                    t,
+                    shape: shape_index,
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,745 @@
+//! Mitsuba 3 XML, parsed into a neutral tree of objects and properties (as Mitsuba does),
+//! with `<default>` parameters, `$name` substitution, `<include>`, `id` and `<ref>` resolved
+//! here. Nothing about plugins is known at this stage; `build.rs` turns the tree into a scene
+//! and every property that nobody read is reported with its location.
+
+use super::error::{Loc, Result, SceneError};
+use crate::math::{Mat4, Vec3};
+use std::cell::Cell;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::sync::Arc;
+
+#[derive(Clone, Debug)]
+pub enum Value {
+    Int(i64),
+    Float(f64),
+    Bool(bool),
+    Str(String),
+    Rgb(Vec3),
+    Point(Vec3),
+    Vector(Vec3),
+    Transform(Mat4),
+}
+
+impl Value {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Value::Int(_) => "integer",
+            Value::Float(_) => "float",
+            Value::Bool(_) => "boolean",
+            Value::Str(_) => "string",
+            Value::Rgb(_) => "rgb",
+            Value::Point(_) => "point",
+            Value::Vector(_) => "vector",
+            Value::Transform(_) => "transform",
+        }
+    }
+}
+
+#[derive(Debug)]
+pub struct Prop {
+    pub name: String,
+    pub value: Value,
+    pub loc: Loc,
+    pub used: Cell<bool>,
+}
+
+/// A plugin instance: `<shape type="obj" id="..">` with its properties and nested objects.
+#[derive(Debug)]
+pub struct Object {
+    pub tag: String,
+    pub ty: String,
+    pub id: Option<String>,
+    /// The `name` attribute of a nested object (e.g. twosided's `bsdf`), if any.
+    pub name: Option<String>,
+    pub loc: Loc,
+    pub props: Vec<Prop>,
+    pub children: Vec<Rc<Object>>,
+    /// Directory of the file it came from, for relative mesh paths.
+    pub dir: PathBuf,
+}
+
+impl Object {
+    pub fn describe(&self) -> String {
+        format!("<{} type=\"{}\">", self.tag, self.ty)
+    }
+
+    fn find(&self, name: &str) -> Option<&Prop> {
+        self.props.iter().rev().find(|p| p.name == name)
+    }
+
+    pub fn has(&self, name: &str) -> bool {
+        self.find(name).is_some()
+    }
+
+    /// Marks a property as read without interpreting it (formats we accept and ignore).
+    pub fn touch(&self, name: &str) {
+        if let Some(p) = self.find(name) {
+            p.used.set(true);
+        }
+    }
+
+    fn get(&self, name: &str) -> Option<&Prop> {
+        let p = self.find(name)?;
+        p.used.set(true);
+        Some(p)
+    }
+
+    fn wrong(&self, p: &Prop, want: &str) -> SceneError {
+        SceneError::at(
+            &p.loc,
+            format!(
+                "property '{}' of {} must be {want}, found {}",
+                p.name,
+                self.describe(),
+                p.value.kind()
+            ),
+        )
+    }
+
+    pub fn float(&self, name: &str, default: f32) -> Result<f32> {
+        Ok(self.float_opt(name)?.unwrap_or(default))
+    }
+
+    pub fn float_opt(&self, name: &str) -> Result<Option<f32>> {
+        match self.get(name) {
+            None => Ok(None),
+            Some(p) => match p.value {
+                Value::Float(v) => Ok(Some(v as f32)),
+                Value::Int(v) => Ok(Some(v as f32)),
+                _ => Err(self.wrong(p, "a float")),
+            },
+        }
+    }
+
+    pub fn int(&self, name: &str, default: i64) -> Result<i64> {
+        match self.get(name) {
+            None => Ok(default),
+            Some(p) => match p.value {
+                Value::Int(v) => Ok(v),
+                _ => Err(self.wrong(p, "an integer")),
+            },
+        }
+    }
+
+    pub fn bool(&self, name: &str, default: bool) -> Result<bool> {
+        match self.get(name) {
+            None => Ok(default),
+            Some(p) => match p.value {
+                Value::Bool(v) => Ok(v),
+                _ => Err(self.wrong(p, "a boolean")),
+            },
+        }
+    }
+
+    pub fn string_opt(&self, name: &str) -> Result<Option<(String, Loc)>> {
+        match self.get(name) {
+            None => Ok(None),
+            Some(p) => match &p.value {
+                Value::Str(v) => Ok(Some((v.clone(), p.loc.clone()))),
+                _ => Err(self.wrong(p, "a string")),
+            },
+        }
+    }
+
+    /// An rgb colour, or a float meaning grey.
+    pub fn color_opt(&self, name: &str) -> Result<Option<Vec3>> {
+        match self.get(name) {
+            None => Ok(None),
+            Some(p) => match p.value {
+                Value::Rgb(v) => Ok(Some(v)),
+                Value::Float(v) => Ok(Some(Vec3::splat(v as f32))),
+                Value::Int(v) => Ok(Some(Vec3::splat(v as f32))),
+                _ => Err(self.wrong(p, "an rgb colour or a float")),
+            },
+        }
+    }
+
+    pub fn color(&self, name: &str, default: Vec3) -> Result<Vec3> {
+        Ok(self.color_opt(name)?.unwrap_or(default))
+    }
+
+    pub fn point_opt(&self, name: &str) -> Result<Option<Vec3>> {
+        match self.get(name) {
+            None => Ok(None),
+            Some(p) => match p.value {
+                Value::Point(v) | Value::Vector(v) => Ok(Some(v)),
+                _ => Err(self.wrong(p, "a point")),
+            },
+        }
+    }
+
+    pub fn transform(&self, name: &str) -> Result<Mat4> {
+        match self.get(name) {
+            None => Ok(Mat4::IDENTITY),
+            Some(p) => match p.value {
+                Value::Transform(m) => Ok(m),
+                _ => Err(self.wrong(p, "a transform")),
+            },
+        }
+    }
+
+    pub fn loc_of(&self, name: &str) -> Loc {
+        self.find(name)
+            .map(|p| p.loc.clone())
+            .unwrap_or_else(|| self.loc.clone())
+    }
+
+    /// Every property nobody read, in this object and below (each shared object once).
+    pub fn unused(self: &Rc<Self>, out: &mut Vec<String>, seen: &mut Vec<*const Object>) {
+        let ptr = Rc::as_ptr(self);
+        if seen.contains(&ptr) {
+            return;
+        }
+        seen.push(ptr);
+        for p in &self.props {
+            if !p.used.get() {
+                out.push(format!(
+                    "{}: warning: property '{}' of {} was not used",
+                    p.loc,
+                    p.name,
+                    self.describe()
+                ));
+            }
+        }
+        for c in &self.children {
+            c.unused(out, seen);
+        }
+    }
+}
+
+/// The parsed file: the `<scene>` object with its children.
+pub struct Document {
+    pub root: Rc<Object>,
+}
+
+struct Parser<'p> {
+    params: HashMap<String, String>,
+    ids: HashMap<String, Rc<Object>>,
+    /// Parameters given on the command line (they beat `<default>`).
+    fixed: &'p HashMap<String, String>,
+    depth: usize,
+}
+
+/// Parses XML text. `file` names the source in messages; `dir` resolves relative paths.
+pub fn parse_str(
+    text: &str,
+    file: &str,
+    dir: &Path,
+    params: &HashMap<String, String>,
+) -> Result<Document> {
+    let mut p = Parser {
+        params: params.clone(),
+        ids: HashMap::new(),
+        fixed: params,
+        depth: 0,
+    };
+    let root = p.parse_doc(text, file, dir)?;
+    Ok(Document { root })
+}
+
+pub fn parse_file(path: &Path, params: &HashMap<String, String>) -> Result<Document> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SceneError::Msg(format!("{}: cannot read scene file: {e}", path.display())))?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse_str(&text, &path.display().to_string(), &dir, params)
+}
+
+const PROPERTY_TAGS: &[&str] = &[
+    "integer",
+    "float",
+    "boolean",
+    "string",
+    "rgb",
+    "spectrum",
+    "point",
+    "vector",
+    "transform",
+];
+const OBJECT_TAGS: &[&str] = &[
+    "integrator",
+    "sensor",
+    "sampler",
+    "film",
+    "rfilter",
+    "shape",
+    "bsdf",
+    "emitter",
+    "texture",
+    "medium",
+    "phase",
+    "volume",
+];
+
+impl Parser<'_> {
+    fn parse_doc(&mut self, text: &str, file: &str, dir: &Path) -> Result<Rc<Object>> {
+        let file: Arc<str> = Arc::from(file);
+        let doc = roxmltree::Document::parse(text).map_err(|e| {
+            let pos = e.pos();
+            SceneError::at(
+                &Loc {
+                    file: file.clone(),
+                    line: pos.row,
+                    col: pos.col,
+                },
+                format!("malformed XML: {e}"),
+            )
+        })?;
+        let root = doc.root_element();
+        let loc = loc_of(&doc, &root, &file);
+        if root.tag_name().name() != "scene" {
+            return Err(SceneError::at(
+                &loc,
+                format!(
+                    "the root element must be <scene>, found <{}>",
+                    root.tag_name().name()
+                ),
+            ));
+        }
+        let mut scene = Object {
+            tag: "scene".into(),
+            ty: "scene".into(),
+            id: None,
+            name: None,
+            loc,
+            props: Vec::new(),
+            children: Vec::new(),
+            dir: dir.to_path_buf(),
+        };
+        self.parse_children(&doc, root, &file, dir, &mut scene)?;
+        Ok(Rc::new(scene))
+    }
+
+    fn attr(
+        &self,
+        doc: &roxmltree::Document,
+        n: &roxmltree::Node,
+        file: &Arc<str>,
+        key: &str,
+    ) -> Result<Option<String>> {
+        match n.attribute(key) {
+            None => Ok(None),
+            Some(v) => self.substitute(v, &loc_of(doc, n, file)).map(Some),
+        }
+    }
+
+    fn req_attr(
+        &self,
+        doc: &roxmltree::Document,
+        n: &roxmltree::Node,
+        file: &Arc<str>,
+        key: &str,
+    ) -> Result<String> {
+        self.attr(doc, n, file, key)?.ok_or_else(|| {
+            SceneError::at(
+                &loc_of(doc, n, file),
+                format!("<{}> needs a '{key}' attribute", n.tag_name().name()),
+            )
+        })
+    }
+
+    /// Replaces `$name` with its parameter value.
+    fn substitute(&self, s: &str, loc: &Loc) -> Result<String> {
+        if !s.contains('$') {
+            return Ok(s.to_string());
+        }
+        let mut out = String::new();
+        let mut chars = s.char_indices().peekable();
+        while let Some((i, c)) = chars.next() {
+            if c != '$' {
+                out.push(c);
+                continue;
+            }
+            let start = i + 1;
+            let mut end = start;
+            while let Some(&(j, c2)) = chars.peek() {
+                if c2.is_ascii_alphanumeric() || c2 == '_' {
+                    end = j + c2.len_utf8();
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            let name = &s[start..end];
+            if name.is_empty() {
+                out.push('$');
+                continue;
+            }
+            match self.params.get(name) {
+                Some(v) => out.push_str(v),
+                None => {
+                    return Err(SceneError::at(
+                        loc,
+                        format!("parameter ${name} has no value: add <default name=\"{name}\" value=\"...\"/> or pass -D {name}=VALUE"),
+                    ))
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn parse_children(
+        &mut self,
+        doc: &roxmltree::Document,
+        node: roxmltree::Node,
+        file: &Arc<str>,
+        dir: &Path,
+        obj: &mut Object,
+    ) -> Result<()> {
+        for child in node.children().filter(|c| c.is_element()) {
+            let tag = child.tag_name().name();
+            let loc = loc_of(doc, &child, file);
+            match tag {
+                "default" => {
+                    if obj.tag != "scene" {
+                        return Err(SceneError::at(
+                            &loc,
+                            "<default> is only allowed directly inside <scene>",
+                        ));
+                    }
+                    let name = self.req_attr(doc, &child, file, "name")?;
+                    let value = self.req_attr(doc, &child, file, "value")?;
+                    if !self.fixed.contains_key(&name) {
+                        self.params.insert(name, value);
+                    }
+                }
+                "include" => {
+                    if obj.tag != "scene" {
+                        return Err(SceneError::at(
+                            &loc,
+                            "<include> is only allowed directly inside <scene>",
+                        ));
+                    }
+                    let fname = self.req_attr(doc, &child, file, "filename")?;
+                    let path = dir.join(&fname);
+                    if self.depth > 16 {
+                        return Err(SceneError::at(
+                            &loc,
+                            "<include> nested more than 16 deep (a cycle?)",
+                        ));
+                    }
+                    let text = std::fs::read_to_string(&path).map_err(|e| {
+                        SceneError::at(
+                            &loc,
+                            format!("cannot read included file '{}': {e}", path.display()),
+                        )
+                    })?;
+                    let sub_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                    self.depth += 1;
+                    let sub = self.parse_doc(&text, &path.display().to_string(), &sub_dir)?;
+                    self.depth -= 1;
+                    let sub = Rc::try_unwrap(sub).expect("fresh include root has one owner");
+                    obj.props.extend(sub.props);
+                    obj.children.extend(sub.children);
+                }
+                "ref" => {
+                    let id = self.req_attr(doc, &child, file, "id")?;
+                    let target = self.ids.get(&id).cloned().ok_or_else(|| {
+                        SceneError::at(
+                            &loc,
+                            format!("<ref id=\"{id}\"> refers to no object declared before it"),
+                        )
+                    })?;
+                    obj.children.push(target);
+                }
+                t if PROPERTY_TAGS.contains(&t) => {
+                    let name = self.req_attr(doc, &child, file, "name")?;
+                    let value = self.parse_value(doc, &child, file, t)?;
+                    obj.props.push(Prop {
+                        name,
+                        value,
+                        loc,
+                        used: Cell::new(false),
+                    });
+                }
+                t if OBJECT_TAGS.contains(&t) => {
+                    let ty = self.req_attr(doc, &child, file, "type")?;
+                    let id = self.attr(doc, &child, file, "id")?;
+                    let name = self.attr(doc, &child, file, "name")?;
+                    let mut o = Object {
+                        tag: t.into(),
+                        ty,
+                        id: id.clone(),
+                        name,
+                        loc,
+                        props: Vec::new(),
+                        children: Vec::new(),
+                        dir: dir.to_path_buf(),
+                    };
+                    self.parse_children(doc, child, file, dir, &mut o)?;
+                    let o = Rc::new(o);
+                    if let Some(id) = id {
+                        if self.ids.insert(id.clone(), o.clone()).is_some() {
+                            return Err(SceneError::at(
+                                &o.loc,
+                                format!("id \"{id}\" is declared twice"),
+                            ));
+                        }
+                    }
+                    obj.children.push(o);
+                }
+                other => {
+                    return Err(SceneError::at(
+                        &loc,
+                        format!("unknown element <{other}> inside <{}>", obj.tag),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn parse_value(
+        &self,
+        doc: &roxmltree::Document,
+        n: &roxmltree::Node,
+        file: &Arc<str>,
+        tag: &str,
+    ) -> Result<Value> {
+        let loc = loc_of(doc, n, file);
+        let name = n.attribute("name").unwrap_or("");
+        let value = |p: &Self| p.req_attr(doc, n, file, "value");
+        Ok(match tag {
+            "integer" => {
+                let v = value(self)?;
+                Value::Int(v.trim().parse::<i64>().map_err(|_| {
+                    SceneError::at(
+                        &loc,
+                        format!("integer property '{name}': cannot parse \"{v}\" as an integer"),
+                    )
+                })?)
+            }
+            "float" => Value::Float(parse_float(&value(self)?, &loc, name)? as f64),
+            "boolean" => {
+                let v = value(self)?;
+                match v.trim().to_ascii_lowercase().as_str() {
+                    "true" | "1" => Value::Bool(true),
+                    "false" | "0" => Value::Bool(false),
+                    _ => {
+                        return Err(SceneError::at(
+                            &loc,
+                            format!("boolean property '{name}': \"{v}\" is not true or false"),
+                        ))
+                    }
+                }
+            }
+            "string" => Value::Str(value(self)?),
+            "rgb" => {
+                let v = parse_floats(&value(self)?, &loc, name)?;
+                match v.len() {
+                    1 => Value::Rgb(Vec3::splat(v[0])),
+                    3 => Value::Rgb(Vec3::new(v[0], v[1], v[2])),
+                    k => {
+                        return Err(SceneError::at(
+                            &loc,
+                            format!("rgb property '{name}' needs 1 or 3 values, found {k}"),
+                        ))
+                    }
+                }
+            }
+            "spectrum" => {
+                let v = value(self)?;
+                if v.contains(':') {
+                    return Err(SceneError::at(
+                        &loc,
+                        format!("spectrum property '{name}': wavelength-sampled spectra are not supported (this is an RGB renderer); use <rgb>"),
+                    ));
+                }
+                let f = parse_floats(&v, &loc, name)?;
+                if f.len() != 1 {
+                    return Err(SceneError::at(
+                        &loc,
+                        format!("spectrum property '{name}' must be a single value"),
+                    ));
+                }
+                Value::Rgb(Vec3::splat(f[0]))
+            }
+            "point" | "vector" => {
+                let v = if let Some(v) = self.attr(doc, n, file, "value")? {
+                    let f = parse_floats(&v, &loc, name)?;
+                    match f.len() {
+                        1 => Vec3::splat(f[0]),
+                        3 => Vec3::new(f[0], f[1], f[2]),
+                        k => {
+                            return Err(SceneError::at(
+                                &loc,
+                                format!("{tag} '{name}' needs 3 values, found {k}"),
+                            ))
+                        }
+                    }
+                } else {
+                    self.xyz(doc, n, file, 0.0)?
+                };
+                if tag == "point" {
+                    Value::Point(v)
+                } else {
+                    Value::Vector(v)
+                }
+            }
+            "transform" => Value::Transform(self.parse_transform(doc, n, file)?),
+            _ => unreachable!("tag list is closed"),
+        })
+    }
+
+    fn xyz(
+        &self,
+        doc: &roxmltree::Document,
+        n: &roxmltree::Node,
+        file: &Arc<str>,
+        default: f32,
+    ) -> Result<Vec3> {
+        let loc = loc_of(doc, n, file);
+        let mut v = Vec3::splat(default);
+        for (i, k) in ["x", "y", "z"].iter().enumerate() {
+            if let Some(s) = self.attr(doc, n, file, k)? {
+                v[i] = parse_float(&s, &loc, k)?;
+            }
+        }
+        Ok(v)
+    }
+
+    fn parse_transform(
+        &self,
+        doc: &roxmltree::Document,
+        n: &roxmltree::Node,
+        file: &Arc<str>,
+    ) -> Result<Mat4> {
+        let mut m = Mat4::IDENTITY;
+        for c in n.children().filter(|c| c.is_element()) {
+            let loc = loc_of(doc, &c, file);
+            let tag = c.tag_name().name();
+            let three = |s: String, what: &str| -> Result<Vec3> {
+                let f = parse_floats(&s, &loc, what)?;
+                match f.len() {
+                    1 => Ok(Vec3::splat(f[0])),
+                    3 => Ok(Vec3::new(f[0], f[1], f[2])),
+                    k => Err(SceneError::at(
+                        &loc,
+                        format!("<{tag}> needs 1 or 3 values, found {k}"),
+                    )),
+                }
+            };
+            let op = match tag {
+                "translate" => {
+                    let v = match self.attr(doc, &c, file, "value")? {
+                        Some(s) => three(s, "translate")?,
+                        None => self.xyz(doc, &c, file, 0.0)?,
+                    };
+                    Mat4::from_translation(v)
+                }
+                "scale" => {
+                    let v = match self.attr(doc, &c, file, "value")? {
+                        Some(s) => three(s, "scale")?,
+                        None => self.xyz(doc, &c, file, 1.0)?,
+                    };
+                    Mat4::from_scale(v)
+                }
+                "rotate" => {
+                    let axis = match self.attr(doc, &c, file, "value")? {
+                        Some(s) => three(s, "rotate")?,
+                        None => self.xyz(doc, &c, file, 0.0)?,
+                    };
+                    let angle =
+                        parse_float(&self.req_attr(doc, &c, file, "angle")?, &loc, "angle")?;
+                    if axis.length_squared() == 0.0 {
+                        return Err(SceneError::at(
+                            &loc,
+                            "<rotate> needs a non-zero axis (x, y, z or value)",
+                        ));
+                    }
+                    Mat4::from_axis_angle(axis.normalize(), angle.to_radians())
+                }
+                "matrix" => {
+                    let f = parse_floats(&self.req_attr(doc, &c, file, "value")?, &loc, "matrix")?;
+                    match f.len() {
+                        16 => Mat4::from_cols_array(&f.try_into().unwrap()).transpose(),
+                        9 => Mat4::from_mat3(
+                            glam::Mat3::from_cols_array(&f.try_into().unwrap()).transpose(),
+                        ),
+                        k => {
+                            return Err(SceneError::at(
+                                &loc,
+                                format!("<matrix> needs 16 (or 9) values, found {k}"),
+                            ))
+                        }
+                    }
+                }
+                "lookat" => {
+                    let get = |k: &str| -> Result<Vec3> {
+                        let s = self.req_attr(doc, &c, file, k)?;
+                        let f = parse_floats(&s, &loc, k)?;
+                        if f.len() != 3 {
+                            return Err(SceneError::at(
+                                &loc,
+                                format!("<lookat> '{k}' needs 3 values"),
+                            ));
+                        }
+                        Ok(Vec3::new(f[0], f[1], f[2]))
+                    };
+                    let origin = get("origin")?;
+                    let target = get("target")?;
+                    let up = match self.attr(doc, &c, file, "up")? {
+                        Some(_) => get("up")?,
+                        None => Vec3::Y,
+                    };
+                    lookat(origin, target, up).ok_or_else(|| {
+                        SceneError::at(&loc, "<lookat>: origin equals target, or up is parallel to the view direction")
+                    })?
+                }
+                other => {
+                    return Err(SceneError::at(
+                        &loc,
+                        format!("unknown transform operation <{other}>"),
+                    ))
+                }
+            };
+            m = op * m;
+        }
+        Ok(m)
+    }
+}
+
+/// Mitsuba's look-at: camera +z toward the target, +y up, +x to the left.
+pub fn lookat(origin: Vec3, target: Vec3, up: Vec3) -> Option<Mat4> {
+    let dir = (target - origin).try_normalize()?;
+    let left = up.normalize().cross(dir).try_normalize()?;
+    let new_up = dir.cross(left);
+    Some(Mat4::from_cols(
+        left.extend(0.0),
+        new_up.extend(0.0),
+        dir.extend(0.0),
+        origin.extend(1.0),
+    ))
+}
+
+fn loc_of(doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>) -> Loc {
+    let pos = doc.text_pos_at(n.range().start);
+    Loc {
+        file: file.clone(),
+        line: pos.row,
+        col: pos.col,
+    }
+}
+
+fn parse_float(s: &str, loc: &Loc, name: &str) -> Result<f32> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| SceneError::at(loc, format!("'{name}': cannot parse \"{s}\" as a number")))?;
+    if !v.is_finite() || v.abs() > f32::MAX as f64 {
+        return Err(SceneError::at(
+            loc,
+            format!("'{name}': \"{s}\" is not a finite number"),
+        ));
+    }
+    Ok(v as f32)
+}
+
+fn parse_floats(s: &str, loc: &Loc, name: &str) -> Result<Vec<f32>> {
+    s.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|t| !t.is_empty())
+        .map(|t| parse_float(t, loc, name))
+        .collect()
+}

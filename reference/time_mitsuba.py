@@ -8,7 +8,9 @@ For each variant and max_depth it loads /work/shared/scenes/cornell-box.xml
 (or --scene), does one warm-up render (not timed; for llvm_ad_rgb this
 includes JIT compilation), then times --reps renders with distinct seeds.
 Scene loading is excluded. Each timed render is forced to completion by
-converting the result to numpy. Prints seconds and samples/s = res*res*spp/s.
+converting the result to numpy. Prints seconds, samples/s = res*res*spp/s,
+and process CPU time / wall time per render (about the thread count when the
+machine is otherwise idle; lower means other load stole cores).
 """
 import argparse
 import os
@@ -42,17 +44,19 @@ def main():
             scene = mi.load_file(args.scene, res=args.res, spp=args.spp,
                                  max_depth=md, rr_depth=5)
             np.array(mi.render(scene, seed=1000, spp=args.spp))  # warm-up
-            times = []
+            times, cpu_ratio = [], []
             for r in range(args.reps):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 img = np.array(mi.render(scene, seed=r, spp=args.spp))
                 times.append(time.perf_counter() - t0)
+                cpu_ratio.append((time.process_time() - c0) / times[-1])
             n = args.res * args.res * args.spp
             rates = [n / t for t in times]
             print(f"{variant:12s} max_depth={md:3d} threads={threads} "
                   f"times_s={[round(t, 3) for t in times]} "
                   f"samples_per_s={[round(r / 1e6, 3) for r in rates]}M "
-                  f"median={np.median(rates) / 1e6:.3f}M mean_rgb={img.reshape(-1, 3).mean(0)}",
+                  f"median={np.median(rates) / 1e6:.3f}M "
+                  f"cpu/wall={[round(c, 2) for c in cpu_ratio]} mean_rgb={img.reshape(-1, 3).mean(0)}",
                   flush=True)
 
 

@@ -51,14 +51,7 @@ impl Camera {
                 Vec2::new(t * w / d, t * h / d)
             }
         };
-        Camera {
-            to_world,
-            tan_half,
-            near_clip,
-            far_clip,
-            width,
-            height,
-        }
+        Camera { to_world, tan_half, near_clip, far_clip, width, height }
     }
 
     /// A primary ray through film position `pos` (in pixels, (0,0) = top left); returns the
@@ -67,12 +60,7 @@ impl Camera {
     pub fn generate_ray(&self, pos: Vec2) -> (Ray, f32) {
         let u = pos.x / self.width as f32;
         let v = pos.y / self.height as f32;
-        let d = Vec3::new(
-            (1.0 - 2.0 * u) * self.tan_half.x,
-            (1.0 - 2.0 * v) * self.tan_half.y,
-            1.0,
-        )
-        .normalize();
+        let d = Vec3::new((1.0 - 2.0 * u) * self.tan_half.x, (1.0 - 2.0 * v) * self.tan_half.y, 1.0).normalize();
         let inv_z = 1.0 / d.z;
         let o_cam = d * (self.near_clip * inv_z);
         let o = self.to_world.transform_point3(o_cam);

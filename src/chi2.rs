@@ -100,11 +100,7 @@ pub fn chi2_sphere(
     Chi2Result {
         statistic: stat,
         dof,
-        p_value: if stat.is_finite() {
-            gamma_q(dof as f64 / 2.0, stat / 2.0)
-        } else {
-            0.0
-        },
+        p_value: if stat.is_finite() { gamma_q(dof as f64 / 2.0, stat / 2.0) } else { 0.0 },
         pdf_integral: integral,
         success: ok as f64 / n as f64,
     }

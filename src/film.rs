@@ -39,22 +39,12 @@ impl Filter {
                 // Average of f over the cell (16-point midpoint rule).
                 let a = -radius + 2.0 * radius * i as f32 / bins as f32;
                 let h = 2.0 * radius / bins as f32;
-                (0..16)
-                    .map(|k| f(a + h * (k as f32 + 0.5) / 16.0))
-                    .sum::<f32>()
-                    / 16.0
+                (0..16).map(|k| f(a + h * (k as f32 + 0.5) / 16.0)).sum::<f32>() / 16.0
             })
             .collect();
         let integral = w.iter().sum::<f32>() * 2.0 * radius / bins as f32;
         let distr = Distribution1D::new(&w).expect("gaussian filter has positive weight");
-        Filter::Gaussian {
-            stddev,
-            table: Box::new(FilterTable {
-                radius,
-                distr,
-                integral,
-            }),
-        }
+        Filter::Gaussian { stddev, table: Box::new(FilterTable { radius, distr, integral }) }
     }
 
     pub fn radius(&self) -> f32 {
@@ -70,10 +60,7 @@ impl Filter {
     pub fn sample(&self, u: Vec2) -> (Vec2, f32) {
         match self {
             Filter::Box => (u - Vec2::splat(0.5), 1.0),
-            Filter::Tent { radius } => (
-                Vec2::new(sample_tent(u.x, *radius), sample_tent(u.y, *radius)),
-                1.0,
-            ),
+            Filter::Tent { radius } => (Vec2::new(sample_tent(u.x, *radius), sample_tent(u.y, *radius)), 1.0),
             Filter::Gaussian { stddev, table } => {
                 let (x, wx) = table.sample(u.x, *stddev);
                 let (y, wy) = table.sample(u.y, *stddev);
@@ -121,13 +108,7 @@ pub struct Film {
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
         let n = width as usize * height as usize;
-        Film {
-            width,
-            height,
-            sum: vec![[0.0; 3]; n],
-            sum_sq: vec![[0.0; 3]; n],
-            count: vec![0; n],
-        }
+        Film { width, height, sum: vec![[0.0; 3]; n], sum_sq: vec![[0.0; 3]; n], count: vec![0; n] }
     }
 
     /// Bytes a film of this size holds (for refusing absurd resolutions up front).
@@ -189,9 +170,7 @@ impl Film {
     }
 
     pub fn variance_image(&self) -> Vec<Color> {
-        (0..self.count.len())
-            .map(|i| self.variance_of_mean(i))
-            .collect()
+        (0..self.count.len()).map(|i| self.variance_of_mean(i)).collect()
     }
 }
 
@@ -203,11 +182,7 @@ mod tests {
     #[test]
     fn filter_weights_have_unit_mean_and_right_spread() {
         // E[w] = 1 and E[w·x²] = ∫f x² / ∫f: checked against a direct quadrature, 5 SE.
-        for filter in [
-            Filter::Box,
-            Filter::Tent { radius: 1.0 },
-            Filter::gaussian(0.5),
-        ] {
+        for filter in [Filter::Box, Filter::Tent { radius: 1.0 }, Filter::gaussian(0.5)] {
             let r = filter.radius();
             let n = 200_000;
             let mut s = Sampler::new(9, 0, 0);

@@ -27,48 +27,23 @@ pub fn write_exr(
         list.push(AnyChannel::new(*name, plane(mean, c)));
     }
     if let Some(var) = variance {
-        for (c, name) in ["variance.R", "variance.G", "variance.B"]
-            .iter()
-            .enumerate()
-        {
+        for (c, name) in ["variance.R", "variance.G", "variance.B"].iter().enumerate() {
             list.push(AnyChannel::new(*name, plane(var, c)));
         }
     }
-    let layer = Layer::new(
-        (w, h),
-        LayerAttributes::default(),
-        Encoding::FAST_LOSSLESS,
-        AnyChannels::sort(list),
-    );
+    let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
     let mut image = Image::from_layer(layer);
     let other = &mut image.attributes.other;
-    other.insert(
-        Text::from("samplesPerPixel"),
-        AttributeValue::I32(meta.spp.min(i32::MAX as u32) as i32),
-    );
-    other.insert(
-        Text::from("renderTimeSeconds"),
-        AttributeValue::F32(meta.seconds as f32),
-    );
+    other.insert(Text::from("samplesPerPixel"), AttributeValue::I32(meta.spp.min(i32::MAX as u32) as i32));
+    other.insert(Text::from("renderTimeSeconds"), AttributeValue::F32(meta.seconds as f32));
     other.insert(Text::from("seed"), AttributeValue::I32(meta.seed as i32));
-    image
-        .write()
-        .to_file(path)
-        .with_context(|| format!("cannot write {}", path.display()))
+    image.write().to_file(path).with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[inline]
 fn srgb(v: f32) -> u8 {
-    let v = if v.is_finite() {
-        v.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let s = if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    };
+    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
     (s * 255.0 + 0.5) as u8
 }
 
@@ -80,17 +55,13 @@ pub fn write_png(path: &Path, w: u32, h: u32, mean: &[Color], exposure: f32) -> 
             data.push(srgb(p[c] * scale));
         }
     }
-    let file =
-        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-    let mut wr = enc
-        .write_header()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    wr.write_image_data(&data)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let mut wr = enc.write_header().with_context(|| format!("cannot write {}", path.display()))?;
+    wr.write_image_data(&data).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
 

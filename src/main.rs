@@ -12,11 +12,7 @@ use std::process::ExitCode;
 mod bench;
 
 #[derive(Parser)]
-#[command(
-    name = "roulette",
-    version,
-    about = "A path tracer about how light paths end"
-)]
+#[command(name = "roulette", version, about = "A path tracer about how light paths end")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -56,6 +52,9 @@ struct RenderArgs {
     /// Override the integrator's rr_depth.
     #[arg(long)]
     rr_depth: Option<u32>,
+    /// Direct-light estimators: mis (default), light (light sampling only) or bsdf (BSDF sampling only).
+    #[arg(long, value_parser = ["mis", "light", "bsdf"])]
+    sampling: Option<String>,
     /// Exposure in stops for PNG output.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
@@ -92,8 +91,7 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<UserError>().is_some()
-                || e.downcast_ref::<roulette::scene::error::SceneError>()
-                    .is_some()
+                || e.downcast_ref::<roulette::scene::error::SceneError>().is_some()
             {
                 ExitCode::from(2)
             } else {
@@ -133,11 +131,7 @@ pub fn load_scene(
         desc.integrator.max_depth = match d {
             -1 => None,
             d if (0..=u32::MAX as i64).contains(&d) => Some(d as u32),
-            d => {
-                return Err(user(format!(
-                    "--max-depth {d}: must be -1 (unbounded) or ≥ 0"
-                )))
-            }
+            d => return Err(user(format!("--max-depth {d}: must be -1 (unbounded) or ≥ 0"))),
         };
     }
     if let Some(r) = rr_depth {
@@ -150,10 +144,7 @@ fn stem_of(source: &str) -> String {
     if let Some(n) = source.strip_prefix("builtin:") {
         return n.to_string();
     }
-    Path::new(source)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "render".into())
+    Path::new(source).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "render".into())
 }
 
 fn cmd_render(a: RenderArgs) -> Result<()> {
@@ -164,6 +155,13 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     if let Some(seed) = a.seed {
         desc.seed = seed;
     }
+    if let Some(s) = &a.sampling {
+        desc.integrator.sampling = match s.as_str() {
+            "light" => roulette::scene::Sampling::Light,
+            "bsdf" => roulette::scene::Sampling::Bsdf,
+            _ => roulette::scene::Sampling::Mis,
+        };
+    }
     if a.threads == Some(0) {
         return Err(user("--threads must be at least 1"));
     }
@@ -172,28 +170,15 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     }
     let outputs: Vec<PathBuf> = match &a.output {
         Some(p) => {
-            match p
-                .extension()
-                .and_then(|e| e.to_str())
-                .map(str::to_ascii_lowercase)
-                .as_deref()
-            {
+            match p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
                 Some("exr") | Some("png") => {}
-                _ => {
-                    return Err(user(format!(
-                        "-o {}: the extension must be .exr or .png",
-                        p.display()
-                    )))
-                }
+                _ => return Err(user(format!("-o {}: the extension must be .exr or .png", p.display()))),
             }
             vec![p.clone()]
         }
         None => {
             let s = stem_of(&a.scene);
-            vec![
-                PathBuf::from(format!("{s}.exr")),
-                PathBuf::from(format!("{s}.png")),
-            ]
+            vec![PathBuf::from(format!("{s}.exr")), PathBuf::from(format!("{s}.png"))]
         }
     };
     let load_start = std::time::Instant::now();
@@ -203,14 +188,11 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         if INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
             std::process::exit(130);
         }
-        eprintln!("\ninterrupted: finishing the tiles in flight and writing the samples so far (Ctrl-C again to abort)");
+        eprintln!(
+            "\ninterrupted: finishing the tiles in flight and writing the samples so far (Ctrl-C again to abort)"
+        );
     });
-    let opts = RenderOptions {
-        spp: scene.spp,
-        seed: scene.seed,
-        threads: a.threads,
-        progress: !a.quiet,
-    };
+    let opts = RenderOptions { spp: scene.spp, seed: scene.seed, threads: a.threads, progress: !a.quiet };
     let out = render(&scene, &opts);
     for p in &outputs {
         write_output(p, &scene, &out, a.variance, a.exposure)?;
@@ -222,26 +204,13 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_output(
-    p: &Path,
-    scene: &Scene,
-    out: &RenderOutput,
-    variance: bool,
-    exposure: f32,
-) -> Result<()> {
+fn write_output(p: &Path, scene: &Scene, out: &RenderOutput, variance: bool, exposure: f32) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mean = out.film.mean_image();
-    let is_exr = p
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {
         let var = variance.then(|| out.film.variance_image());
-        let meta = ExrMeta {
-            spp: out.spp,
-            seconds: out.seconds,
-            seed: scene.seed,
-        };
+        let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed: scene.seed };
         write_exr(p, w, h, &mean, var.as_deref(), &meta)
     } else {
         write_png(p, w, h, &mean, exposure)
@@ -249,32 +218,19 @@ fn write_output(
     .with_context(|| format!("writing {}", p.display()))
 }
 
-fn print_summary(
-    source: &str,
-    scene: &Scene,
-    out: &RenderOutput,
-    load_secs: f64,
-    outputs: &[PathBuf],
-) {
+fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64, outputs: &[PathBuf]) {
     let s = &out.stats;
     let secs = out.seconds.max(1e-9);
     let paths = s.paths().max(1) as f64;
     let names = ["escape", "absorption", "roulette", "cutoff"];
-    let ends: Vec<String> = names
-        .iter()
-        .zip(s.ended.iter())
-        .map(|(n, &c)| format!("{n} {:.1}%", 100.0 * c as f64 / paths))
-        .collect();
+    let ends: Vec<String> =
+        names.iter().zip(s.ended.iter()).map(|(n, &c)| format!("{n} {:.1}%", 100.0 * c as f64 / paths)).collect();
     eprintln!(
         "{source}: {}×{} at {} spp{}",
         scene.camera.width,
         scene.camera.height,
         out.spp,
-        if out.interrupted {
-            " (interrupted)"
-        } else {
-            ""
-        }
+        if out.interrupted { " (interrupted)" } else { "" }
     );
     eprintln!(
         "  scene: {} shapes, {} triangles, {} lights; load + BVH {:.3} s (BVH {:.3} s)",
@@ -300,10 +256,15 @@ fn print_summary(
             s.roulette_weight_max
         );
     }
-    eprintln!(
-        "  NaN/Inf samples: {} (not written to the image)",
-        s.nonfinite
-    );
+    eprintln!("  NaN/Inf samples: {} (not written to the image)", s.nonfinite);
+    let img = out.film.mean_image();
+    let mut m = [0f64; 3];
+    for p in &img {
+        for c in 0..3 {
+            m[c] += p[c] as f64 / img.len().max(1) as f64;
+        }
+    }
+    eprintln!("  image mean (linear RGB): {:.6} {:.6} {:.6}", m[0], m[1], m[2]);
     let names: Vec<String> = outputs.iter().map(|p| p.display().to_string()).collect();
     eprintln!("  wrote {}", names.join(", "));
 }

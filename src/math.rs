@@ -167,10 +167,7 @@ impl Distribution1D {
             cdf.push((acc / total) as f32);
         }
         *cdf.last_mut().unwrap() = 1.0;
-        let pmf = weights
-            .iter()
-            .map(|&w| (w.max(0.0) as f64 / total) as f32)
-            .collect();
+        let pmf = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32).collect();
         Some(Distribution1D { cdf, pmf, total })
     }
     pub fn len(&self) -> usize {
@@ -187,21 +184,14 @@ impl Distribution1D {
     }
     /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
     pub fn sample(&self, u: f32) -> (usize, f32) {
-        let mut i = self
-            .cdf
-            .partition_point(|&c| c <= u)
-            .min(self.cdf.len() - 1);
+        let mut i = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
         // Skip zero-probability entries that share a CDF value.
         while self.pmf[i] == 0.0 && i + 1 < self.pmf.len() {
             i += 1;
         }
         let lo = if i == 0 { 0.0 } else { self.cdf[i - 1] };
         let p = self.pmf[i];
-        let ur = if p > 0.0 {
-            ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON)
-        } else {
-            0.0
-        };
+        let ur = if p > 0.0 { ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.0 };
         (i, ur)
     }
 }
@@ -258,12 +248,7 @@ mod tests {
 
     #[test]
     fn frame_is_orthonormal() {
-        for n in [
-            Vec3::Z,
-            -Vec3::Z,
-            Vec3::new(0.3, -0.5, 0.8).normalize(),
-            Vec3::X,
-        ] {
+        for n in [Vec3::Z, -Vec3::Z, Vec3::new(0.3, -0.5, 0.8).normalize(), Vec3::X] {
             let f = Frame::from_normal(n);
             assert!(f.s.dot(f.t).abs() < 1e-6 && f.s.dot(f.n).abs() < 1e-6);
             assert!((f.s.length() - 1.0).abs() < 1e-6 && (f.t.length() - 1.0).abs() < 1e-6);

@@ -27,9 +27,7 @@ pub struct Sampler {
 impl Sampler {
     /// Stream for sample `index` of pixel `pixel` under `seed`.
     pub fn new(seed: u64, pixel: u64, index: u64) -> Sampler {
-        let key = mix64(
-            mix64(mix64(seed ^ 0x5851_f42d_4c95_7f2d).wrapping_add(pixel)).wrapping_add(index),
-        );
+        let key = mix64(mix64(mix64(seed ^ 0x5851_f42d_4c95_7f2d).wrapping_add(pixel)).wrapping_add(index));
         Sampler { key, dim: 0 }
     }
 

@@ -48,18 +48,10 @@ impl Bvh {
             .enumerate()
             .map(|(i, p)| {
                 let b = p.bounds();
-                BuildPrim {
-                    bounds: b,
-                    centroid: b.centroid(),
-                    index: i as u32,
-                }
+                BuildPrim { bounds: b, centroid: b.centroid(), index: i as u32 }
             })
             .collect();
-        let nodes = if bp.is_empty() {
-            Vec::new()
-        } else {
-            build_rec(&mut bp, 0, 0)
-        };
+        let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
         let order: Vec<u32> = bp.iter().map(|p| p.index).collect();
         let geom = order.iter().map(|&i| prims[i as usize]).collect();
         Bvh { nodes, geom, order }
@@ -98,18 +90,10 @@ impl Bvh {
                     for slot in first..first + node.count as usize {
                         if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
                             if ANY {
-                                return Some(Hit {
-                                    t,
-                                    prim: self.order[slot],
-                                    uv,
-                                });
+                                return Some(Hit { t, prim: self.order[slot], uv });
                             }
                             tmax = t;
-                            best = Some(Hit {
-                                t,
-                                prim: self.order[slot],
-                                uv,
-                            });
+                            best = Some(Hit { t, prim: self.order[slot], uv });
                         }
                     }
                     if sp == 0 {
@@ -257,15 +241,9 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
     };
     let (left, right) = prims.split_at_mut(mid);
     let (mut ln, rn) = if n > PARALLEL_THRESHOLD {
-        rayon::join(
-            || build_rec(left, first, depth + 1),
-            || build_rec(right, first + mid, depth + 1),
-        )
+        rayon::join(|| build_rec(left, first, depth + 1), || build_rec(right, first + mid, depth + 1))
     } else {
-        (
-            build_rec(left, first, depth + 1),
-            build_rec(right, first + mid, depth + 1),
-        )
+        (build_rec(left, first, depth + 1), build_rec(right, first + mid, depth + 1))
     };
     let mut nodes = Vec::with_capacity(1 + ln.len() + rn.len());
     let second = 1 + ln.len();
@@ -305,10 +283,7 @@ mod tests {
         for i in 0..n {
             let a = v(&mut s);
             let prim = if i % 17 == 0 {
-                PrimGeom::Sphere(Sphere {
-                    center: a,
-                    radius: 0.05 + 0.2 * s.next_1d(),
-                })
+                PrimGeom::Sphere(Sphere { center: a, radius: 0.05 + 0.2 * s.next_1d() })
             } else if degenerate && i % 5 == 0 {
                 // Zero-area triangles: a repeated vertex or collinear points.
                 let b = v(&mut s);
@@ -370,8 +345,6 @@ mod tests {
         check(random_scene(5, 1, false), 6);
         check(random_scene(7, 3, true), 8);
         let empty = Bvh::build(&[]);
-        assert!(empty
-            .intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY)
-            .is_none());
+        assert!(empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY).is_none());
     }
 }

@@ -18,14 +18,10 @@ pub enum PrimGeom {
 impl PrimGeom {
     pub fn bounds(&self) -> Aabb {
         match self {
-            PrimGeom::Triangle([a, b, c]) => Aabb {
-                min: a.min(*b).min(*c),
-                max: a.max(*b).max(*c),
-            },
-            PrimGeom::Sphere(s) => Aabb {
-                min: s.center - Vec3::splat(s.radius),
-                max: s.center + Vec3::splat(s.radius),
-            },
+            PrimGeom::Triangle([a, b, c]) => Aabb { min: a.min(*b).min(*c), max: a.max(*b).max(*c) },
+            PrimGeom::Sphere(s) => {
+                Aabb { min: s.center - Vec3::splat(s.radius), max: s.center + Vec3::splat(s.radius) }
+            }
         }
     }
 
@@ -33,8 +29,9 @@ impl PrimGeom {
     #[inline]
     pub fn intersect(&self, ray: &Ray, sh: &RayShear, tmax: f32) -> Option<(f32, Vec2)> {
         match self {
-            PrimGeom::Triangle([a, b, c]) => intersect_triangle(ray, sh, tmax, *a, *b, *c)
-                .map(|(t, b1, b2)| (t, Vec2::new(b1, b2))),
+            PrimGeom::Triangle([a, b, c]) => {
+                intersect_triangle(ray, sh, tmax, *a, *b, *c).map(|(t, b1, b2)| (t, Vec2::new(b1, b2)))
+            }
             PrimGeom::Sphere(s) => s.intersect(ray, tmax).map(|t| (t, Vec2::ZERO)),
         }
     }
@@ -47,21 +44,12 @@ pub struct Aabb {
 }
 
 impl Aabb {
-    pub const EMPTY: Aabb = Aabb {
-        min: Vec3::splat(f32::INFINITY),
-        max: Vec3::splat(f32::NEG_INFINITY),
-    };
+    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb {
-            min: self.min.min(o.min),
-            max: self.max.max(o.max),
-        }
+        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
     }
     pub fn grow(&self, p: Vec3) -> Aabb {
-        Aabb {
-            min: self.min.min(p),
-            max: self.max.max(p),
-        }
+        Aabb { min: self.min.min(p), max: self.max.max(p) }
     }
     pub fn centroid(&self) -> Vec3 {
         0.5 * (self.min + self.max)
@@ -96,19 +84,13 @@ impl Accel for BruteForce {
         for (i, p) in self.prims.iter().enumerate() {
             if let Some((t, uv)) = p.intersect(ray, &sh, tmax) {
                 tmax = t;
-                best = Some(Hit {
-                    t,
-                    prim: i as u32,
-                    uv,
-                });
+                best = Some(Hit { t, prim: i as u32, uv });
             }
         }
         best
     }
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let sh = RayShear::new(ray.d);
-        self.prims
-            .iter()
-            .any(|p| p.intersect(ray, &sh, tmax).is_some())
+        self.prims.iter().any(|p| p.intersect(ray, &sh, tmax).is_some())
     }
 }

@@ -20,11 +20,6 @@ impl Conductor {
             None => Color::ONE,
             Some((eta, k)) => fresnel_conductor(wo.z, eta, k),
         };
-        DeltaLobe {
-            wi: Vec3::new(-wo.x, -wo.y, wo.z),
-            weight: self.specular_reflectance * f,
-            prob: 1.0,
-            eta: 1.0,
-        }
+        DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: 1.0, eta: 1.0 }
     }
 }

@@ -23,12 +23,8 @@ impl Dielectric {
     /// [reflection, refraction], each with its selection probability (F, 1 − F).
     pub fn lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         let (f, cos_t, eta_it, eta_ti) = fresnel_dielectric(wo.z, self.eta);
-        let refl = DeltaLobe {
-            wi: Vec3::new(-wo.x, -wo.y, wo.z),
-            weight: self.specular_reflectance * f,
-            prob: f,
-            eta: 1.0,
-        };
+        let refl =
+            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: f, eta: 1.0 };
         let t = 1.0 - f;
         let refr = if t > 0.0 {
             DeltaLobe {
@@ -59,18 +55,8 @@ impl ThinDielectric {
         }
         let t = 1.0 - r;
         [
-            DeltaLobe {
-                wi: Vec3::new(-wo.x, -wo.y, wo.z),
-                weight: self.specular_reflectance * r,
-                prob: r,
-                eta: 1.0,
-            },
-            DeltaLobe {
-                wi: -wo,
-                weight: self.specular_transmittance * t,
-                prob: t,
-                eta: 1.0,
-            },
+            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * r, prob: r, eta: 1.0 },
+            DeltaLobe { wi: -wo, weight: self.specular_transmittance * t, prob: t, eta: 1.0 },
         ]
     }
 }

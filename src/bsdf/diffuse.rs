@@ -31,12 +31,6 @@ impl Diffuse {
         if pdf <= 0.0 {
             return None;
         }
-        Some(BsdfSample {
-            wi,
-            weight: self.reflectance,
-            pdf,
-            delta: false,
-            eta: 1.0,
-        })
+        Some(BsdfSample { wi, weight: self.reflectance, pdf, delta: false, eta: 1.0 })
     }
 }

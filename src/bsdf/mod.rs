@@ -82,13 +82,7 @@ impl Bxdf {
                 if weight == Color::ZERO {
                     return None;
                 }
-                Some(BsdfSample {
-                    wi: l.wi,
-                    weight,
-                    pdf: l.prob,
-                    delta: true,
-                    eta: l.eta,
-                })
+                Some(BsdfSample { wi: l.wi, weight, pdf: l.prob, delta: true, eta: l.eta })
             }
         }
     }
@@ -121,12 +115,7 @@ impl Bxdf {
 }
 
 impl DeltaLobe {
-    pub const NONE: DeltaLobe = DeltaLobe {
-        wi: Vec3::Z,
-        weight: Color::ZERO,
-        prob: 0.0,
-        eta: 1.0,
-    };
+    pub const NONE: DeltaLobe = DeltaLobe { wi: Vec3::Z, weight: Color::ZERO, prob: 0.0, eta: 1.0 };
 }
 
 #[inline]

@@ -16,9 +16,7 @@ fn wo_set() -> Vec<Vec3> {
 }
 
 fn diffuse() -> Bxdf {
-    Bxdf::Diffuse(Diffuse {
-        reflectance: Color::new(0.2, 0.5, 0.8),
-    })
+    Bxdf::Diffuse(Diffuse { reflectance: Color::new(0.2, 0.5, 0.8) })
 }
 
 fn check_chi2(bsdf: &Bsdf, name: &str) {
@@ -34,20 +32,10 @@ fn check_chi2(bsdf: &Bsdf, name: &str) {
             },
             |wi| bsdf.pdf(wo, wi) as f64,
         );
-        assert!(
-            r.p_value > 1e-3,
-            "{name} wo={wo}: chi2 {} dof {} p {}",
-            r.statistic,
-            r.dof,
-            r.p_value
-        );
+        assert!(r.p_value > 1e-3, "{name} wo={wo}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
         // When sampling succeeds, the pdf integrates to one (to the accuracy of the midpoint rule).
         if r.success > 0.0 {
-            assert!(
-                (r.pdf_integral - 1.0).abs() < 2e-3,
-                "{name}: ∫pdf = {}",
-                r.pdf_integral
-            );
+            assert!((r.pdf_integral - 1.0).abs() < 2e-3, "{name}: ∫pdf = {}", r.pdf_integral);
         }
     }
 }
@@ -60,17 +48,9 @@ fn check_consistency(bsdf: &Bsdf, name: &str) {
             if let Some(bs) = bsdf.sample(wo, u1, s.next_2d()) {
                 let f = bsdf.eval(wo, bs.wi);
                 let pdf = bsdf.pdf(wo, bs.wi);
-                assert!(
-                    (pdf - bs.pdf).abs() <= 1e-4 * pdf.max(1.0),
-                    "{name}: pdf mismatch"
-                );
+                assert!((pdf - bs.pdf).abs() <= 1e-4 * pdf.max(1.0), "{name}: pdf mismatch");
                 let w = f / pdf;
-                assert!(
-                    (w - bs.weight).abs().max_element() < 1e-4,
-                    "{name}: weight {} vs f/pdf {}",
-                    bs.weight,
-                    w
-                );
+                assert!((w - bs.weight).abs().max_element() < 1e-4, "{name}: weight {} vs f/pdf {}", bs.weight, w);
             }
         }
     }
@@ -85,10 +65,7 @@ fn diffuse_chi2_and_consistency() {
 
 #[test]
 fn twosided_diffuse_chi2_and_consistency() {
-    let b = Bsdf::TwoSided {
-        front: diffuse(),
-        back: diffuse(),
-    };
+    let b = Bsdf::TwoSided { front: diffuse(), back: diffuse() };
     check_chi2(&b, "twosided");
     check_consistency(&b, "twosided");
     // Black from the back when one-sided, equal to the mirror image when two-sided.
@@ -100,11 +77,7 @@ fn twosided_diffuse_chi2_and_consistency() {
 }
 
 fn glass() -> Dielectric {
-    Dielectric {
-        eta: 1.5046 / 1.000277,
-        specular_reflectance: Color::ONE,
-        specular_transmittance: Color::ONE,
-    }
+    Dielectric { eta: 1.5046 / 1.000277, specular_reflectance: Color::ONE, specular_transmittance: Color::ONE }
 }
 
 #[test]
@@ -115,10 +88,7 @@ fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
         assert!((r.prob + t.prob - 1.0).abs() < 1e-6);
         // Energy: reflected + refracted·η² = 1 for white glass.
         let eta2 = t.eta * t.eta;
-        assert!(
-            (r.weight.x + t.weight.x * eta2 - 1.0).abs() < 1e-5,
-            "wo {wo}"
-        );
+        assert!((r.weight.x + t.weight.x * eta2 - 1.0).abs() < 1e-5, "wo {wo}");
         // Snell's law and the reflection law.
         assert!((r.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-6);
         if t.prob > 0.0 {
@@ -141,11 +111,7 @@ fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
         }
         let p = r.prob as f64;
         let se = (p * (1.0 - p) / n as f64).sqrt().max(1e-9);
-        assert!(
-            ((refl as f64 / n as f64) - p).abs() <= 5.0 * se + 1e-9,
-            "F = {p}, freq {}",
-            refl as f64 / n as f64
-        );
+        assert!(((refl as f64 / n as f64) - p).abs() <= 5.0 * se + 1e-9, "F = {p}, freq {}", refl as f64 / n as f64);
     }
     // Total internal reflection from inside beyond the critical angle.
     let wo = Vec3::new(0.95, 0.0, -(1.0f32 - 0.95 * 0.95).sqrt());
@@ -168,15 +134,8 @@ fn thin_dielectric_and_conductor() {
     // Normal incidence: F = 0.04, R = 2F/(1+F).
     let [r, _] = thin.delta_lobes(Vec3::Z);
     assert!((r.prob - 0.08 / 1.04).abs() < 1e-6);
-    let mirror = Bsdf::Single(Bxdf::Conductor(Conductor {
-        specular_reflectance: Color::splat(0.9),
-        eta_k: None,
-    }));
-    let bs = mirror
-        .sample(Vec3::new(0.6, 0.0, 0.8), 0.5, Vec2::splat(0.5))
-        .unwrap();
+    let mirror = Bsdf::Single(Bxdf::Conductor(Conductor { specular_reflectance: Color::splat(0.9), eta_k: None }));
+    let bs = mirror.sample(Vec3::new(0.6, 0.0, 0.8), 0.5, Vec2::splat(0.5)).unwrap();
     assert!((bs.weight - Color::splat(0.9)).length() < 1e-6);
-    assert!(mirror
-        .sample(Vec3::new(0.6, 0.0, -0.8), 0.5, Vec2::splat(0.5))
-        .is_none());
+    assert!(mirror.sample(Vec3::new(0.6, 0.0, -0.8), 0.5, Vec2::splat(0.5)).is_none());
 }

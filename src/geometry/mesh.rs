@@ -17,11 +17,7 @@ pub struct TriangleMesh {
 impl TriangleMesh {
     pub fn triangle(&self, i: usize) -> [Vec3; 3] {
         let [a, b, c] = self.indices[i];
-        [
-            self.positions[a as usize],
-            self.positions[b as usize],
-            self.positions[c as usize],
-        ]
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
     }
 
     pub fn triangle_area(&self, i: usize) -> f32 {
@@ -50,9 +46,7 @@ impl TriangleMesh {
             ng
         } else {
             let [ia, ib, ic] = self.indices[i];
-            let n = self.normals[ia as usize] * b0
-                + self.normals[ib as usize] * b1
-                + self.normals[ic as usize] * b2;
+            let n = self.normals[ia as usize] * b0 + self.normals[ib as usize] * b1 + self.normals[ic as usize] * b2;
             let n = if flip { -n } else { n };
             let len = n.length();
             if len > 0.0 && len.is_finite() {
@@ -116,14 +110,7 @@ impl RayShear {
             std::mem::swap(&mut kx, &mut ky);
         }
         let dz = d[kz];
-        RayShear {
-            kx,
-            ky,
-            kz,
-            sx: -d[kx] / dz,
-            sy: -d[ky] / dz,
-            sz: 1.0 / dz,
-        }
+        RayShear { kx, ky, kz, sx: -d[kx] / dz, sy: -d[ky] / dz, sz: 1.0 / dz }
     }
 }
 
@@ -184,8 +171,7 @@ pub fn intersect_triangle(
     let delta_y = gamma(5) * (max_yt + max_zt);
     let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
     let max_e = u.abs().max(v.abs()).max(w.abs());
-    let delta_t =
-        3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
+    let delta_t = 3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
     if t <= delta_t {
         return None;
     }
@@ -199,19 +185,13 @@ mod tests {
 
     #[test]
     fn hits_inside_misses_outside() {
-        let (p0, p1, p2) = (
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-        );
+        let (p0, p1, p2) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
         let ray = Ray::new(Vec3::new(0.25, 0.25, 1.0), Vec3::new(0.0, 0.0, -1.0));
         let sh = RayShear::new(ray.d);
         let (t, b1, b2) = intersect_triangle(&ray, &sh, f32::INFINITY, p0, p1, p2).unwrap();
         assert!((t - 1.0).abs() < 1e-6 && (b1 - 0.25).abs() < 1e-6 && (b2 - 0.25).abs() < 1e-6);
         let ray = Ray::new(Vec3::new(0.75, 0.75, 1.0), Vec3::new(0.0, 0.0, -1.0));
-        assert!(
-            intersect_triangle(&ray, &RayShear::new(ray.d), f32::INFINITY, p0, p1, p2).is_none()
-        );
+        assert!(intersect_triangle(&ray, &RayShear::new(ray.d), f32::INFINITY, p0, p1, p2).is_none());
     }
 
     #[test]
@@ -227,20 +207,13 @@ mod tests {
         let mut s = crate::sampler::Sampler::new(3, 0, 0);
         for _ in 0..20_000 {
             let x = s.next_1d() * 2.0 - 1.0;
-            let o = Vec3::new(
-                s.next_1d() * 4.0 - 2.0,
-                s.next_1d() * 4.0 - 2.0,
-                1.0 + s.next_1d(),
-            );
+            let o = Vec3::new(s.next_1d() * 4.0 - 2.0, s.next_1d() * 4.0 - 2.0, 1.0 + s.next_1d());
             let target = Vec3::new(x, x, 0.0);
             let ray = Ray::new(o, target - o);
             let sh = RayShear::new(ray.d);
             let h1 = intersect_triangle(&ray, &sh, f32::INFINITY, q[0], q[1], q[2]);
             let h2 = intersect_triangle(&ray, &sh, f32::INFINITY, q[0], q[2], q[3]);
-            assert!(
-                h1.is_some() || h2.is_some(),
-                "ray through the diagonal leaked"
-            );
+            assert!(h1.is_some() || h2.is_some(), "ray through the diagonal leaked");
         }
     }
 }

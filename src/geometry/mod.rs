@@ -82,20 +82,9 @@ impl SurfaceInteraction {
 pub const SHADOW_EPSILON: f32 = 1e-4;
 
 /// A shadow ray from an offset origin to an (offset) target point; tmax in units of `d`.
-pub fn spawn_ray_to(
-    p_from: Vec3,
-    err_from: Vec3,
-    n_from: Vec3,
-    p_to: Vec3,
-    err_to: Vec3,
-    n_to: Vec3,
-) -> (Ray, f32) {
+pub fn spawn_ray_to(p_from: Vec3, err_from: Vec3, n_from: Vec3, p_to: Vec3, err_to: Vec3, n_to: Vec3) -> (Ray, f32) {
     let o = offset_ray_origin(p_from, err_from, n_from, p_to - p_from);
-    let target = if n_to == Vec3::ZERO {
-        p_to
-    } else {
-        offset_ray_origin(p_to, err_to, n_to, o - p_to)
-    };
+    let target = if n_to == Vec3::ZERO { p_to } else { offset_ray_origin(p_to, err_to, n_to, o - p_to) };
     let d = target - o;
     (Ray::new(o, d), 1.0 - SHADOW_EPSILON)
 }

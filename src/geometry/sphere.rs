@@ -32,11 +32,7 @@ impl Sphere {
             return None;
         }
         let root = disc.sqrt();
-        let q = if b < 0.0 {
-            -0.5 * (b - root)
-        } else {
-            -0.5 * (b + root)
-        };
+        let q = if b < 0.0 { -0.5 * (b - root) } else { -0.5 * (b + root) };
         let mut t0 = q / a;
         let mut t1 = if q != 0.0 { cc / q } else { t0 };
         if t0 > t1 {
@@ -56,11 +52,7 @@ impl Sphere {
     pub fn surface(&self, p: Vec3) -> (Vec3, Vec3, Vec3) {
         let local = (p - self.center).as_dvec3();
         let len = local.length();
-        let n = if len > 0.0 {
-            (local / len).as_vec3()
-        } else {
-            Vec3::Z
-        };
+        let n = if len > 0.0 { (local / len).as_vec3() } else { Vec3::Z };
         let local = n.as_dvec3() * self.radius as f64;
         let p = (self.center.as_dvec3() + local).as_vec3();
         let err = (local.as_vec3().abs() + p.abs()) * gamma(5);
@@ -74,10 +66,7 @@ mod tests {
 
     #[test]
     fn inside_and_outside() {
-        let s = Sphere {
-            center: Vec3::new(1.0, 2.0, 3.0),
-            radius: 2.0,
-        };
+        let s = Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 2.0 };
         let r = Ray::new(Vec3::new(1.0, 2.0, -5.0), Vec3::Z);
         assert!((s.intersect(&r, f32::INFINITY).unwrap() - 6.0).abs() < 1e-5);
         let r = Ray::new(Vec3::new(1.0, 2.0, 3.0), Vec3::Z);

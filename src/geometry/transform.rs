@@ -11,19 +11,13 @@ pub struct Transform {
 
 impl Default for Transform {
     fn default() -> Self {
-        Transform {
-            m: Mat4::IDENTITY,
-            inv: Mat4::IDENTITY,
-        }
+        Transform { m: Mat4::IDENTITY, inv: Mat4::IDENTITY }
     }
 }
 
 impl Transform {
     pub fn new(m: Mat4) -> Transform {
-        Transform {
-            m,
-            inv: m.inverse(),
-        }
+        Transform { m, inv: m.inverse() }
     }
     pub fn point(&self, p: Vec3) -> Vec3 {
         self.m.transform_point3(p)

@@ -11,7 +11,7 @@ pub mod termination;
 use crate::geometry::{spawn_ray_to, Ray};
 use crate::math::{is_finite3, max_comp, power_heuristic, Color};
 use crate::sampler::Sampler;
-use crate::scene::Scene;
+use crate::scene::{Sampling, Scene};
 use termination::{MitsubaRoulette, PathState};
 
 /// Bins of the path-length histogram (the last collects everything longer).
@@ -86,12 +86,7 @@ impl PathStats {
 
     pub fn mean_path_length(&self) -> f64 {
         let n = self.paths().max(1) as f64;
-        self.length_hist
-            .iter()
-            .enumerate()
-            .map(|(i, &c)| i as f64 * c as f64)
-            .sum::<f64>()
-            / n
+        self.length_hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum::<f64>() / n
     }
 }
 
@@ -107,6 +102,7 @@ pub struct PathIntegrator<'a> {
     pub scene: &'a Scene,
     pub max_depth: u32,
     pub hide_emitters: bool,
+    pub sampling: Sampling,
     pub roulette: MitsubaRoulette,
 }
 
@@ -117,20 +113,30 @@ impl<'a> PathIntegrator<'a> {
             scene,
             max_depth: s.max_depth.unwrap_or(u32::MAX),
             hide_emitters: s.hide_emitters,
-            roulette: MitsubaRoulette {
-                rr_depth: s.rr_depth,
-            },
+            sampling: s.sampling,
+            roulette: MitsubaRoulette { rr_depth: s.rr_depth },
+        }
+    }
+
+    /// MIS weight of emission found by a BSDF-sampled (non-delta) ray.
+    #[inline]
+    fn bsdf_hit_weight(&self, bsdf_pdf: f32, light_pdf: f32) -> f32 {
+        match self.sampling {
+            Sampling::Mis => power_heuristic(bsdf_pdf, light_pdf),
+            Sampling::Bsdf => 1.0,
+            // Light sampling already counted it, unless the light can't be sampled at all.
+            Sampling::Light => {
+                if light_pdf > 0.0 {
+                    0.0
+                } else {
+                    1.0
+                }
+            }
         }
     }
 
     /// Radiance arriving along a camera ray.
-    pub fn li(
-        &self,
-        camera_ray: Ray,
-        tmax: f32,
-        sampler: &mut Sampler,
-        stats: &mut PathStats,
-    ) -> Color {
+    pub fn li(&self, camera_ray: Ray, tmax: f32, sampler: &mut Sampler, stats: &mut PathStats) -> Color {
         let scene = self.scene;
         let mut ray = camera_ray;
         let mut tmax = tmax;
@@ -150,8 +156,7 @@ impl<'a> PathIntegrator<'a> {
                         };
                         let w = match prev {
                             Some(p) if !p.delta => {
-                                let em = scene.light_pmf(env) * crate::math::INV_4PI;
-                                power_heuristic(p.bsdf_pdf, em)
+                                self.bsdf_hit_weight(p.bsdf_pdf, scene.light_pmf(env) * crate::math::INV_4PI)
                             }
                             _ => 1.0,
                         };
@@ -170,9 +175,8 @@ impl<'a> PathIntegrator<'a> {
                     if le != Color::ZERO {
                         let w = match prev {
                             Some(p) if !p.delta => {
-                                let em =
-                                    scene.light_pmf(l) * light.pdf(&scene.shapes, p.p, si.p, si.ng);
-                                power_heuristic(p.bsdf_pdf, em)
+                                let em = scene.light_pmf(l) * light.pdf(&scene.shapes, p.p, si.p, si.ng);
+                                self.bsdf_hit_weight(p.bsdf_pdf, em)
                             }
                             _ => 1.0,
                         };
@@ -188,7 +192,7 @@ impl<'a> PathIntegrator<'a> {
             let wo_local = si.frame.to_local(wo);
 
             // Next-event estimation.
-            if !bsdf.is_delta() {
+            if !bsdf.is_delta() && self.sampling != Sampling::Bsdf {
                 if let Some(distr) = &scene.light_distr {
                     let (l, _) = distr.sample(sampler.next_1d());
                     let u = sampler.next_2d();
@@ -206,7 +210,7 @@ impl<'a> PathIntegrator<'a> {
                             stats.rays += 1;
                             if !scene.occluded(&sray, stmax) {
                                 let light_pdf = ls.pdf * distr.pmf(l);
-                                let w = if ls.delta {
+                                let w = if ls.delta || self.sampling == Sampling::Light {
                                     1.0
                                 } else {
                                     power_heuristic(light_pdf, bsdf.pdf(wo_local, wi_local))
@@ -228,20 +232,12 @@ impl<'a> PathIntegrator<'a> {
             let wi = si.frame.to_world(bs.wi);
             throughput *= bs.weight;
             eta2 *= bs.eta * bs.eta;
-            prev = Some(Prev {
-                p: si.p,
-                bsdf_pdf: bs.pdf,
-                delta: bs.delta,
-            });
+            prev = Some(Prev { p: si.p, bsdf_pdf: bs.pdf, delta: bs.delta });
             ray = si.spawn_ray(wi);
             tmax = f32::INFINITY;
 
             // Termination.
-            let q = self.roulette.factor(&PathState {
-                depth,
-                throughput,
-                eta2,
-            });
+            let q = self.roulette.factor(&PathState { depth, throughput, eta2 });
             if q < 1.0 {
                 if sampler.next_1d() >= q {
                     stats.end(End::Roulette, depth + 1);

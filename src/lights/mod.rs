@@ -11,27 +11,15 @@
 //! Triangle meshes are sampled by area (triangle chosen ∝ area, then uniformly on it).
 
 use crate::geometry::sphere::Sphere;
-use crate::math::{
-    square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI,
-};
+use crate::math::{square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI};
 use crate::scene::shape::{Shape, ShapeGeom};
 use std::f32::consts::PI;
 
 #[derive(Clone, Debug)]
 pub enum Light {
-    Area {
-        shape: u32,
-        radiance: Color,
-        triangles: Option<Distribution1D>,
-        area: f32,
-    },
-    Constant {
-        radiance: Color,
-    },
-    Point {
-        position: Vec3,
-        intensity: Color,
-    },
+    Area { shape: u32, radiance: Color, triangles: Option<Distribution1D>, area: f32 },
+    Constant { radiance: Color },
+    Point { position: Vec3, intensity: Color },
 }
 
 /// A sampled light direction as seen from a reference point.
@@ -67,9 +55,7 @@ impl Light {
         let mean = |c: Color| (c.x + c.y + c.z) / 3.0;
         match self {
             Light::Area { radiance, area, .. } => PI * area * mean(*radiance),
-            Light::Constant { radiance } => {
-                4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance)
-            }
+            Light::Constant { radiance } => 4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance),
             Light::Point { intensity, .. } => 4.0 * PI * mean(*intensity),
         }
     }
@@ -89,10 +75,7 @@ impl Light {
 
     pub fn sample(&self, shapes: &[Shape], p_ref: Vec3, u: Vec2) -> Option<LightSample> {
         match self {
-            Light::Point {
-                position,
-                intensity,
-            } => {
+            Light::Point { position, intensity } => {
                 let d = *position - p_ref;
                 let d2 = d.length_squared();
                 if d2 == 0.0 {
@@ -119,12 +102,7 @@ impl Light {
                 n: Vec3::ZERO,
                 infinite: true,
             }),
-            Light::Area {
-                shape,
-                radiance,
-                triangles,
-                area,
-            } => {
+            Light::Area { shape, radiance, triangles, area } => {
                 let shape = &shapes[*shape as usize];
                 match &shape.geom {
                     ShapeGeom::Sphere(s) if sphere_sees_cone(s, p_ref) => {
@@ -139,8 +117,7 @@ impl Light {
                     ShapeGeom::Mesh(m) => {
                         let (tri, ur) = triangles.as_ref()?.sample(u.x);
                         let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
-                        let (p, err, ng, frame) =
-                            m.surface(tri, Vec2::new(b1, b2), shape.flip_normals);
+                        let (p, err, ng, frame) = m.surface(tri, Vec2::new(b1, b2), shape.flip_normals);
                         finish_area_sample(p, err, ng, frame.n, *radiance, 1.0 / area, p_ref)
                     }
                 }
@@ -193,21 +170,8 @@ fn finish_area_sample(
     if cos == 0.0 {
         return None;
     }
-    let li = if ns.dot(-wi) > 0.0 {
-        radiance
-    } else {
-        Color::ZERO
-    };
-    Some(LightSample {
-        wi,
-        li,
-        pdf: pdf_area * d2 / cos,
-        delta: false,
-        p,
-        p_error,
-        n: ng,
-        infinite: false,
-    })
+    let li = if ns.dot(-wi) > 0.0 { radiance } else { Color::ZERO };
+    Some(LightSample { wi, li, pdf: pdf_area * d2 / cos, delta: false, p, p_error, n: ng, infinite: false })
 }
 
 /// 1 − cos θmax of the cone a sphere subtends, accurate for distant spheres.
@@ -222,13 +186,7 @@ fn one_minus_cos_max(s: &Sphere, p: Vec3) -> f32 {
     }
 }
 
-fn sample_sphere_cone(
-    s: &Sphere,
-    flip: bool,
-    radiance: Color,
-    p_ref: Vec3,
-    u: Vec2,
-) -> Option<LightSample> {
+fn sample_sphere_cone(s: &Sphere, flip: bool, radiance: Color, p_ref: Vec3, u: Vec2) -> Option<LightSample> {
     let dc = (s.center - p_ref).length();
     let sin_max = s.radius / dc;
     let sin2_max = sin_max * sin_max;
@@ -255,21 +213,8 @@ fn sample_sphere_cone(
     }
     let wi = d / dist;
     let ns = if flip { -n } else { n };
-    let li = if ns.dot(-wi) > 0.0 {
-        radiance
-    } else {
-        Color::ZERO
-    };
-    Some(LightSample {
-        wi,
-        li,
-        pdf: 1.0 / (2.0 * PI * omc),
-        delta: false,
-        p,
-        p_error: err,
-        n,
-        infinite: false,
-    })
+    let li = if ns.dot(-wi) > 0.0 { radiance } else { Color::ZERO };
+    Some(LightSample { wi, li, pdf: 1.0 / (2.0 * PI * omc), delta: false, p, p_error: err, n, infinite: false })
 }
 
 #[cfg(test)]

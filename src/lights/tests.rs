@@ -10,10 +10,7 @@ use crate::sampler::Sampler;
 
 fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
     Shape {
-        geom: ShapeGeom::Sphere(Sphere {
-            center: c,
-            radius: r,
-        }),
+        geom: ShapeGeom::Sphere(Sphere { center: c, radius: r }),
         bsdf: 0,
         light: Some(0),
         flip_normals: flip,
@@ -33,30 +30,17 @@ fn rect_shape() -> Shape {
         normals: vec![],
         indices: vec![[0, 2, 1], [0, 3, 2]],
     };
-    Shape {
-        geom: ShapeGeom::Mesh(m),
-        bsdf: 0,
-        light: Some(0),
-        flip_normals: false,
-        name: "r".into(),
-    }
+    Shape { geom: ShapeGeom::Mesh(m), bsdf: 0, light: Some(0), flip_normals: false, name: "r".into() }
 }
 
 fn area_light(shape: &Shape) -> Light {
     let triangles = match &shape.geom {
-        ShapeGeom::Mesh(m) => Distribution1D::new(
-            &(0..m.indices.len())
-                .map(|i| m.triangle_area(i))
-                .collect::<Vec<_>>(),
-        ),
+        ShapeGeom::Mesh(m) => {
+            Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
+        }
         _ => None,
     };
-    Light::Area {
-        shape: 0,
-        radiance: Color::ONE,
-        triangles,
-        area: shape.area(),
-    }
+    Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area() }
 }
 
 /// The light point a direction from p reaches first (for pdf evaluation in the χ² test).
@@ -93,39 +77,20 @@ fn check(shape: Shape, p: Vec3, label: &str) {
             None => 0.0,
         },
     );
-    assert!(
-        r.p_value > 1e-3,
-        "{label}: chi2 {} dof {} p {}",
-        r.statistic,
-        r.dof,
-        r.p_value
-    );
-    assert!(
-        (r.pdf_integral - 1.0).abs() < 0.02,
-        "{label}: ∫pdf {}",
-        r.pdf_integral
-    );
+    assert!(r.p_value > 1e-3, "{label}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
+    assert!((r.pdf_integral - 1.0).abs() < 0.02, "{label}: ∫pdf {}", r.pdf_integral);
     // The pdf reported by sample equals pdf() at the sampled point.
     for _ in 0..1000 {
         if let Some(ls) = light.sample(&shapes, p, s.next_2d()) {
             let q = light.pdf(&shapes, p, ls.p, ls.n);
-            assert!(
-                (q - ls.pdf).abs() <= 1e-3 * q.max(1.0),
-                "{label}: sample pdf {} vs pdf {}",
-                ls.pdf,
-                q
-            );
+            assert!((q - ls.pdf).abs() <= 1e-3 * q.max(1.0), "{label}: sample pdf {} vs pdf {}", ls.pdf, q);
         }
     }
 }
 
 #[test]
 fn sphere_from_outside_cone() {
-    check(
-        sphere_shape(Vec3::new(0.2, 0.1, 3.0), 1.0, false),
-        Vec3::ZERO,
-        "sphere outside",
-    );
+    check(sphere_shape(Vec3::new(0.2, 0.1, 3.0), 1.0, false), Vec3::ZERO, "sphere outside");
     // A distant small sphere exercises the Taylor branch.
     let shapes = vec![sphere_shape(Vec3::new(0.0, 0.0, 100.0), 1.0, false)];
     let light = area_light(&shapes[0]);
@@ -144,11 +109,7 @@ fn sphere_from_outside_cone() {
 
 #[test]
 fn sphere_from_inside_area() {
-    check(
-        sphere_shape(Vec3::ZERO, 1.0, true),
-        Vec3::new(0.3, -0.2, 0.1),
-        "sphere inside",
-    );
+    check(sphere_shape(Vec3::ZERO, 1.0, true), Vec3::new(0.3, -0.2, 0.1), "sphere inside");
 }
 
 #[test]
@@ -182,9 +143,7 @@ fn rectangle_by_area() {
 #[test]
 fn environment_uniform() {
     let shapes: Vec<Shape> = vec![];
-    let light = Light::Constant {
-        radiance: Color::ONE,
-    };
+    let light = Light::Constant { radiance: Color::ONE };
     let mut s = Sampler::new(3, 0, 0);
     let r = chi2_sphere(
         100_000,

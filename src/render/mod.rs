@@ -75,9 +75,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
 fn render_inner(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
-        .collect();
+    let tiles: Vec<(u32, u32)> =
+        (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE))).collect();
     let integrator = PathIntegrator::new(scene);
     let mut film = Film::new(w, h);
     let mut stats = PathStats::default();
@@ -110,13 +109,7 @@ fn render_inner(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
         }
     }
     progress.finish();
-    RenderOutput {
-        film,
-        stats,
-        seconds: start.elapsed().as_secs_f64(),
-        interrupted,
-        spp: opts.spp,
-    }
+    RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted, spp: opts.spp }
 }
 
 fn render_tile(

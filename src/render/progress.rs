@@ -14,33 +14,20 @@ pub struct Progress {
 impl Progress {
     pub fn new(total: u64, enabled: bool) -> Progress {
         if !enabled {
-            return Progress {
-                bar: None,
-                plain: None,
-                total,
-            };
+            return Progress { bar: None, plain: None, total };
         }
         if std::io::stderr().is_terminal() {
-            let bar =
-                ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
+            let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
             bar.set_style(
                 ProgressStyle::with_template(
                     "{spinner} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} samples  {per_sec}  ETA {eta}",
                 )
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
             );
-            Progress {
-                bar: Some(bar),
-                plain: None,
-                total,
-            }
+            Progress { bar: Some(bar), plain: None, total }
         } else {
             let now = Instant::now();
-            Progress {
-                bar: None,
-                plain: Some(Mutex::new((now, now))),
-                total,
-            }
+            Progress { bar: None, plain: Some(Mutex::new((now, now))), total }
         }
     }
 

@@ -19,8 +19,7 @@ use std::path::Path;
 use std::rc::Rc;
 
 /// Built-in scenes, addressed as `builtin:NAME`.
-pub const BUILTINS: &[(&str, &str)] =
-    &[("cornell-box", include_str!("../../scenes/cornell-box.xml"))];
+pub const BUILTINS: &[(&str, &str)] = &[("cornell-box", include_str!("../../scenes/cornell-box.xml"))];
 
 /// Largest film the renderer will allocate (bytes); beyond it a render is refused.
 pub const MAX_FILM_BYTES: u64 = 8 << 30;
@@ -29,14 +28,8 @@ pub const MAX_FILM_BYTES: u64 = 8 << 30;
 pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc> {
     let doc = if let Some(name) = source.strip_prefix("builtin:") {
         let (_, text) = BUILTINS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-            let names: Vec<String> = BUILTINS
-                .iter()
-                .map(|(n, _)| format!("builtin:{n}"))
-                .collect();
-            SceneError::Msg(format!(
-                "unknown built-in scene '{source}' (available: {})",
-                names.join(", ")
-            ))
+            let names: Vec<String> = BUILTINS.iter().map(|(n, _)| format!("builtin:{n}")).collect();
+            SceneError::Msg(format!("unknown built-in scene '{source}' (available: {})", names.join(", ")))
         })?;
         xml::parse_str(text, source, Path::new("."), params)?
     } else {
@@ -46,14 +39,7 @@ pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc>
 }
 
 fn unsupported(o: &Object, supported: &str) -> SceneError {
-    SceneError::at(
-        &o.loc,
-        format!(
-            "unsupported plugin {} (supported {} types: {supported})",
-            o.describe(),
-            o.tag
-        ),
-    )
+    SceneError::at(&o.loc, format!("unsupported plugin {} (supported {} types: {supported})", o.describe(), o.tag))
 }
 
 pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
@@ -77,10 +63,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
             }
             "sensor" => {
                 if sensor.is_some() {
-                    warnings.push(format!(
-                        "{}: warning: only the first <sensor> is rendered",
-                        c.loc
-                    ));
+                    warnings.push(format!("{}: warning: only the first <sensor> is rendered", c.loc));
                     continue;
                 }
                 sensor = Some(build_sensor(c)?);
@@ -99,15 +82,10 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     if environment.is_some() {
                         return Err(SceneError::at(&c.loc, "more than one environment emitter"));
                     }
-                    environment = Some(non_negative(
-                        c,
-                        "radiance",
-                        c.color("radiance", Color::ONE)?,
-                    )?);
+                    environment = Some(non_negative(c, "radiance", c.color("radiance", Color::ONE)?)?);
                 }
                 "point" => {
-                    let intensity =
-                        non_negative(c, "intensity", c.color("intensity", Color::ONE)?)?;
+                    let intensity = non_negative(c, "intensity", c.color("intensity", Color::ONE)?)?;
                     let m = c.transform("to_world")?;
                     let pos = match c.point_opt("position")? {
                         Some(p) => p,
@@ -115,40 +93,25 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     };
                     point_lights.push((pos, intensity));
                 }
-                "area" => {
-                    return Err(SceneError::at(
-                        &c.loc,
-                        "an area emitter must be nested inside a <shape>",
-                    ))
-                }
+                "area" => return Err(SceneError::at(&c.loc, "an area emitter must be nested inside a <shape>")),
                 _ => return Err(unsupported(c, "area (inside a shape), constant, point")),
             },
             // Declared for reference by id; built where they are used.
             "bsdf" | "texture" => {
                 if c.id.is_none() {
-                    return Err(SceneError::at(
-                        &c.loc,
-                        format!("a top-level <{}> needs an id to be used", c.tag),
-                    ));
+                    return Err(SceneError::at(&c.loc, format!("a top-level <{}> needs an id to be used", c.tag)));
                 }
             }
             other => {
                 return Err(SceneError::at(
                     &c.loc,
-                    format!(
-                        "unsupported element <{other} type=\"{}\"> at scene level",
-                        c.ty
-                    ),
+                    format!("unsupported element <{other} type=\"{}\"> at scene level", c.ty),
                 ))
             }
         }
     }
-    let (camera, filter, spp, seed) = sensor.ok_or_else(|| {
-        SceneError::at(
-            &root.loc,
-            "the scene has no <sensor>: nothing to render from",
-        )
-    })?;
+    let (camera, filter, spp, seed) =
+        sensor.ok_or_else(|| SceneError::at(&root.loc, "the scene has no <sensor>: nothing to render from"))?;
     if shapes.is_empty() && environment.is_none() && point_lights.is_empty() {
         warnings.push(format!("{}: warning: the scene is empty", root.loc));
     }
@@ -173,10 +136,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
 
 fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {
     if c.min_element() < 0.0 {
-        return Err(SceneError::at(
-            &o.loc_of(name),
-            format!("'{name}' of {} must not be negative", o.describe()),
-        ));
+        return Err(SceneError::at(&o.loc_of(name), format!("'{name}' of {} must not be negative", o.describe())));
     }
     Ok(c)
 }
@@ -198,15 +158,13 @@ fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
     };
     let rr = o.int("rr_depth", 5)?;
     if rr < 0 || rr > u32::MAX as i64 {
-        return Err(SceneError::at(
-            &o.loc_of("rr_depth"),
-            format!("rr_depth must be ≥ 0, found {rr}"),
-        ));
+        return Err(SceneError::at(&o.loc_of("rr_depth"), format!("rr_depth must be ≥ 0, found {rr}")));
     }
     Ok(IntegratorSettings {
         max_depth,
         rr_depth: rr as u32,
         hide_emitters: o.bool("hide_emitters", false)?,
+        sampling: super::Sampling::Mis,
     })
 }
 
@@ -229,13 +187,7 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 }
                 width = c.int("width", 768)?;
                 height = c.int("height", 576)?;
-                for ignored in [
-                    "pixel_format",
-                    "component_format",
-                    "file_format",
-                    "rfilter",
-                    "sample_border",
-                ] {
+                for ignored in ["pixel_format", "component_format", "file_format", "rfilter", "sample_border"] {
                     c.touch(ignored);
                 }
                 if width < 1 || height < 1 {
@@ -257,10 +209,7 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 }
                 for f in &c.children {
                     if f.tag != "rfilter" {
-                        return Err(SceneError::at(
-                            &f.loc,
-                            format!("unexpected {} inside <film>", f.describe()),
-                        ));
+                        return Err(SceneError::at(&f.loc, format!("unexpected {} inside <film>", f.describe())));
                     }
                     filter = match f.ty.as_str() {
                         "box" => Filter::Box,
@@ -274,10 +223,7 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                         "gaussian" => {
                             let s = f.float("stddev", 0.5)?;
                             if s <= 0.0 {
-                                return Err(SceneError::at(
-                                    &f.loc,
-                                    "gaussian stddev must be positive",
-                                ));
+                                return Err(SceneError::at(&f.loc, "gaussian stddev must be positive"));
                             }
                             Filter::gaussian(s)
                         }
@@ -292,28 +238,21 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 spp = c.int("sample_count", 4)?;
                 seed = c.int("seed", 0)?;
             }
-            _ => {
-                return Err(SceneError::at(
-                    &c.loc,
-                    format!("unexpected {} inside a sensor", c.describe()),
-                ))
-            }
+            _ => return Err(SceneError::at(&c.loc, format!("unexpected {} inside a sensor", c.describe()))),
         }
     }
     if spp < 1 || spp > u32::MAX as i64 {
-        return Err(SceneError::at(
-            &o.loc,
-            format!("sample_count must be between 1 and 2^32 − 1, found {spp}"),
-        ));
+        return Err(SceneError::at(&o.loc, format!("sample_count must be between 1 and 2^32 − 1, found {spp}")));
     }
     let fov = match (o.float_opt("fov")?, o.string_opt("focal_length")?) {
         (Some(f), _) => f,
         (None, fl) => {
             // Mitsuba: a focal length on 35 mm film, measured along the diagonal.
             let (s, loc) = fl.unwrap_or(("50mm".into(), o.loc.clone()));
-            let mm: f32 = s.trim_end_matches("mm").parse().map_err(|_| {
-                SceneError::at(&loc, format!("focal_length \"{s}\" is not like \"50mm\""))
-            })?;
+            let mm: f32 = s
+                .trim_end_matches("mm")
+                .parse()
+                .map_err(|_| SceneError::at(&loc, format!("focal_length \"{s}\" is not like \"50mm\"")))?;
             if mm <= 0.0 {
                 return Err(SceneError::at(&loc, "focal_length must be positive"));
             }
@@ -345,10 +284,7 @@ fn finish_camera(
     seed: i64,
 ) -> Result<SensorParts> {
     if !(fov > 0.0 && fov < 180.0) {
-        return Err(SceneError::at(
-            &o.loc_of("fov"),
-            format!("fov must be in (0, 180) degrees, found {fov}"),
-        ));
+        return Err(SceneError::at(&o.loc_of("fov"), format!("fov must be in (0, 180) degrees, found {fov}")));
     }
     let axis = match o.string_opt("fov_axis")? {
         None => FovAxis::X,
@@ -370,17 +306,11 @@ fn finish_camera(
     let near = o.float("near_clip", 1e-2)?;
     let far = o.float("far_clip", 1e4)?;
     if !(near > 0.0 && far > near) {
-        return Err(SceneError::at(
-            &o.loc,
-            format!("need 0 < near_clip < far_clip, found {near} and {far}"),
-        ));
+        return Err(SceneError::at(&o.loc, format!("need 0 < near_clip < far_clip, found {near} and {far}")));
     }
     let to_world = o.transform("to_world")?;
     if !to_world.is_finite() || Transform::new(to_world).inv.is_nan() {
-        return Err(SceneError::at(
-            &o.loc_of("to_world"),
-            "the sensor's to_world is singular",
-        ));
+        return Err(SceneError::at(&o.loc_of("to_world"), "the sensor's to_world is singular"));
     }
     let camera = Camera::new(to_world, fov, axis, near, far, width as u32, height as u32);
     Ok((camera, filter, spp as u32, seed as u64))
@@ -392,10 +322,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     let m = o.transform("to_world")?;
     let xf = Transform::new(m);
     if !m.is_finite() || !xf.inv.is_finite() {
-        return Err(SceneError::at(
-            &o.loc_of("to_world"),
-            format!("{}: to_world is singular", o.describe()),
-        ));
+        return Err(SceneError::at(&o.loc_of("to_world"), format!("{}: to_world is singular", o.describe())));
     }
     let flip_normals = o.bool("flip_normals", false)?;
     let mut warnings = Vec::new();
@@ -404,10 +331,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             let c = o.point_opt("center")?.unwrap_or(Vec3::ZERO);
             let r = o.float("radius", 1.0)?;
             if r <= 0.0 {
-                return Err(SceneError::at(
-                    &o.loc_of("radius"),
-                    "sphere radius must be positive",
-                ));
+                return Err(SceneError::at(&o.loc_of("radius"), "sphere radius must be positive"));
             }
             let sx = m.x_axis.truncate().length();
             let sy = m.y_axis.truncate().length();
@@ -418,10 +342,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                     "a sphere's to_world must scale uniformly (no ellipsoids)",
                 ));
             }
-            ShapeGeom::Sphere(Sphere {
-                center: m.transform_point3(c),
-                radius: r * sx,
-            })
+            ShapeGeom::Sphere(Sphere { center: m.transform_point3(c), radius: r * sx })
         }
         "rectangle" | "cube" | "disk" => {
             let mut mesh = match o.ty.as_str() {
@@ -440,16 +361,12 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             ShapeGeom::Mesh(mesh)
         }
         "obj" | "ply" => {
-            let (fname, loc) = o.string_opt("filename")?.ok_or_else(|| {
-                SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe()))
-            })?;
+            let (fname, loc) = o
+                .string_opt("filename")?
+                .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
             let path = o.dir.join(&fname);
-            let mut mesh = if o.ty == "obj" {
-                meshio::load_obj(&path)
-            } else {
-                meshio::load_ply(&path)
-            }
-            .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
+            let mut mesh = if o.ty == "obj" { meshio::load_obj(&path) } else { meshio::load_ply(&path) }
+                .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
             let face_normals = o.bool("face_normals", false)?;
             let dropped = meshio::validate(&mut mesh)
                 .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
@@ -462,10 +379,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             if mesh.indices.is_empty() {
                 return Err(SceneError::at(
                     &loc,
-                    format!(
-                        "mesh '{}' has no (non-degenerate) triangles",
-                        path.display()
-                    ),
+                    format!("mesh '{}' has no (non-degenerate) triangles", path.display()),
                 ));
             }
             if face_normals {
@@ -501,36 +415,14 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                 if emitter.is_some() {
                     return Err(SceneError::at(&c.loc, "a shape can have only one emitter"));
                 }
-                emitter = Some(non_negative(
-                    c,
-                    "radiance",
-                    c.color("radiance", Color::ONE)?,
-                )?);
+                emitter = Some(non_negative(c, "radiance", c.color("radiance", Color::ONE)?)?);
             }
-            _ => {
-                return Err(SceneError::at(
-                    &c.loc,
-                    format!("unexpected {} inside a shape", c.describe()),
-                ))
-            }
+            _ => return Err(SceneError::at(&c.loc, format!("unexpected {} inside a shape", c.describe()))),
         }
     }
-    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse {
-        reflectance: Color::splat(0.5),
-    })));
+    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) })));
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
-    Ok((
-        Shape {
-            geom,
-            bsdf: 0,
-            light: None,
-            flip_normals,
-            name,
-        },
-        bsdf,
-        emitter,
-        warnings,
-    ))
+    Ok((Shape { geom, bsdf: 0, light: None, flip_normals, name }, bsdf, emitter, warnings))
 }
 
 fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {
@@ -582,11 +474,7 @@ fn cube() -> TriangleMesh {
 
 /// The unit disk in z = 0 facing +z, as a fan of `n` triangles.
 fn disk(n: u32) -> TriangleMesh {
-    let mut m = TriangleMesh {
-        positions: vec![Vec3::ZERO],
-        normals: vec![],
-        indices: vec![],
-    };
+    let mut m = TriangleMesh { positions: vec![Vec3::ZERO], normals: vec![], indices: vec![] };
     for i in 0..n {
         let a = 2.0 * std::f32::consts::PI * i as f32 / n as f32;
         m.positions.push(Vec3::new(a.cos(), a.sin(), 0.0));
@@ -602,12 +490,8 @@ fn color_or(o: &Object, name: &str, d: f32) -> Result<Color> {
 fn ior(o: &Object, name: &str, default: f32) -> Result<f32> {
     let loc = o.loc_of(name);
     match o.string_opt(name) {
-        Ok(Some((s, loc))) => named_ior(&s).ok_or_else(|| {
-            SceneError::at(
-                &loc,
-                format!("unknown index of refraction name \"{s}\" for '{name}'"),
-            )
-        }),
+        Ok(Some((s, loc))) => named_ior(&s)
+            .ok_or_else(|| SceneError::at(&loc, format!("unknown index of refraction name \"{s}\" for '{name}'"))),
         Ok(None) => Ok(default),
         // Not a string: a number.
         Err(_) => {
@@ -625,17 +509,12 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
         if c.tag == "texture" {
             return Err(SceneError::at(
                 &c.loc,
-                format!(
-                    "textures are not supported yet ({}); use an rgb value",
-                    c.describe()
-                ),
+                format!("textures are not supported yet ({}); use an rgb value", c.describe()),
             ));
         }
     }
     Ok(match o.ty.as_str() {
-        "diffuse" => Bxdf::Diffuse(Diffuse {
-            reflectance: color_or(o, "reflectance", 0.5)?,
-        }),
+        "diffuse" => Bxdf::Diffuse(Diffuse { reflectance: color_or(o, "reflectance", 0.5)? }),
         "conductor" => {
             let specular_reflectance = color_or(o, "specular_reflectance", 1.0)?;
             let material = o.string_opt("material")?;
@@ -649,10 +528,7 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
                 (_, true) => Some((o.color("eta", Color::ONE)?, o.color("k", Color::ZERO)?)),
                 _ => None,
             };
-            Bxdf::Conductor(Conductor {
-                specular_reflectance,
-                eta_k,
-            })
+            Bxdf::Conductor(Conductor { specular_reflectance, eta_k })
         }
         "dielectric" | "thindielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
@@ -660,71 +536,40 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
             let specular_reflectance = color_or(o, "specular_reflectance", 1.0)?;
             let specular_transmittance = color_or(o, "specular_transmittance", 1.0)?;
             if o.ty == "dielectric" {
-                Bxdf::Dielectric(Dielectric {
-                    eta: int / ext,
-                    specular_reflectance,
-                    specular_transmittance,
-                })
+                Bxdf::Dielectric(Dielectric { eta: int / ext, specular_reflectance, specular_transmittance })
             } else {
-                Bxdf::ThinDielectric(ThinDielectric {
-                    eta: int / ext,
-                    specular_reflectance,
-                    specular_transmittance,
-                })
+                Bxdf::ThinDielectric(ThinDielectric { eta: int / ext, specular_reflectance, specular_transmittance })
             }
         }
-        _ => {
-            return Err(unsupported(
-                o,
-                "diffuse, conductor, dielectric, thindielectric, twosided",
-            ))
-        }
+        _ => return Err(unsupported(o, "diffuse, conductor, dielectric, thindielectric, twosided")),
     })
 }
 
 fn build_bsdf(o: &Object) -> Result<Bsdf> {
     if o.ty != "twosided" {
         if !o.children.is_empty() && o.children.iter().any(|c| c.tag == "bsdf") {
-            return Err(SceneError::at(
-                &o.loc,
-                format!("{} cannot contain a nested bsdf", o.describe()),
-            ));
+            return Err(SceneError::at(&o.loc, format!("{} cannot contain a nested bsdf", o.describe())));
         }
         return Ok(Bsdf::Single(build_bxdf(o)?));
     }
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
     let make = |c: &Object| -> Result<Bxdf> {
         if c.ty == "twosided" {
-            return Err(SceneError::at(
-                &c.loc,
-                "a twosided bsdf cannot contain another twosided",
-            ));
+            return Err(SceneError::at(&c.loc, "a twosided bsdf cannot contain another twosided"));
         }
         let b = build_bxdf(c)?;
         if matches!(b, Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_)) {
-            return Err(SceneError::at(
-                &c.loc,
-                "twosided cannot wrap a dielectric (it is two-sided already)",
-            ));
+            return Err(SceneError::at(&c.loc, "twosided cannot wrap a dielectric (it is two-sided already)"));
         }
         Ok(b)
     };
     match nested.as_slice() {
         [one] => {
             let b = make(one)?;
-            Ok(Bsdf::TwoSided {
-                front: b.clone(),
-                back: b,
-            })
+            Ok(Bsdf::TwoSided { front: b.clone(), back: b })
         }
-        [front, back] => Ok(Bsdf::TwoSided {
-            front: make(front)?,
-            back: make(back)?,
-        }),
-        _ => Err(SceneError::at(
-            &o.loc,
-            "twosided needs one or two nested bsdfs",
-        )),
+        [front, back] => Ok(Bsdf::TwoSided { front: make(front)?, back: make(back)? }),
+        _ => Err(SceneError::at(&o.loc, "twosided needs one or two nested bsdfs")),
     }
 }
 

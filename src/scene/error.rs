@@ -26,10 +26,7 @@ pub enum SceneError {
 
 impl SceneError {
     pub fn at(loc: &Loc, msg: impl Into<String>) -> SceneError {
-        SceneError::At {
-            loc: loc.clone(),
-            msg: msg.into(),
-        }
+        SceneError::At { loc: loc.clone(), msg: msg.into() }
     }
 }
 

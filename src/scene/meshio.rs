@@ -8,14 +8,8 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 pub fn load_obj(path: &Path) -> Result<TriangleMesh, String> {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    let (models, _materials) =
-        tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ: {e}"))?;
+    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
+    let (models, _materials) = tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ: {e}"))?;
     let mut mesh = TriangleMesh::default();
     let mut all_have_normals = true;
     for m in &models {
@@ -100,8 +94,7 @@ enum Format {
 fn read_scalar<R: Read>(r: &mut R, ty: Scalar, fmt: Format) -> Result<f64, String> {
     let mut buf = [0u8; 8];
     let n = ty.size();
-    r.read_exact(&mut buf[..n])
-        .map_err(|_| "PLY file ends before its data does".to_string())?;
+    r.read_exact(&mut buf[..n]).map_err(|_| "PLY file ends before its data does".to_string())?;
     let b = &mut buf[..n];
     if fmt == Format::Be {
         b.reverse();
@@ -123,20 +116,16 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
     let mut r = BufReader::new(f);
     let mut line = String::new();
     let mut header_line = 0;
-    let next_line = |r: &mut BufReader<std::fs::File>,
-                     line: &mut String,
-                     header_line: &mut usize|
-     -> Result<(), String> {
-        line.clear();
-        *header_line += 1;
-        let n = r
-            .read_line(line)
-            .map_err(|e| format!("cannot read PLY header: {e}"))?;
-        if n == 0 {
-            return Err("PLY header has no end_header".into());
-        }
-        Ok(())
-    };
+    let next_line =
+        |r: &mut BufReader<std::fs::File>, line: &mut String, header_line: &mut usize| -> Result<(), String> {
+            line.clear();
+            *header_line += 1;
+            let n = r.read_line(line).map_err(|e| format!("cannot read PLY header: {e}"))?;
+            if n == 0 {
+                return Err("PLY header has no end_header".into());
+            }
+            Ok(())
+        };
     next_line(&mut r, &mut line, &mut header_line)?;
     if line.trim() != "ply" {
         return Err("not a PLY file (first line is not 'ply')".into());
@@ -158,49 +147,24 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
             ["comment", ..] | ["obj_info", ..] | [] => {}
             ["element", name, count] => elements.push(PlyElement {
                 name: name.to_string(),
-                count: count
-                    .parse()
-                    .map_err(|_| format!("PLY element count '{count}' is not a number"))?,
+                count: count.parse().map_err(|_| format!("PLY element count '{count}' is not a number"))?,
                 props: Vec::new(),
             }),
             ["property", "list", ct, ty, name] => {
-                let el = elements
-                    .last_mut()
-                    .ok_or("PLY property before any element")?;
+                let el = elements.last_mut().ok_or("PLY property before any element")?;
                 let (ct, ty) = (Scalar::parse(ct), Scalar::parse(ty));
                 match (ct, ty) {
-                    (Some(ct), Some(ty)) => el.props.push(PlyProp {
-                        name: name.to_string(),
-                        ty,
-                        list: Some(ct),
-                    }),
-                    _ => {
-                        return Err(format!(
-                            "PLY header line {header_line}: unknown property type"
-                        ))
-                    }
+                    (Some(ct), Some(ty)) => el.props.push(PlyProp { name: name.to_string(), ty, list: Some(ct) }),
+                    _ => return Err(format!("PLY header line {header_line}: unknown property type")),
                 }
             }
             ["property", ty, name] => {
-                let el = elements
-                    .last_mut()
-                    .ok_or("PLY property before any element")?;
-                let ty = Scalar::parse(ty).ok_or(format!(
-                    "PLY header line {header_line}: unknown type '{ty}'"
-                ))?;
-                el.props.push(PlyProp {
-                    name: name.to_string(),
-                    ty,
-                    list: None,
-                });
+                let el = elements.last_mut().ok_or("PLY property before any element")?;
+                let ty = Scalar::parse(ty).ok_or(format!("PLY header line {header_line}: unknown type '{ty}'"))?;
+                el.props.push(PlyProp { name: name.to_string(), ty, list: None });
             }
             ["end_header"] => break,
-            _ => {
-                return Err(format!(
-                    "PLY header line {header_line} is not understood: '{}'",
-                    line.trim()
-                ))
-            }
+            _ => return Err(format!("PLY header line {header_line} is not understood: '{}'", line.trim())),
         }
     }
     let fmt = fmt.ok_or("PLY header has no format line")?;
@@ -209,25 +173,16 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
     let mut text_tokens: std::vec::IntoIter<String> = Vec::new().into_iter();
     if fmt == Format::Ascii {
         let mut s = String::new();
-        r.read_to_string(&mut s)
-            .map_err(|e| format!("cannot read PLY data: {e}"))?;
-        text_tokens = s
-            .split_whitespace()
-            .map(str::to_string)
-            .collect::<Vec<_>>()
-            .into_iter();
+        r.read_to_string(&mut s).map_err(|e| format!("cannot read PLY data: {e}"))?;
+        text_tokens = s.split_whitespace().map(str::to_string).collect::<Vec<_>>().into_iter();
     } else {
-        r.read_to_end(&mut rest)
-            .map_err(|e| format!("cannot read PLY data: {e}"))?;
+        r.read_to_end(&mut rest).map_err(|e| format!("cannot read PLY data: {e}"))?;
     }
     let mut cursor = std::io::Cursor::new(rest);
     let mut read = |ty: Scalar| -> Result<f64, String> {
         if fmt == Format::Ascii {
-            let t = text_tokens
-                .next()
-                .ok_or("PLY file ends before its data does")?;
-            t.parse::<f64>()
-                .map_err(|_| format!("PLY value '{t}' is not a number"))
+            let t = text_tokens.next().ok_or("PLY file ends before its data does")?;
+            t.parse::<f64>().map_err(|_| format!("PLY value '{t}' is not a number"))
         } else {
             read_scalar(&mut cursor, ty, fmt)
         }
@@ -253,9 +208,7 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
                         if !(0.0..=1e6).contains(&n) {
                             return Err(format!("PLY list length {n} is invalid"));
                         }
-                        let items: Vec<f64> = (0..n as usize)
-                            .map(|_| read(p.ty))
-                            .collect::<Result<_, _>>()?;
+                        let items: Vec<f64> = (0..n as usize).map(|_| read(p.ty)).collect::<Result<_, _>>()?;
                         if Some(k) == iface {
                             list = items;
                         }
@@ -269,16 +222,14 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
                     vals[iz.unwrap()] as f32,
                 ));
                 if let (Some(a), Some(b), Some(c)) = (inx, iny, inz) {
-                    mesh.normals
-                        .push(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32));
+                    mesh.normals.push(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32));
                 }
             } else if el.name == "face" {
                 if list.len() < 3 {
                     return Err(format!("PLY face with {} vertices", list.len()));
                 }
                 for i in 1..list.len() - 1 {
-                    mesh.indices
-                        .push([list[0] as u32, list[i] as u32, list[i + 1] as u32]);
+                    mesh.indices.push([list[0] as u32, list[i] as u32, list[i + 1] as u32]);
                 }
             }
         }
@@ -292,28 +243,15 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
 /// Checks a loaded mesh: finite vertices and in-range indices are required; triangles of
 /// zero area are dropped and counted. Returns the number dropped.
 pub fn validate(mesh: &mut TriangleMesh) -> Result<usize, String> {
-    if let Some((i, p)) = mesh
-        .positions
-        .iter()
-        .enumerate()
-        .find(|(_, p)| !p.is_finite())
-    {
+    if let Some((i, p)) = mesh.positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
         return Err(format!("vertex {i} has a non-finite position {p}"));
     }
     if !mesh.normals.is_empty() && mesh.normals.len() != mesh.positions.len() {
         return Err("normal count differs from vertex count".into());
     }
     let nv = mesh.positions.len() as u32;
-    if let Some((i, t)) = mesh
-        .indices
-        .iter()
-        .enumerate()
-        .find(|(_, t)| t.iter().any(|&v| v >= nv))
-    {
-        return Err(format!(
-            "triangle {i} refers to vertex {:?}, but there are only {nv} vertices",
-            t
-        ));
+    if let Some((i, t)) = mesh.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v >= nv)) {
+        return Err(format!("triangle {i} refers to vertex {:?}, but there are only {nv} vertices", t));
     }
     let before = mesh.indices.len();
     let positions = &mesh.positions;

@@ -25,15 +25,24 @@ pub struct IntegratorSettings {
     pub max_depth: Option<u32>,
     pub rr_depth: u32,
     pub hide_emitters: bool,
+    /// Which estimators of direct light are used (MIS by default, as Mitsuba).
+    pub sampling: Sampling,
+}
+
+/// How direct light is estimated at each vertex.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampling {
+    /// Light sampling and BSDF sampling, combined with the power heuristic.
+    Mis,
+    /// Light sampling only; emitters hit by BSDF-sampled rays count only after delta bounces.
+    Light,
+    /// BSDF sampling only (point lights are then invisible).
+    Bsdf,
 }
 
 impl Default for IntegratorSettings {
     fn default() -> Self {
-        IntegratorSettings {
-            max_depth: None,
-            rr_depth: 5,
-            hide_emitters: false,
-        }
+        IntegratorSettings { max_depth: None, rr_depth: 5, hide_emitters: false, sampling: Sampling::Mis }
     }
 }
 
@@ -123,31 +132,20 @@ impl Scene {
         let bvh_build_seconds = start.elapsed().as_secs_f64();
         let accel_bytes = bvh.memory_bytes();
         drop(geoms);
-        let scene_radius = if bmin.x <= bmax.x {
-            0.5 * (bmax - bmin).length()
-        } else {
-            1.0
-        };
+        let scene_radius = if bmin.x <= bmax.x { 0.5 * (bmax - bmin).length() } else { 1.0 };
 
         let mut lights = Vec::new();
         for (si, radiance) in area_radiance.iter().enumerate() {
             if let Some(radiance) = radiance {
                 let s = &mut shapes[si];
                 let triangles = match &s.geom {
-                    ShapeGeom::Mesh(m) => Distribution1D::new(
-                        &(0..m.indices.len())
-                            .map(|i| m.triangle_area(i))
-                            .collect::<Vec<_>>(),
-                    ),
+                    ShapeGeom::Mesh(m) => {
+                        Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
+                    }
                     ShapeGeom::Sphere(_) => None,
                 };
                 s.light = Some(lights.len() as u32);
-                lights.push(Light::Area {
-                    shape: si as u32,
-                    radiance: *radiance,
-                    triangles,
-                    area: s.area(),
-                });
+                lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area() });
             }
         }
         let environment = environment.map(|radiance| {
@@ -155,10 +153,7 @@ impl Scene {
             (lights.len() - 1) as u32
         });
         for (position, intensity) in point_lights {
-            lights.push(Light::Point {
-                position,
-                intensity,
-            });
+            lights.push(Light::Point { position, intensity });
         }
         let powers: Vec<f32> = lights.iter().map(|l| l.power(scene_radius)).collect();
         let light_distr = Distribution1D::new(&powers);

@@ -33,37 +33,16 @@ impl Shape {
     }
 
     /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres).
-    pub fn interaction(
-        &self,
-        shape_index: u32,
-        sub: u32,
-        uv: Vec2,
-        p_ray: Vec3,
-        t: f32,
-    ) -> SurfaceInteraction {
+    pub fn interaction(&self, shape_index: u32, sub: u32, uv: Vec2, p_ray: Vec3, t: f32) -> SurfaceInteraction {
         match &self.geom {
             ShapeGeom::Mesh(m) => {
                 let (p, p_error, ng, frame) = m.surface(sub as usize, uv, self.flip_normals);
-                SurfaceInteraction {
-                    p,
-                    p_error,
-                    ng,
-                    frame,
-                    t,
-                    shape: shape_index,
-                }
+                SurfaceInteraction { p, p_error, ng, frame, t, shape: shape_index }
             }
             ShapeGeom::Sphere(s) => {
                 let (p, p_error, n) = s.surface(p_ray);
                 let n = if self.flip_normals { -n } else { n };
-                SurfaceInteraction {
-                    p,
-                    p_error,
-                    ng: n,
-                    frame: Frame::from_normal(n),
-                    t,
-                    shape: shape_index,
-                }
+                SurfaceInteraction { p, p_error, ng: n, frame: Frame::from_normal(n), t, shape: shape_index }
             }
         }
     }

@@ -90,12 +90,7 @@ impl Object {
     fn wrong(&self, p: &Prop, want: &str) -> SceneError {
         SceneError::at(
             &p.loc,
-            format!(
-                "property '{}' of {} must be {want}, found {}",
-                p.name,
-                self.describe(),
-                p.value.kind()
-            ),
+            format!("property '{}' of {} must be {want}, found {}", p.name, self.describe(), p.value.kind()),
         )
     }
 
@@ -182,9 +177,7 @@ impl Object {
     }
 
     pub fn loc_of(&self, name: &str) -> Loc {
-        self.find(name)
-            .map(|p| p.loc.clone())
-            .unwrap_or_else(|| self.loc.clone())
+        self.find(name).map(|p| p.loc.clone()).unwrap_or_else(|| self.loc.clone())
     }
 
     /// Every property nobody read, in this object and below (each shared object once).
@@ -196,12 +189,7 @@ impl Object {
         seen.push(ptr);
         for p in &self.props {
             if !p.used.get() {
-                out.push(format!(
-                    "{}: warning: property '{}' of {} was not used",
-                    p.loc,
-                    p.name,
-                    self.describe()
-                ));
+                out.push(format!("{}: warning: property '{}' of {} was not used", p.loc, p.name, self.describe()));
             }
         }
         for c in &self.children {
@@ -224,18 +212,8 @@ struct Parser<'p> {
 }
 
 /// Parses XML text. `file` names the source in messages; `dir` resolves relative paths.
-pub fn parse_str(
-    text: &str,
-    file: &str,
-    dir: &Path,
-    params: &HashMap<String, String>,
-) -> Result<Document> {
-    let mut p = Parser {
-        params: params.clone(),
-        ids: HashMap::new(),
-        fixed: params,
-        depth: 0,
-    };
+pub fn parse_str(text: &str, file: &str, dir: &Path, params: &HashMap<String, String>) -> Result<Document> {
+    let mut p = Parser { params: params.clone(), ids: HashMap::new(), fixed: params, depth: 0 };
     let root = p.parse_doc(text, file, dir)?;
     Ok(Document { root })
 }
@@ -247,17 +225,8 @@ pub fn parse_file(path: &Path, params: &HashMap<String, String>) -> Result<Docum
     parse_str(&text, &path.display().to_string(), &dir, params)
 }
 
-const PROPERTY_TAGS: &[&str] = &[
-    "integer",
-    "float",
-    "boolean",
-    "string",
-    "rgb",
-    "spectrum",
-    "point",
-    "vector",
-    "transform",
-];
+const PROPERTY_TAGS: &[&str] =
+    &["integer", "float", "boolean", "string", "rgb", "spectrum", "point", "vector", "transform"];
 const OBJECT_TAGS: &[&str] = &[
     "integrator",
     "sensor",
@@ -278,24 +247,14 @@ impl Parser<'_> {
         let file: Arc<str> = Arc::from(file);
         let doc = roxmltree::Document::parse(text).map_err(|e| {
             let pos = e.pos();
-            SceneError::at(
-                &Loc {
-                    file: file.clone(),
-                    line: pos.row,
-                    col: pos.col,
-                },
-                format!("malformed XML: {e}"),
-            )
+            SceneError::at(&Loc { file: file.clone(), line: pos.row, col: pos.col }, format!("malformed XML: {e}"))
         })?;
         let root = doc.root_element();
         let loc = loc_of(&doc, &root, &file);
         if root.tag_name().name() != "scene" {
             return Err(SceneError::at(
                 &loc,
-                format!(
-                    "the root element must be <scene>, found <{}>",
-                    root.tag_name().name()
-                ),
+                format!("the root element must be <scene>, found <{}>", root.tag_name().name()),
             ));
         }
         let mut scene = Object {
@@ -325,18 +284,9 @@ impl Parser<'_> {
         }
     }
 
-    fn req_attr(
-        &self,
-        doc: &roxmltree::Document,
-        n: &roxmltree::Node,
-        file: &Arc<str>,
-        key: &str,
-    ) -> Result<String> {
+    fn req_attr(&self, doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>, key: &str) -> Result<String> {
         self.attr(doc, n, file, key)?.ok_or_else(|| {
-            SceneError::at(
-                &loc_of(doc, n, file),
-                format!("<{}> needs a '{key}' attribute", n.tag_name().name()),
-            )
+            SceneError::at(&loc_of(doc, n, file), format!("<{}> needs a '{key}' attribute", n.tag_name().name()))
         })
     }
 
@@ -394,10 +344,7 @@ impl Parser<'_> {
             match tag {
                 "default" => {
                     if obj.tag != "scene" {
-                        return Err(SceneError::at(
-                            &loc,
-                            "<default> is only allowed directly inside <scene>",
-                        ));
+                        return Err(SceneError::at(&loc, "<default> is only allowed directly inside <scene>"));
                     }
                     let name = self.req_attr(doc, &child, file, "name")?;
                     let value = self.req_attr(doc, &child, file, "value")?;
@@ -407,24 +354,15 @@ impl Parser<'_> {
                 }
                 "include" => {
                     if obj.tag != "scene" {
-                        return Err(SceneError::at(
-                            &loc,
-                            "<include> is only allowed directly inside <scene>",
-                        ));
+                        return Err(SceneError::at(&loc, "<include> is only allowed directly inside <scene>"));
                     }
                     let fname = self.req_attr(doc, &child, file, "filename")?;
                     let path = dir.join(&fname);
                     if self.depth > 16 {
-                        return Err(SceneError::at(
-                            &loc,
-                            "<include> nested more than 16 deep (a cycle?)",
-                        ));
+                        return Err(SceneError::at(&loc, "<include> nested more than 16 deep (a cycle?)"));
                     }
                     let text = std::fs::read_to_string(&path).map_err(|e| {
-                        SceneError::at(
-                            &loc,
-                            format!("cannot read included file '{}': {e}", path.display()),
-                        )
+                        SceneError::at(&loc, format!("cannot read included file '{}': {e}", path.display()))
                     })?;
                     let sub_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
                     self.depth += 1;
@@ -437,22 +375,14 @@ impl Parser<'_> {
                 "ref" => {
                     let id = self.req_attr(doc, &child, file, "id")?;
                     let target = self.ids.get(&id).cloned().ok_or_else(|| {
-                        SceneError::at(
-                            &loc,
-                            format!("<ref id=\"{id}\"> refers to no object declared before it"),
-                        )
+                        SceneError::at(&loc, format!("<ref id=\"{id}\"> refers to no object declared before it"))
                     })?;
                     obj.children.push(target);
                 }
                 t if PROPERTY_TAGS.contains(&t) => {
                     let name = self.req_attr(doc, &child, file, "name")?;
                     let value = self.parse_value(doc, &child, file, t)?;
-                    obj.props.push(Prop {
-                        name,
-                        value,
-                        loc,
-                        used: Cell::new(false),
-                    });
+                    obj.props.push(Prop { name, value, loc, used: Cell::new(false) });
                 }
                 t if OBJECT_TAGS.contains(&t) => {
                     let ty = self.req_attr(doc, &child, file, "type")?;
@@ -472,32 +402,20 @@ impl Parser<'_> {
                     let o = Rc::new(o);
                     if let Some(id) = id {
                         if self.ids.insert(id.clone(), o.clone()).is_some() {
-                            return Err(SceneError::at(
-                                &o.loc,
-                                format!("id \"{id}\" is declared twice"),
-                            ));
+                            return Err(SceneError::at(&o.loc, format!("id \"{id}\" is declared twice")));
                         }
                     }
                     obj.children.push(o);
                 }
                 other => {
-                    return Err(SceneError::at(
-                        &loc,
-                        format!("unknown element <{other}> inside <{}>", obj.tag),
-                    ));
+                    return Err(SceneError::at(&loc, format!("unknown element <{other}> inside <{}>", obj.tag)));
                 }
             }
         }
         Ok(())
     }
 
-    fn parse_value(
-        &self,
-        doc: &roxmltree::Document,
-        n: &roxmltree::Node,
-        file: &Arc<str>,
-        tag: &str,
-    ) -> Result<Value> {
+    fn parse_value(&self, doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>, tag: &str) -> Result<Value> {
         let loc = loc_of(doc, n, file);
         let name = n.attribute("name").unwrap_or("");
         let value = |p: &Self| p.req_attr(doc, n, file, "value");
@@ -505,10 +423,7 @@ impl Parser<'_> {
             "integer" => {
                 let v = value(self)?;
                 Value::Int(v.trim().parse::<i64>().map_err(|_| {
-                    SceneError::at(
-                        &loc,
-                        format!("integer property '{name}': cannot parse \"{v}\" as an integer"),
-                    )
+                    SceneError::at(&loc, format!("integer property '{name}': cannot parse \"{v}\" as an integer"))
                 })?)
             }
             "float" => Value::Float(parse_float(&value(self)?, &loc, name)? as f64),
@@ -549,10 +464,7 @@ impl Parser<'_> {
                 }
                 let f = parse_floats(&v, &loc, name)?;
                 if f.len() != 1 {
-                    return Err(SceneError::at(
-                        &loc,
-                        format!("spectrum property '{name}' must be a single value"),
-                    ));
+                    return Err(SceneError::at(&loc, format!("spectrum property '{name}' must be a single value")));
                 }
                 Value::Rgb(Vec3::splat(f[0]))
             }
@@ -562,12 +474,7 @@ impl Parser<'_> {
                     match f.len() {
                         1 => Vec3::splat(f[0]),
                         3 => Vec3::new(f[0], f[1], f[2]),
-                        k => {
-                            return Err(SceneError::at(
-                                &loc,
-                                format!("{tag} '{name}' needs 3 values, found {k}"),
-                            ))
-                        }
+                        k => return Err(SceneError::at(&loc, format!("{tag} '{name}' needs 3 values, found {k}"))),
                     }
                 } else {
                     self.xyz(doc, n, file, 0.0)?
@@ -583,13 +490,7 @@ impl Parser<'_> {
         })
     }
 
-    fn xyz(
-        &self,
-        doc: &roxmltree::Document,
-        n: &roxmltree::Node,
-        file: &Arc<str>,
-        default: f32,
-    ) -> Result<Vec3> {
+    fn xyz(&self, doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>, default: f32) -> Result<Vec3> {
         let loc = loc_of(doc, n, file);
         let mut v = Vec3::splat(default);
         for (i, k) in ["x", "y", "z"].iter().enumerate() {
@@ -600,12 +501,7 @@ impl Parser<'_> {
         Ok(v)
     }
 
-    fn parse_transform(
-        &self,
-        doc: &roxmltree::Document,
-        n: &roxmltree::Node,
-        file: &Arc<str>,
-    ) -> Result<Mat4> {
+    fn parse_transform(&self, doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>) -> Result<Mat4> {
         let mut m = Mat4::IDENTITY;
         for c in n.children().filter(|c| c.is_element()) {
             let loc = loc_of(doc, &c, file);
@@ -615,10 +511,7 @@ impl Parser<'_> {
                 match f.len() {
                     1 => Ok(Vec3::splat(f[0])),
                     3 => Ok(Vec3::new(f[0], f[1], f[2])),
-                    k => Err(SceneError::at(
-                        &loc,
-                        format!("<{tag}> needs 1 or 3 values, found {k}"),
-                    )),
+                    k => Err(SceneError::at(&loc, format!("<{tag}> needs 1 or 3 values, found {k}"))),
                 }
             };
             let op = match tag {
@@ -641,13 +534,9 @@ impl Parser<'_> {
                         Some(s) => three(s, "rotate")?,
                         None => self.xyz(doc, &c, file, 0.0)?,
                     };
-                    let angle =
-                        parse_float(&self.req_attr(doc, &c, file, "angle")?, &loc, "angle")?;
+                    let angle = parse_float(&self.req_attr(doc, &c, file, "angle")?, &loc, "angle")?;
                     if axis.length_squared() == 0.0 {
-                        return Err(SceneError::at(
-                            &loc,
-                            "<rotate> needs a non-zero axis (x, y, z or value)",
-                        ));
+                        return Err(SceneError::at(&loc, "<rotate> needs a non-zero axis (x, y, z or value)"));
                     }
                     Mat4::from_axis_angle(axis.normalize(), angle.to_radians())
                 }
@@ -655,15 +544,8 @@ impl Parser<'_> {
                     let f = parse_floats(&self.req_attr(doc, &c, file, "value")?, &loc, "matrix")?;
                     match f.len() {
                         16 => Mat4::from_cols_array(&f.try_into().unwrap()).transpose(),
-                        9 => Mat4::from_mat3(
-                            glam::Mat3::from_cols_array(&f.try_into().unwrap()).transpose(),
-                        ),
-                        k => {
-                            return Err(SceneError::at(
-                                &loc,
-                                format!("<matrix> needs 16 (or 9) values, found {k}"),
-                            ))
-                        }
+                        9 => Mat4::from_mat3(glam::Mat3::from_cols_array(&f.try_into().unwrap()).transpose()),
+                        k => return Err(SceneError::at(&loc, format!("<matrix> needs 16 (or 9) values, found {k}"))),
                     }
                 }
                 "lookat" => {
@@ -671,10 +553,7 @@ impl Parser<'_> {
                         let s = self.req_attr(doc, &c, file, k)?;
                         let f = parse_floats(&s, &loc, k)?;
                         if f.len() != 3 {
-                            return Err(SceneError::at(
-                                &loc,
-                                format!("<lookat> '{k}' needs 3 values"),
-                            ));
+                            return Err(SceneError::at(&loc, format!("<lookat> '{k}' needs 3 values")));
                         }
                         Ok(Vec3::new(f[0], f[1], f[2]))
                     };
@@ -688,12 +567,7 @@ impl Parser<'_> {
                         SceneError::at(&loc, "<lookat>: origin equals target, or up is parallel to the view direction")
                     })?
                 }
-                other => {
-                    return Err(SceneError::at(
-                        &loc,
-                        format!("unknown transform operation <{other}>"),
-                    ))
-                }
+                other => return Err(SceneError::at(&loc, format!("unknown transform operation <{other}>"))),
             };
             m = op * m;
         }
@@ -706,33 +580,19 @@ pub fn lookat(origin: Vec3, target: Vec3, up: Vec3) -> Option<Mat4> {
     let dir = (target - origin).try_normalize()?;
     let left = up.normalize().cross(dir).try_normalize()?;
     let new_up = dir.cross(left);
-    Some(Mat4::from_cols(
-        left.extend(0.0),
-        new_up.extend(0.0),
-        dir.extend(0.0),
-        origin.extend(1.0),
-    ))
+    Some(Mat4::from_cols(left.extend(0.0), new_up.extend(0.0), dir.extend(0.0), origin.extend(1.0)))
 }
 
 fn loc_of(doc: &roxmltree::Document, n: &roxmltree::Node, file: &Arc<str>) -> Loc {
     let pos = doc.text_pos_at(n.range().start);
-    Loc {
-        file: file.clone(),
-        line: pos.row,
-        col: pos.col,
-    }
+    Loc { file: file.clone(), line: pos.row, col: pos.col }
 }
 
 fn parse_float(s: &str, loc: &Loc, name: &str) -> Result<f32> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| SceneError::at(loc, format!("'{name}': cannot parse \"{s}\" as a number")))?;
+    let v: f64 =
+        s.trim().parse().map_err(|_| SceneError::at(loc, format!("'{name}': cannot parse \"{s}\" as a number")))?;
     if !v.is_finite() || v.abs() > f32::MAX as f64 {
-        return Err(SceneError::at(
-            loc,
-            format!("'{name}': \"{s}\" is not a finite number"),
-        ));
+        return Err(SceneError::at(loc, format!("'{name}': \"{s}\" is not a finite number")));
     }
     Ok(v as f32)
 }

@@ -365,6 +365,9 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                 .string_opt("filename")?
                 .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
             let path = o.dir.join(&fname);
+            if !path.is_file() {
+                return Err(SceneError::at(&loc, format!("mesh file '{}' does not exist", path.display())));
+            }
             let mut mesh = if o.ty == "obj" { meshio::load_obj(&path) } else { meshio::load_ply(&path) }
                 .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
             let face_normals = o.bool("face_normals", false)?;

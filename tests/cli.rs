@@ -1,0 +1,152 @@
+//! The command line: default render, outputs, and bad input. Every bad input must give a
+//! message naming the file (and line where there is one) and exit code 2, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_roulette"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("roulette-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `roulette render <args>` in `dir`; returns (exit code, stderr).
+fn render_in(dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = bin().current_dir(dir).arg("render").args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+const GOOD: &str = r#"<scene version="3.0.0">
+  <sensor type="perspective">
+    <float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+  </sensor>
+  SHAPES
+</scene>"#;
+
+fn scene_with(dir: &Path, shapes: &str) -> PathBuf {
+    let p = dir.join("s.xml");
+    std::fs::write(&p, GOOD.replace("SHAPES", shapes)).unwrap();
+    p
+}
+
+fn expect_error(dir: &Path, args: &[&str], needles: &[&str]) {
+    let (code, err) = render_in(dir, args);
+    assert_eq!(code, 2, "args {args:?}: expected exit 2, got {code}; stderr:\n{err}");
+    assert!(!err.contains("panicked"), "panic for {args:?}:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "args {args:?}: stderr lacks '{n}':\n{err}");
+    }
+}
+
+#[test]
+fn default_render_writes_exr_and_png() {
+    let d = tmpdir("default");
+    let (code, err) = render_in(&d, &["-D", "spp=2", "-D", "res=32", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(d.join("cornell-box.exr").exists() && d.join("cornell-box.png").exists());
+    for k in ["samples/s", "rays/s", "rays/sample", "NaN/Inf samples: 0"] {
+        assert!(err.contains(k), "summary lacks {k}:\n{err}");
+    }
+    // EXR metadata and readback.
+    let (w, h, px) = roulette::image::read_exr(&d.join("cornell-box.exr")).unwrap();
+    assert_eq!((w, h), (32, 32));
+    assert!(px.iter().all(|p| p.is_finite()) && px.iter().any(|p| p.x > 0.0));
+    let (code, err) = render_in(&d, &["-D", "spp=1", "-D", "res=16", "-o", "x.png", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(d.join("x.png").exists());
+}
+
+#[test]
+fn malformed_xml_names_line_and_column() {
+    let d = tmpdir("malformed");
+    std::fs::write(d.join("bad.xml"), "<scene version=\"3.0.0\">\n  <shape type=\"sphere\">\n</scene>\n").unwrap();
+    expect_error(&d, &["bad.xml"], &["bad.xml:3:", "malformed XML"]);
+}
+
+#[test]
+fn missing_files() {
+    let d = tmpdir("missing");
+    expect_error(&d, &["nope.xml"], &["nope.xml", "cannot read"]);
+    let s = scene_with(&d, r#"<shape type="obj"><string name="filename" value="gone.obj"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "gone.obj"]);
+    expect_error(&d, &["builtin:nothing"], &["unknown built-in scene", "builtin:cornell-box"]);
+}
+
+#[test]
+fn unknown_plugin_and_unknown_element() {
+    let d = tmpdir("plugin");
+    let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="plastic"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"plastic\">"]);
+    let s = scene_with(&d, r#"<shape type="teapot"/>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "<shape type=\"teapot\">"]);
+    let s = scene_with(&d, r#"<sphere/>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unknown element <sphere>"]);
+}
+
+#[test]
+fn undefined_parameter() {
+    let d = tmpdir("param");
+    let s = scene_with(&d, r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "$r"]);
+    // With -D it renders.
+    let (code, err) = render_in(&d, &[s.to_str().unwrap(), "-D", "r=0.5", "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    expect_error(&d, &[s.to_str().unwrap(), "-D", "r"], &["NAME=VALUE"]);
+}
+
+#[test]
+fn zero_spp_and_bad_resolution() {
+    let d = tmpdir("spp");
+    expect_error(&d, &["--spp", "0"], &["--spp must be at least 1"]);
+    expect_error(&d, &["-D", "spp=0"], &["sample_count"]);
+    expect_error(&d, &["-D", "res=0"], &["cornell-box", "at least 1"]);
+    expect_error(&d, &["-D", "res=200000"], &["GiB", "refusing"]);
+    expect_error(&d, &["--threads", "0"], &["--threads"]);
+    expect_error(&d, &["-o", "x.jpg"], &[".exr or .png"]);
+}
+
+#[test]
+fn non_finite_numbers() {
+    let d = tmpdir("nan");
+    let s = scene_with(&d, r#"<shape type="sphere"><float name="radius" value="nan"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "not a finite number"]);
+    let s = scene_with(&d, r#"<shape type="sphere"><point name="center" value="1, inf, 0"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "not a finite number"]);
+}
+
+#[test]
+fn bad_meshes() {
+    let d = tmpdir("mesh");
+    std::fs::write(d.join("nan.obj"), "v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n").unwrap();
+    let s = scene_with(&d, r#"<shape type="obj"><string name="filename" value="nan.obj"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "nan.obj", "non-finite"]);
+    // Degenerate triangles are dropped with a warning; a mesh of only those is an error.
+    std::fs::write(d.join("deg.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n").unwrap();
+    let s = scene_with(&d, r#"<shape type="obj"><string name="filename" value="deg.obj"/></shape>"#);
+    let (code, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("dropped 1 degenerate"), "{err}");
+    std::fs::write(d.join("alldeg.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    let s = scene_with(&d, r#"<shape type="obj"><string name="filename" value="alldeg.obj"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["alldeg.obj", "no (non-degenerate) triangles"]);
+    std::fs::write(d.join("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
+    let s = scene_with(&d, r#"<shape type="ply"><string name="filename" value="bad.ply"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["bad.ply", "refers to vertex"]);
+}
+
+#[test]
+fn unused_property_is_a_warning_with_its_line() {
+    let d = tmpdir("unused");
+    let s = scene_with(&d, r#"<shape type="sphere"><float name="radiuss" value="1"/></shape>"#);
+    let (code, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("s.xml:8:") && err.contains("'radiuss'") && err.contains("not used"), "{err}");
+}

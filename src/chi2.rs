@@ -21,6 +21,7 @@ pub fn chi2_sphere(
     n: usize,
     theta_res: usize,
     phi_res: usize,
+    sub: usize,
     mut sample: impl FnMut(usize) -> Option<Vec3>,
     pdf: impl Fn(Vec3) -> f64,
 ) -> Chi2Result {
@@ -43,8 +44,7 @@ pub fn chi2_sphere(
             observed[cell_of(d)] += 1.0;
         }
     }
-    // Expected counts: N · ∫_cell pdf, by an 8×8 midpoint rule in (z, φ) (dω = dz dφ).
-    let sub = 8;
+    // Expected counts: N · ∫_cell pdf, by a sub×sub midpoint rule in (z, φ) (dω = dz dφ).
     let dz = 2.0 / theta_res as f64;
     let dphi = 2.0 * PI / phi_res as f64;
     let mut expected = vec![0f64; cells];
@@ -198,6 +198,7 @@ mod tests {
             100_000,
             10,
             20,
+            8,
             |_| Some(crate::math::square_to_uniform_sphere(s.next_2d())),
             |d| if d.z > 0.0 { d.z as f64 / PI } else { 0.0 },
         );

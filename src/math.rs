@@ -183,7 +183,11 @@ impl Distribution1D {
         self.pmf[i]
     }
     /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
+    #[inline]
     pub fn sample(&self, u: f32) -> (usize, f32) {
+        if self.pmf.len() == 1 {
+            return (0, u);
+        }
         let mut i = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
         // Skip zero-probability entries that share a CDF value.
         while self.pmf[i] == 0.0 && i + 1 < self.pmf.len() {

@@ -22,7 +22,7 @@ struct Node {
 }
 
 pub struct Bvh {
-    nodes: Vec<Node>,
+    wide: Vec<WideNode>,
     /// Primitive geometry in leaf order.
     geom: Vec<PrimGeom>,
     /// Leaf slot → index in the caller's primitive list.
@@ -54,84 +54,165 @@ impl Bvh {
         let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
         let order: Vec<u32> = bp.iter().map(|p| p.index).collect();
         let geom = order.iter().map(|&i| prims[i as usize]).collect();
-        Bvh { nodes, geom, order }
+        Bvh { wide: widen(&nodes), geom, order }
     }
 
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        self.wide.len()
     }
 
     /// Bytes used by nodes and primitive copies.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>()
+        self.wide.len() * std::mem::size_of::<WideNode>()
             + self.geom.len() * std::mem::size_of::<PrimGeom>()
             + self.order.len() * 4
     }
 
     #[inline]
     fn traverse<const ANY: bool>(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
-        if self.nodes.is_empty() {
+        if self.wide.is_empty() {
             return None;
         }
         let sh = RayShear::new(ray.d);
         let inv = Vec3::ONE / ray.d;
-        let neg = [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0];
+        let o = ray.o;
         let mut tmax = tmax;
         let mut best: Option<Hit> = None;
-        let mut stack = [0u32; STACK];
+        let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); STACK];
         let mut sp = 0usize;
         let mut idx = 0u32;
         let widen = 1.0 + 2.0 * gamma(3);
         loop {
-            let node = &self.nodes[idx as usize];
-            if hit_box(node, ray.o, inv, tmax * widen) {
-                if node.count > 0 {
-                    let first = node.offset as usize;
-                    for slot in first..first + node.count as usize {
-                        if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
-                            if ANY {
-                                return Some(Hit { t, prim: self.order[slot], uv });
-                            }
-                            tmax = t;
-                            best = Some(Hit { t, prim: self.order[slot], uv });
-                        }
-                    }
-                    if sp == 0 {
-                        break;
-                    }
-                    sp -= 1;
-                    idx = stack[sp];
-                } else if neg[node.axis as usize] {
-                    stack[sp] = idx + 1;
-                    sp += 1;
-                    idx = node.offset;
-                } else {
-                    stack[sp] = node.offset;
-                    sp += 1;
-                    idx += 1;
+            let n = &self.wide[idx as usize];
+            // Slab test of both children: (b − o)·inv, whose rounding error the 1 + 2γ(3)
+            // widening of tmax bounds (pbrt-v4 Bounds3::IntersectP).
+            let mut tn = [0f32; 2];
+            let mut hit = [false; 2];
+            let tlim = tmax * widen;
+            for k in 0..2 {
+                let x0 = (n.lo[0][k] - o.x) * inv.x;
+                let x1 = (n.hi[0][k] - o.x) * inv.x;
+                let y0 = (n.lo[1][k] - o.y) * inv.y;
+                let y1 = (n.hi[1][k] - o.y) * inv.y;
+                let z0 = (n.lo[2][k] - o.z) * inv.z;
+                let z1 = (n.hi[2][k] - o.z) * inv.z;
+                // NaN (0·∞ when the origin lies on a slab plane) must not cull: min/max skip NaN.
+                let near = x0.min(x1).max(y0.min(y1)).max(z0.min(z1)).max(0.0);
+                let far = x0.max(x1).min(y0.max(y1)).min(z0.max(z1)).min(tlim);
+                tn[k] = near;
+                hit[k] = near <= far;
+            }
+            let mut next = [u32::MAX; 2];
+            for k in 0..2 {
+                if !hit[k] {
+                    continue;
                 }
-            } else {
-                if sp == 0 {
+                if n.count[k] == 0 {
+                    next[k] = n.child[k];
+                    continue;
+                }
+                let first = n.child[k] as usize;
+                for slot in first..first + n.count[k] as usize {
+                    if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
+                        if ANY {
+                            return Some(Hit { t, prim: self.order[slot], uv });
+                        }
+                        tmax = t;
+                        best = Some(Hit { t, prim: self.order[slot], uv });
+                    }
+                }
+            }
+            match (next[0] != u32::MAX, next[1] != u32::MAX) {
+                (true, true) => {
+                    let (near, far, tfar) =
+                        if tn[0] <= tn[1] { (next[0], next[1], tn[1]) } else { (next[1], next[0], tn[0]) };
+                    stack[sp] = std::mem::MaybeUninit::new((far, tfar));
+                    sp += 1;
+                    idx = near;
+                    continue;
+                }
+                (true, false) => {
+                    idx = next[0];
+                    continue;
+                }
+                (false, true) => {
+                    idx = next[1];
+                    continue;
+                }
+                (false, false) => {}
+            }
+            // Pop the nearest pending subtree that may still hold a closer hit.
+            let mut found = false;
+            while sp > 0 {
+                sp -= 1;
+                // SAFETY: every entry below sp was written before sp was raised past it.
+                let (i, t) = unsafe { stack[sp].assume_init() };
+                if t <= tmax * widen {
+                    idx = i;
+                    found = true;
                     break;
                 }
-                sp -= 1;
-                idx = stack[sp];
+            }
+            if !found {
+                break;
             }
         }
         best
     }
 }
 
-#[inline]
-fn hit_box(n: &Node, o: Vec3, inv: Vec3, tmax: f32) -> bool {
-    let t0 = (Vec3::from(n.min) - o) * inv;
-    let t1 = (Vec3::from(n.max) - o) * inv;
-    let tnear = t0.min(t1);
-    let tfar = t0.max(t1);
-    // NaN (0 · ∞ when the origin lies on a slab plane) must not cull: max/min ignore NaN.
-    let tn = tnear.x.max(tnear.y).max(tnear.z).max(0.0);
-    let tf = tfar.x.min(tfar.y).min(tfar.z).min(tmax);
-    tn <= tf
+/// An interior node holding the boxes of both children (per axis, both children side by
+/// side), so that one visit tests both and descends into the nearer first.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct WideNode {
+    lo: [[f32; 2]; 3],
+    hi: [[f32; 2]; 3],
+    /// Interior child: node index. Leaf child: first primitive slot.
+    child: [u32; 2],
+    /// Primitives in a leaf child; 0 for an interior child.
+    count: [u32; 2],
+}
+
+const NO_NODE: WideNode = WideNode { lo: [[0.0; 2]; 3], hi: [[0.0; 2]; 3], child: [0; 2], count: [0; 2] };
+
+/// Re-packs the depth-first binary nodes into child-bound nodes.
+fn widen(nodes: &[Node]) -> Vec<WideNode> {
+    let mut out = Vec::with_capacity(nodes.len() / 2 + 1);
+    if nodes.is_empty() {
+        return out;
+    }
+    if nodes[0].count > 0 {
+        // A single leaf: a root holding it and an empty box that no ray enters.
+        let mut w = NO_NODE;
+        set_child(&mut w, 0, &nodes[0], nodes[0].offset);
+        let empty = Node { min: [f32::INFINITY; 3], offset: 0, max: [f32::NEG_INFINITY; 3], count: 1, axis: 0 };
+        set_child(&mut w, 1, &empty, 0);
+        out.push(w);
+        return out;
+    }
+    fn rec(nodes: &[Node], i: usize, out: &mut Vec<WideNode>) -> u32 {
+        let me = out.len();
+        out.push(NO_NODE);
+        let kids = [i + 1, nodes[i].offset as usize];
+        for (k, &c) in kids.iter().enumerate() {
+            let cn = &nodes[c];
+            let target = if cn.count > 0 { cn.offset } else { rec(nodes, c, out) };
+            set_child(&mut out[me], k, cn, target);
+        }
+        me as u32
+    }
+    rec(nodes, 0, &mut out);
+    out
+}
+
+fn set_child(w: &mut WideNode, k: usize, n: &Node, target: u32) {
+    for a in 0..3 {
+        w.lo[a][k] = n.min[a];
+        w.hi[a][k] = n.max[a];
+    }
+    w.child[k] = target;
+    w.count[k] = n.count as u32;
 }
 
 impl Accel for Bvh {

@@ -26,6 +26,7 @@ fn check_chi2(bsdf: &Bsdf, name: &str) {
             200_000,
             10,
             20,
+            8,
             |_| {
                 let u1 = s.next_1d();
                 bsdf.sample(wo, u1, s.next_2d()).map(|x| x.wi)

@@ -32,7 +32,15 @@ impl TriangleMesh {
     }
 
     /// Point, error bound, geometric normal and shading normal at barycentrics (b1, b2).
+    #[inline]
     pub fn surface(&self, i: usize, uv: Vec2, flip: bool) -> (Vec3, Vec3, Vec3, Frame) {
+        let (p, e, ng, ns) = self.surface_normals(i, uv, flip);
+        (p, e, ng, Frame::from_normal(ns))
+    }
+
+    /// As [`surface`](Self::surface), with the shading normal alone instead of a frame.
+    #[inline]
+    pub fn surface_normals(&self, i: usize, uv: Vec2, flip: bool) -> (Vec3, Vec3, Vec3, Vec3) {
         let [a, b, c] = self.triangle(i);
         let (b1, b2) = (uv.x, uv.y);
         let b0 = 1.0 - b1 - b2;
@@ -55,7 +63,7 @@ impl TriangleMesh {
                 ng
             }
         };
-        (p, p_error, ng, Frame::from_normal(ns))
+        (p, p_error, ng, ns)
     }
 
     /// Area-weighted vertex normals, used when a mesh file has none (as Mitsuba does).

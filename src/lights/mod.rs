@@ -117,8 +117,8 @@ impl Light {
                     ShapeGeom::Mesh(m) => {
                         let (tri, ur) = triangles.as_ref()?.sample(u.x);
                         let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
-                        let (p, err, ng, frame) = m.surface(tri, Vec2::new(b1, b2), shape.flip_normals);
-                        finish_area_sample(p, err, ng, frame.n, *radiance, 1.0 / area, p_ref)
+                        let (p, err, ng, ns) = m.surface_normals(tri, Vec2::new(b1, b2), shape.flip_normals);
+                        finish_area_sample(p, err, ng, ns, *radiance, 1.0 / area, p_ref)
                     }
                 }
             }

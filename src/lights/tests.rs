@@ -65,9 +65,13 @@ fn check(shape: Shape, p: Vec3, label: &str) {
     let shapes = vec![shape];
     let light = area_light(&shapes[0]);
     let mut s = Sampler::new(21, 0, 0);
+    // Light pdfs are discontinuous at the light's outline, where a midpoint rule misjudges a
+    // cell's integral by ~1/sub of it; many small cells with few samples each keep that bias
+    // (E·δ² per boundary cell) far below the statistic's noise.
     let r = chi2_sphere(
-        200_000,
-        16,
+        50_000,
+        64,
+        128,
         32,
         |_| light.sample(&shapes, p, s.next_2d()).map(|ls| ls.wi),
         |d| match first_hit(&shapes[0], p, d) {
@@ -149,6 +153,7 @@ fn environment_uniform() {
         100_000,
         10,
         20,
+        8,
         |_| light.sample(&shapes, Vec3::ZERO, s.next_2d()).map(|l| l.wi),
         |_| INV_4PI as f64,
     );

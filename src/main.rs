@@ -3,8 +3,9 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use roulette::image::{write_exr, write_png, ExrMeta};
+use roulette::integrator::termination::Termination;
 use roulette::render::{render, RenderOptions, RenderOutput, INTERRUPT};
-use roulette::scene::{build, Scene};
+use roulette::scene::{build, DielectricMode, Scene};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -55,6 +56,17 @@ struct RenderArgs {
     /// Direct-light estimators: mis (default), light (light sampling only) or bsdf (BSDF sampling only).
     #[arg(long, value_parser = ["mis", "light", "bsdf"])]
     sampling: Option<String>,
+    /// Path termination: cutoff:N, rr:constant:P, rr:albedo[:max|:lum], rr:throughput, rr:mitsuba (default),
+    /// rr:cycles, with ,start=D ,min=P ,max=P ,depth=N; prefix split:K+ for primary-hit splitting.
+    #[arg(long)]
+    termination: Option<String>,
+    /// At smooth dielectrics: select (one lobe by its Fresnel probability) or split[:K] (both lobes for the
+    /// first K dielectric events, default K = 2, then select).
+    #[arg(long)]
+    dielectric: Option<String>,
+    /// Write path statistics (length histogram, how paths ended, roulette weights) as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    stats: Option<PathBuf>,
     /// Exposure in stops for PNG output.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
@@ -121,6 +133,8 @@ pub fn load_scene(
     defines: &[String],
     max_depth: Option<i64>,
     rr_depth: Option<u32>,
+    termination: Option<&str>,
+    dielectric: Option<&str>,
 ) -> Result<roulette::scene::SceneDesc> {
     let params = parse_defines(defines)?;
     let mut desc = build::load(source, &params)?;
@@ -135,9 +149,31 @@ pub fn load_scene(
         };
     }
     if let Some(r) = rr_depth {
+        // The default rule follows the new rr_depth; an explicit rule keeps its own start.
+        if desc.integrator.termination == Termination::mitsuba(desc.integrator.rr_depth) {
+            desc.integrator.termination = Termination::mitsuba(r);
+        }
         desc.integrator.rr_depth = r;
     }
+    if let Some(spec) = termination {
+        desc.integrator.termination = Termination::parse(spec, desc.integrator.rr_depth).map_err(user)?;
+    }
+    if let Some(d) = dielectric {
+        desc.integrator.dielectric = parse_dielectric(d).map_err(user)?;
+    }
     Ok(desc)
+}
+
+pub fn parse_dielectric(s: &str) -> std::result::Result<DielectricMode, String> {
+    match s.split_once(':') {
+        None if s == "select" => Ok(DielectricMode::Select),
+        None if s == "split" => Ok(DielectricMode::Split(2)),
+        Some(("split", k)) => match k.parse::<u32>() {
+            Ok(k) if k <= 64 => Ok(DielectricMode::Split(k)),
+            _ => Err(format!("--dielectric split:{k}: K must be an integer in 0..=64")),
+        },
+        _ => Err(format!("--dielectric '{s}': valid forms are select, split, split:K")),
+    }
 }
 
 fn stem_of(source: &str) -> String {
@@ -148,7 +184,8 @@ fn stem_of(source: &str) -> String {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<()> {
-    let mut desc = load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth)?;
+    let mut desc =
+        load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth, a.termination.as_deref(), a.dielectric.as_deref())?;
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(user)?;
     }
@@ -198,6 +235,10 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         write_output(p, &scene, &out, a.variance, a.exposure)?;
     }
     print_summary(&a.scene, &scene, &out, load_secs, &outputs);
+    if let Some(p) = &a.stats {
+        let json = stats_json(&scene, &out);
+        std::fs::write(p, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", p.display()))?;
+    }
     if out.interrupted {
         bail!("render interrupted; the images hold the samples finished so far");
     }
@@ -216,6 +257,72 @@ fn write_output(p: &Path, scene: &Scene, out: &RenderOutput, variance: bool, exp
         write_png(p, w, h, &mean, exposure)
     }
     .with_context(|| format!("writing {}", p.display()))
+}
+
+#[derive(serde::Serialize)]
+struct StatsJson {
+    scene_termination: String,
+    biased: bool,
+    dielectric: String,
+    spp: u32,
+    seconds: f64,
+    samples: u64,
+    samples_per_second: f64,
+    rays: u64,
+    rays_per_second: f64,
+    rays_per_sample: f64,
+    shadow_rays: u64,
+    paths: u64,
+    ended_by_escape: f64,
+    ended_by_absorption: f64,
+    ended_by_roulette: f64,
+    ended_by_cutoff: f64,
+    mean_path_length: f64,
+    /// path_length_histogram[i] = paths with i scattering events (the last bin: that many or more).
+    path_length_histogram: Vec<u64>,
+    roulette_survivals: u64,
+    mean_roulette_weight: f64,
+    max_roulette_weight: f64,
+    splits: u64,
+    nonfinite_samples: u64,
+    interrupted: bool,
+}
+
+fn stats_json(scene: &Scene, out: &RenderOutput) -> StatsJson {
+    let s = &out.stats;
+    let paths = s.paths().max(1) as f64;
+    let secs = out.seconds.max(1e-9);
+    let t = &scene.integrator.termination;
+    StatsJson {
+        scene_termination: t.spec.clone(),
+        biased: t.is_biased() || scene.integrator.max_depth.is_some(),
+        dielectric: format!("{:?}", scene.integrator.dielectric),
+        spp: out.spp,
+        seconds: out.seconds,
+        samples: s.samples,
+        samples_per_second: s.samples as f64 / secs,
+        rays: s.rays,
+        rays_per_second: s.rays as f64 / secs,
+        rays_per_sample: s.rays as f64 / s.samples.max(1) as f64,
+        shadow_rays: s.shadow_rays,
+        paths: s.paths(),
+        ended_by_escape: s.ended[0] as f64 / paths,
+        ended_by_absorption: s.ended[1] as f64 / paths,
+        ended_by_roulette: s.ended[2] as f64 / paths,
+        ended_by_cutoff: s.ended[3] as f64 / paths,
+        mean_path_length: s.mean_path_length(),
+        path_length_histogram: s.length_hist.to_vec(),
+        roulette_survivals: s.roulette_survivals,
+        mean_roulette_weight: if s.roulette_survivals > 0 {
+            s.roulette_weight_sum / s.roulette_survivals as f64
+        } else {
+            0.0
+        },
+        max_roulette_weight: s.roulette_weight_max,
+        splits: s.splits,
+        nonfinite_samples: s.nonfinite,
+        interrupted: out.interrupted,
+    }
 }
 
 fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64, outputs: &[PathBuf]) {
@@ -248,7 +355,22 @@ fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64
         s.rays as f64 / (s.samples.max(1) as f64),
         s.mean_path_length()
     );
+    let t = &scene.integrator.termination;
+    eprintln!(
+        "  termination {}{}, dielectric {:?}{}",
+        t.spec,
+        if t.is_biased() || scene.integrator.max_depth.is_some() {
+            " (biased: paths are cut off)"
+        } else {
+            " (unbiased)"
+        },
+        scene.integrator.dielectric,
+        if s.splits > 0 { format!(", {} splits", s.splits) } else { String::new() }
+    );
     eprintln!("  paths ended by: {}", ends.join(", "));
+    let hist: Vec<String> =
+        s.length_hist.iter().take(12).map(|c| format!("{:.1}", 100.0 * *c as f64 / paths)).collect();
+    eprintln!("  path length (scattering events 0, 1, 2, …) %: {} …", hist.join(" "));
     if s.roulette_survivals > 0 {
         eprintln!(
             "  roulette weight 1/q: mean {:.3}, max {:.3}",

@@ -24,7 +24,8 @@ fn cornell_box_matches_mitsuba() {
     let (rw, rh, ref_mean) = read_exr(&root.join("cornell-box-mitsuba-mean64.exr")).unwrap();
     let (_, _, ref_var) = read_exr(&root.join("cornell-box-mitsuba-var64.exr")).unwrap();
     assert_eq!((rw, rh), (64, 64));
-    let params: HashMap<String, String> = [("spp", "64"), ("res", "256")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let params: HashMap<String, String> =
+        [("spp", "64"), ("res", "256")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
     let mut desc = build::load("builtin:cornell-box", &params).unwrap();
     desc.seed = 12345;
     let (_, out) = run(desc, None);
@@ -70,7 +71,11 @@ fn cornell_box_matches_mitsuba() {
     }
     let frac = beyond3 as f64 / n as f64;
     let mz2 = z2sum / n as f64;
-    println!("blocks {n}: |z|>3 {:.3}%, mean z² {mz2:.3}, max |z| {zmax:.2}, relMSE {:.3e}", 100.0 * frac, rel_mse / rel_n as f64);
+    println!(
+        "blocks {n}: |z|>3 {:.3}%, mean z² {mz2:.3}, max |z| {zmax:.2}, relMSE {:.3e}",
+        100.0 * frac,
+        rel_mse / rel_n as f64
+    );
     assert!(frac < 0.02, "{:.2}% of blocks beyond 3σ", 100.0 * frac);
     assert!((0.8..1.3).contains(&mz2), "mean z² = {mz2}");
     assert!(zmax < 7.0, "max |z| = {zmax}");

@@ -8,11 +8,13 @@
 
 pub mod termination;
 
+use crate::geometry::SurfaceInteraction;
 use crate::geometry::{spawn_ray_to, Ray};
 use crate::math::{is_finite3, max_comp, power_heuristic, Color};
 use crate::sampler::Sampler;
+use crate::scene::DielectricMode;
 use crate::scene::{Sampling, Scene};
-use termination::{MitsubaRoulette, PathState};
+use termination::{PathState, Termination};
 
 /// Bins of the path-length histogram (the last collects everything longer).
 pub const HIST_BINS: usize = 65;
@@ -39,6 +41,8 @@ pub struct PathStats {
     pub roulette_weight_sum: f64,
     pub roulette_weight_max: f64,
     pub roulette_survivals: u64,
+    /// Extra continuations created by splitting (primary-hit and dielectric).
+    pub splits: u64,
 }
 
 impl Default for PathStats {
@@ -53,6 +57,7 @@ impl Default for PathStats {
             roulette_weight_sum: 0.0,
             roulette_weight_max: 0.0,
             roulette_survivals: 0,
+            splits: 0,
         }
     }
 }
@@ -72,6 +77,7 @@ impl PathStats {
         self.roulette_weight_sum += o.roulette_weight_sum;
         self.roulette_weight_max = self.roulette_weight_max.max(o.roulette_weight_max);
         self.roulette_survivals += o.roulette_survivals;
+        self.splits += o.splits;
     }
 
     #[inline]
@@ -98,23 +104,50 @@ struct Prev {
     delta: bool,
 }
 
+/// One path (or one branch of a split path) in flight.
+#[derive(Clone, Copy)]
+pub struct Branch {
+    ray: Ray,
+    tmax: f32,
+    throughput: Color,
+    eta2: f32,
+    depth: u32,
+    prev: Option<Prev>,
+    /// Dielectric events split so far on this branch.
+    glass_splits: u32,
+    /// A branch created by splitting at a vertex resumes there (after its emission).
+    resume: Option<SurfaceInteraction>,
+}
+
 pub struct PathIntegrator<'a> {
     pub scene: &'a Scene,
+    /// Vertex index at which paths stop (Mitsuba's max_depth, combined with any cutoff).
     pub max_depth: u32,
     pub hide_emitters: bool,
     pub sampling: Sampling,
-    pub roulette: MitsubaRoulette,
+    pub termination: Termination,
+    pub dielectric: DielectricMode,
+}
+
+/// Scratch space reused across samples (the stack of pending branches).
+#[derive(Default)]
+pub struct Scratch {
+    stack: Vec<Branch>,
 }
 
 impl<'a> PathIntegrator<'a> {
     pub fn new(scene: &'a Scene) -> Self {
         let s = &scene.integrator;
+        let mitsuba = s.max_depth.unwrap_or(u32::MAX);
+        // N scattering events allowed = vertices 0..N reachable = Mitsuba max_depth N + 1.
+        let cut = s.termination.max_bounces.map_or(u32::MAX, |n| n.saturating_add(1));
         PathIntegrator {
             scene,
-            max_depth: s.max_depth.unwrap_or(u32::MAX),
+            max_depth: mitsuba.min(cut),
             hide_emitters: s.hide_emitters,
             sampling: s.sampling,
-            roulette: MitsubaRoulette { rr_depth: s.rr_depth },
+            termination: s.termination.clone(),
+            dielectric: s.dielectric,
         }
     }
 
@@ -137,88 +170,126 @@ impl<'a> PathIntegrator<'a> {
 
     /// Radiance arriving along a camera ray.
     pub fn li(&self, camera_ray: Ray, tmax: f32, sampler: &mut Sampler, stats: &mut PathStats) -> Color {
-        let scene = self.scene;
-        let mut ray = camera_ray;
-        let mut tmax = tmax;
-        let mut throughput = Color::ONE;
-        let mut eta2 = 1.0f32;
-        let mut result = Color::ZERO;
-        let mut prev: Option<Prev> = None;
-        let mut depth = 0u32;
-        loop {
-            stats.rays += 1;
-            let Some(si) = scene.intersect(&ray, tmax) else {
-                if let Some(env) = scene.environment {
-                    if !(self.hide_emitters && depth == 0) {
-                        let le = match scene.lights[env as usize] {
-                            crate::lights::Light::Constant { radiance } => radiance,
-                            _ => Color::ZERO,
-                        };
-                        let w = match prev {
-                            Some(p) if !p.delta => {
-                                self.bsdf_hit_weight(p.bsdf_pdf, scene.light_pmf(env) * crate::math::INV_4PI)
-                            }
-                            _ => 1.0,
-                        };
-                        result += throughput * le * w;
-                    }
-                }
-                stats.end(End::Escape, depth);
-                break;
-            };
-            let wo = -ray.d;
-            let shape = &scene.shapes[si.shape as usize];
-            if let Some(l) = shape.light {
-                if !(self.hide_emitters && depth == 0) {
-                    let light = &scene.lights[l as usize];
-                    let le = light.emitted(si.frame.n, wo);
-                    if le != Color::ZERO {
-                        let w = match prev {
-                            Some(p) if !p.delta => {
-                                let em = scene.light_pmf(l) * light.pdf(&scene.shapes, p.p, si.p, si.ng);
-                                self.bsdf_hit_weight(p.bsdf_pdf, em)
-                            }
-                            _ => 1.0,
-                        };
-                        result += throughput * le * w;
-                    }
-                }
-            }
-            if depth + 1 >= self.max_depth {
-                stats.end(End::Cutoff, depth);
-                break;
-            }
-            let bsdf = scene.bsdf_of(&si);
-            let wo_local = si.frame.to_local(wo);
+        let mut scratch = Scratch::default();
+        self.li_with(camera_ray, tmax, sampler, stats, &mut scratch)
+    }
 
-            // Next-event estimation.
-            if !bsdf.is_delta() && self.sampling != Sampling::Bsdf {
-                if let Some(distr) = &scene.light_distr {
-                    let (l, _) = distr.sample(sampler.next_1d());
-                    let u = sampler.next_2d();
-                    let light = &scene.lights[l];
-                    if let Some(ls) = light.sample(&scene.shapes, si.p, u) {
-                        let wi_local = si.frame.to_local(ls.wi);
-                        let f = bsdf.eval(wo_local, wi_local);
-                        if ls.li != Color::ZERO && ls.pdf > 0.0 && f != Color::ZERO {
-                            let (sray, stmax) = if ls.infinite {
-                                (si.spawn_ray(ls.wi), f32::INFINITY)
-                            } else {
-                                spawn_ray_to(si.p, si.p_error, si.ng, ls.p, ls.p_error, ls.n)
-                            };
-                            stats.shadow_rays += 1;
-                            stats.rays += 1;
-                            if !scene.occluded(&sray, stmax) {
-                                let light_pdf = ls.pdf * distr.pmf(l);
-                                let w = if ls.delta || self.sampling == Sampling::Light {
-                                    1.0
-                                } else {
-                                    power_heuristic(light_pdf, bsdf.pdf(wo_local, wi_local))
-                                };
-                                result += throughput * f * ls.li * (w / light_pdf);
-                            }
+    pub fn li_with(
+        &self,
+        camera_ray: Ray,
+        tmax: f32,
+        sampler: &mut Sampler,
+        stats: &mut PathStats,
+        scratch: &mut Scratch,
+    ) -> Color {
+        let mut result = Color::ZERO;
+        scratch.stack.clear();
+        scratch.stack.push(Branch {
+            ray: camera_ray,
+            tmax,
+            throughput: Color::ONE,
+            eta2: 1.0,
+            depth: 0,
+            prev: None,
+            glass_splits: 0,
+            resume: None,
+        });
+        while let Some(b) = scratch.stack.pop() {
+            result += self.trace(b, sampler, stats, &mut scratch.stack);
+        }
+        if !is_finite3(result) {
+            stats.nonfinite += 1;
+        }
+        result
+    }
+
+    /// Follows one branch to its end; new branches from splitting go onto `stack`.
+    fn trace(&self, mut b: Branch, sampler: &mut Sampler, stats: &mut PathStats, stack: &mut Vec<Branch>) -> Color {
+        let scene = self.scene;
+        let mut result = Color::ZERO;
+        loop {
+            let (si, resumed) = match b.resume.take() {
+                Some(si) => (si, true),
+                None => {
+                    stats.rays += 1;
+                    match scene.intersect(&b.ray, b.tmax) {
+                        Some(si) => (si, false),
+                        None => {
+                            result += b.throughput * self.environment(&b);
+                            stats.end(End::Escape, b.depth);
+                            return result;
                         }
                     }
+                }
+            };
+            let wo = -b.ray.d;
+            if !resumed {
+                result += b.throughput * self.emission(&b, &si, wo);
+            }
+            if b.depth + 1 >= self.max_depth {
+                stats.end(End::Cutoff, b.depth);
+                return result;
+            }
+            // Splitting before this vertex's work: n = ⌊q + ξ⌋ copies, each weighted 1/q.
+            let q = self.termination.split_factor(b.depth);
+            if q > 1.0 && !resumed {
+                let n = (q + sampler.next_1d()).floor() as u32;
+                if n == 0 {
+                    stats.end(End::Roulette, b.depth);
+                    return result;
+                }
+                b.throughput /= q;
+                for _ in 1..n {
+                    stack.push(Branch { resume: Some(si), ..b });
+                }
+                stats.splits += (n - 1) as u64;
+            }
+
+            let bsdf = scene.bsdf_of(&si);
+            let wo_local = si.frame.to_local(wo);
+            if !bsdf.is_delta() && self.sampling != Sampling::Bsdf {
+                result += b.throughput * self.direct(&si, bsdf, wo_local, sampler, stats);
+            }
+
+            // Dielectric splitting: both lobes, each with its full weight, no randomness.
+            if let DielectricMode::Split(k) = self.dielectric {
+                if b.glass_splits < k && is_dielectric(bsdf) {
+                    let lobes = bsdf.delta_lobes(wo_local);
+                    let mut first = true;
+                    for l in lobes.iter().filter(|l| l.prob > 0.0 && l.weight != Color::ZERO) {
+                        let wi = si.frame.to_world(l.wi);
+                        let mut nb = Branch {
+                            ray: si.spawn_ray(wi),
+                            tmax: f32::INFINITY,
+                            throughput: b.throughput * l.weight,
+                            eta2: b.eta2 * l.eta * l.eta,
+                            depth: b.depth,
+                            prev: Some(Prev { p: si.p, bsdf_pdf: l.prob, delta: true }),
+                            glass_splits: b.glass_splits + 1,
+                            resume: None,
+                        };
+                        let state = PathState {
+                            depth: b.depth,
+                            throughput: nb.throughput,
+                            eta2: nb.eta2,
+                            albedo: self.albedo(bsdf, wo_local),
+                            bsdf_weight: l.weight,
+                        };
+                        if !self.roulette(&state, &mut nb.throughput, sampler, stats) {
+                            continue;
+                        }
+                        nb.depth += 1;
+                        if first {
+                            first = false;
+                        } else {
+                            stats.splits += 1;
+                        }
+                        stack.push(nb);
+                    }
+                    if first {
+                        stats.end(End::Absorb, b.depth + 1);
+                    }
+                    return result;
                 }
             }
 
@@ -226,38 +297,149 @@ impl<'a> PathIntegrator<'a> {
             let u1 = sampler.next_1d();
             let u2 = sampler.next_2d();
             let Some(bs) = bsdf.sample(wo_local, u1, u2) else {
-                stats.end(End::Absorb, depth);
-                break;
+                stats.end(End::Absorb, b.depth);
+                return result;
             };
             let wi = si.frame.to_world(bs.wi);
-            throughput *= bs.weight;
-            eta2 *= bs.eta * bs.eta;
-            prev = Some(Prev { p: si.p, bsdf_pdf: bs.pdf, delta: bs.delta });
-            ray = si.spawn_ray(wi);
-            tmax = f32::INFINITY;
-
-            // Termination.
-            let q = self.roulette.factor(&PathState { depth, throughput, eta2 });
-            if q < 1.0 {
-                if sampler.next_1d() >= q {
-                    stats.end(End::Roulette, depth + 1);
-                    break;
-                }
-                throughput /= q;
-                let w = 1.0 / q as f64;
-                stats.roulette_survivals += 1;
-                stats.roulette_weight_sum += w;
-                stats.roulette_weight_max = stats.roulette_weight_max.max(w);
+            b.throughput *= bs.weight;
+            b.eta2 *= bs.eta * bs.eta;
+            b.prev = Some(Prev { p: si.p, bsdf_pdf: bs.pdf, delta: bs.delta });
+            b.ray = si.spawn_ray(wi);
+            b.tmax = f32::INFINITY;
+            let state = PathState {
+                depth: b.depth,
+                throughput: b.throughput,
+                eta2: b.eta2,
+                albedo: self.albedo(bsdf, wo_local),
+                bsdf_weight: bs.weight,
+            };
+            if !self.roulette(&state, &mut b.throughput, sampler, stats) {
+                return result;
             }
-            if max_comp(throughput) <= 0.0 {
-                stats.end(End::Absorb, depth + 1);
-                break;
-            }
-            depth += 1;
+            b.depth += 1;
         }
-        if !is_finite3(result) {
-            stats.nonfinite += 1;
-        }
-        result
     }
+
+    #[inline]
+    fn albedo(&self, bsdf: &crate::bsdf::Bsdf, wo_local: crate::math::Vec3) -> Color {
+        if self.termination.needs_albedo() {
+            bsdf.albedo(wo_local)
+        } else {
+            Color::ZERO
+        }
+    }
+
+    /// Plays the termination rule; false when the path ends (recorded in stats).
+    #[inline]
+    fn roulette(
+        &self,
+        state: &PathState,
+        throughput: &mut Color,
+        sampler: &mut Sampler,
+        stats: &mut PathStats,
+    ) -> bool {
+        let q = self.termination.survival(state);
+        if q < 1.0 {
+            if !(sampler.next_1d() < q) {
+                stats.end(End::Roulette, state.depth + 1);
+                return false;
+            }
+            *throughput /= q;
+            let w = 1.0 / q as f64;
+            stats.roulette_survivals += 1;
+            stats.roulette_weight_sum += w;
+            stats.roulette_weight_max = stats.roulette_weight_max.max(w);
+        }
+        if max_comp(*throughput) <= 0.0 {
+            stats.end(End::Absorb, state.depth + 1);
+            return false;
+        }
+        true
+    }
+
+    /// Environment radiance for an escaped ray, MIS-weighted against light sampling.
+    fn environment(&self, b: &Branch) -> Color {
+        let scene = self.scene;
+        let Some(env) = scene.environment else { return Color::ZERO };
+        if self.hide_emitters && b.depth == 0 {
+            return Color::ZERO;
+        }
+        let le = match scene.lights[env as usize] {
+            crate::lights::Light::Constant { radiance } => radiance,
+            _ => Color::ZERO,
+        };
+        let w = match b.prev {
+            Some(p) if !p.delta => self.bsdf_hit_weight(p.bsdf_pdf, scene.light_pmf(env) * crate::math::INV_4PI),
+            _ => 1.0,
+        };
+        le * w
+    }
+
+    /// Emission of an area light hit at `si`, MIS-weighted against light sampling.
+    fn emission(&self, b: &Branch, si: &SurfaceInteraction, wo: crate::math::Vec3) -> Color {
+        let scene = self.scene;
+        let Some(l) = scene.shapes[si.shape as usize].light else { return Color::ZERO };
+        if self.hide_emitters && b.depth == 0 {
+            return Color::ZERO;
+        }
+        let light = &scene.lights[l as usize];
+        let le = light.emitted(si.frame.n, wo);
+        if le == Color::ZERO {
+            return le;
+        }
+        let w = match b.prev {
+            Some(p) if !p.delta => {
+                let em = scene.light_pmf(l) * light.pdf(&scene.shapes, p.p, si.p, si.ng);
+                self.bsdf_hit_weight(p.bsdf_pdf, em)
+            }
+            _ => 1.0,
+        };
+        le * w
+    }
+
+    /// Next-event estimation at a non-delta vertex (not yet multiplied by throughput).
+    fn direct(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &crate::bsdf::Bsdf,
+        wo_local: crate::math::Vec3,
+        sampler: &mut Sampler,
+        stats: &mut PathStats,
+    ) -> Color {
+        let scene = self.scene;
+        let Some(distr) = &scene.light_distr else { return Color::ZERO };
+        let (l, _) = distr.sample(sampler.next_1d());
+        let u = sampler.next_2d();
+        let light = &scene.lights[l];
+        let Some(ls) = light.sample(&scene.shapes, si.p, u) else { return Color::ZERO };
+        if ls.li == Color::ZERO || ls.pdf <= 0.0 {
+            return Color::ZERO;
+        }
+        let wi_local = si.frame.to_local(ls.wi);
+        let f = bsdf.eval(wo_local, wi_local);
+        if f == Color::ZERO {
+            return Color::ZERO;
+        }
+        let (sray, stmax) = if ls.infinite {
+            (si.spawn_ray(ls.wi), f32::INFINITY)
+        } else {
+            spawn_ray_to(si.p, si.p_error, si.ng, ls.p, ls.p_error, ls.n)
+        };
+        stats.shadow_rays += 1;
+        stats.rays += 1;
+        if scene.occluded(&sray, stmax) {
+            return Color::ZERO;
+        }
+        let light_pdf = ls.pdf * distr.pmf(l);
+        let w = if ls.delta || self.sampling == Sampling::Light {
+            1.0
+        } else {
+            power_heuristic(light_pdf, bsdf.pdf(wo_local, wi_local))
+        };
+        f * ls.li * (w / light_pdf)
+    }
+}
+
+fn is_dielectric(b: &crate::bsdf::Bsdf) -> bool {
+    matches!(b, crate::bsdf::Bsdf::Single(crate::bsdf::Bxdf::Dielectric(_) | crate::bsdf::Bxdf::ThinDielectric(_)))
 }

@@ -7,7 +7,7 @@
 pub mod progress;
 
 use crate::film::Film;
-use crate::integrator::{PathIntegrator, PathStats};
+use crate::integrator::{PathIntegrator, PathStats, Scratch};
 use crate::math::{is_finite3, Vec2};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
@@ -133,6 +133,7 @@ fn render_tile(
         stats: PathStats::default(),
     };
     let mut k = 0;
+    let mut scratch = Scratch::default();
     for y in y0..y1 {
         for x in x0..x1 {
             let pixel = y as u64 * cam.width as u64 + x as u64;
@@ -142,7 +143,7 @@ fn render_tile(
                 let (offset, fw) = scene.filter.sample(sampler.next_2d());
                 let pos = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
                 let (ray, tmax) = cam.generate_ray(pos);
-                let l = integrator.li(ray, tmax, &mut sampler, &mut r.stats) * fw;
+                let l = integrator.li_with(ray, tmax, &mut sampler, &mut r.stats, &mut scratch) * fw;
                 r.stats.samples += 1;
                 if !is_finite3(l) {
                     // Counted in stats.nonfinite by the integrator; never written to the image.

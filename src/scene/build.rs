@@ -13,7 +13,8 @@ use crate::film::{Film, Filter};
 use crate::geometry::mesh::TriangleMesh;
 use crate::geometry::sphere::Sphere;
 use crate::geometry::transform::Transform;
-use crate::math::{Color, Mat4, Vec3};
+use crate::integrator::termination::Termination;
+use crate::math::{Color, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
 use std::rc::Rc;
@@ -165,6 +166,11 @@ fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
         rr_depth: rr as u32,
         hide_emitters: o.bool("hide_emitters", false)?,
         sampling: super::Sampling::Mis,
+        termination: match o.string_opt("termination")? {
+            None => Termination::mitsuba(rr as u32),
+            Some((spec, loc)) => Termination::parse(&spec, rr as u32).map_err(|e| SceneError::at(&loc, e))?,
+        },
+        dielectric: super::DielectricMode::Select,
     })
 }
 
@@ -583,6 +589,3 @@ pub fn check_spp(spp: u64) -> std::result::Result<u32, String> {
     }
     u32::try_from(spp).map_err(|_| format!("--spp {spp} is too large (at most {})", u32::MAX))
 }
-
-#[allow(dead_code)]
-fn _assert_mat4(_: Mat4) {}

@@ -13,6 +13,7 @@ use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::film::Filter;
 use crate::geometry::{Hit, Ray, SurfaceInteraction};
+use crate::integrator::termination::Termination;
 use crate::lights::Light;
 use crate::math::{Color, Distribution1D, Vec3};
 use shape::{Shape, ShapeGeom};
@@ -27,6 +28,19 @@ pub struct IntegratorSettings {
     pub hide_emitters: bool,
     /// Which estimators of direct light are used (MIS by default, as Mitsuba).
     pub sampling: Sampling,
+    /// How paths end (default: Mitsuba's roulette from rr_depth).
+    pub termination: Termination,
+    /// Choice or splitting at smooth dielectrics.
+    pub dielectric: DielectricMode,
+}
+
+/// What happens at a smooth dielectric (and thin dielectric) interface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DielectricMode {
+    /// Choose reflection with probability F, refraction with 1 − F (weight / probability).
+    Select,
+    /// Trace both, weighted F and 1 − F, for the first K dielectric events; then select.
+    Split(u32),
 }
 
 /// How direct light is estimated at each vertex.
@@ -42,7 +56,14 @@ pub enum Sampling {
 
 impl Default for IntegratorSettings {
     fn default() -> Self {
-        IntegratorSettings { max_depth: None, rr_depth: 5, hide_emitters: false, sampling: Sampling::Mis }
+        IntegratorSettings {
+            max_depth: None,
+            rr_depth: 5,
+            hide_emitters: false,
+            sampling: Sampling::Mis,
+            termination: Termination::mitsuba(5),
+            dielectric: DielectricMode::Select,
+        }
     }
 }
 

@@ -379,14 +379,20 @@ fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64
         );
     }
     eprintln!("  NaN/Inf samples: {} (not written to the image)", s.nonfinite);
-    let img = out.film.mean_image();
-    let mut m = [0f64; 3];
-    for p in &img {
+    let n = (out.film.width * out.film.height) as usize;
+    let (mut m, mut v) = ([0f64; 3], [0f64; 3]);
+    for i in 0..n {
+        let (pm, pv) = (out.film.mean(i), out.film.variance_of_mean(i));
         for c in 0..3 {
-            m[c] += p[c] as f64 / img.len().max(1) as f64;
+            m[c] += pm[c] as f64 / n.max(1) as f64;
+            v[c] += pv[c] as f64;
         }
     }
-    eprintln!("  image mean (linear RGB): {:.6} {:.6} {:.6}", m[0], m[1], m[2]);
+    let se: Vec<f64> = v.iter().map(|x| x.sqrt() / n.max(1) as f64).collect();
+    eprintln!(
+        "  image mean (linear RGB): {:.6} {:.6} {:.6}  (standard error {:.2e} {:.2e} {:.2e})",
+        m[0], m[1], m[2], se[0], se[1], se[2]
+    );
     let names: Vec<String> = outputs.iter().map(|p| p.display().to_string()).collect();
     eprintln!("  wrote {}", names.join(", "));
 }

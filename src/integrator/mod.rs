@@ -38,6 +38,8 @@ pub struct PathStats {
     pub ended: [u64; 4],
     /// Number of scattering events per path.
     pub length_hist: [u64; HIST_BINS],
+    /// Sum of scattering events over all paths (exact, unlike the capped histogram).
+    pub length_sum: u64,
     pub roulette_weight_sum: f64,
     pub roulette_weight_max: f64,
     pub roulette_survivals: u64,
@@ -54,6 +56,7 @@ impl Default for PathStats {
             nonfinite: 0,
             ended: [0; 4],
             length_hist: [0; HIST_BINS],
+            length_sum: 0,
             roulette_weight_sum: 0.0,
             roulette_weight_max: 0.0,
             roulette_survivals: 0,
@@ -74,6 +77,7 @@ impl PathStats {
         for i in 0..HIST_BINS {
             self.length_hist[i] += o.length_hist[i];
         }
+        self.length_sum += o.length_sum;
         self.roulette_weight_sum += o.roulette_weight_sum;
         self.roulette_weight_max = self.roulette_weight_max.max(o.roulette_weight_max);
         self.roulette_survivals += o.roulette_survivals;
@@ -84,6 +88,7 @@ impl PathStats {
     fn end(&mut self, why: End, bounces: u32) {
         self.ended[why as usize] += 1;
         self.length_hist[(bounces as usize).min(HIST_BINS - 1)] += 1;
+        self.length_sum += bounces as u64;
     }
 
     pub fn paths(&self) -> u64 {
@@ -91,8 +96,7 @@ impl PathStats {
     }
 
     pub fn mean_path_length(&self) -> f64 {
-        let n = self.paths().max(1) as f64;
-        self.length_hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum::<f64>() / n
+        self.length_sum as f64 / self.paths().max(1) as f64
     }
 }
 

@@ -150,3 +150,39 @@ fn unused_property_is_a_warning_with_its_line() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("s.xml:8:") && err.contains("'radiuss'") && err.contains("not used"), "{err}");
 }
+
+#[test]
+fn termination_options() {
+    let d = tmpdir("term");
+    expect_error(&d, &["--termination", "rr:sometimes"], &["rr:sometimes", "valid forms", "cutoff:N"]);
+    expect_error(&d, &["--dielectric", "both"], &["select, split, split:K"]);
+    let (code, err) = render_in(
+        &d,
+        &["-D", "spp=2", "-D", "res=16", "--quiet", "-o", "a.exr", "--termination", "cutoff:2", "--stats", "s.json"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("termination cutoff:2 (biased"), "{err}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(json["biased"], true);
+    assert_eq!(json["ended_by_roulette"], 0.0);
+    let hist = json["path_length_histogram"].as_array().unwrap();
+    // No path has more than 2 scattering events under cutoff:2.
+    assert!(hist.iter().skip(3).all(|v| v.as_u64() == Some(0)));
+    // The scene file's integrator can name the rule too; the command line wins.
+    let s = d.join("t.xml");
+    std::fs::write(
+        &s,
+        GOOD.replace("SHAPES", r#"<shape type="sphere"/>"#).replace(
+            "<sensor",
+            r#"<integrator type="path"><string name="termination" value="rr:albedo,start=0"/></integrator><sensor"#,
+        ),
+    )
+    .unwrap();
+    let (code, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("termination rr:albedo,start=0 (unbiased)"), "{err}");
+    let (_, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr", "--termination", "rr:cycles"]);
+    assert!(err.contains("termination rr:cycles"), "{err}");
+    std::fs::write(&s, std::fs::read_to_string(&s).unwrap().replace("rr:albedo,start=0", "rr:bogus")).unwrap();
+    expect_error(&d, &[s.to_str().unwrap()], &["t.xml:", "rr:bogus"]);
+}

@@ -141,7 +141,13 @@ fn path_length_law_for_throughput_roulette() {
 
 #[test]
 fn no_nan_or_inf_with_extreme_rules() {
-    for spec in ["rr:mitsuba", "rr:throughput,min=0.001", "rr:albedo,start=0,min=0.001", "rr:constant:0.01,start=0", "rr:cycles,min=0.0001"] {
+    for spec in [
+        "rr:mitsuba",
+        "rr:throughput,min=0.001",
+        "rr:albedo,start=0,min=0.001",
+        "rr:constant:0.01,start=0",
+        "rr:cycles,min=0.0001",
+    ] {
         let (_, out) = run(furnace(0.99, AREA, "", spec, Sampling::Mis, 64), None);
         assert_eq!(out.stats.nonfinite, 0, "{spec}");
         assert!(out.film.mean_image().iter().all(|c| c.is_finite()), "{spec}");

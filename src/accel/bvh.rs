@@ -359,7 +359,7 @@ mod tests {
 
     fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<PrimGeom> {
         let mut s = Sampler::new(seed, 0, 0);
-        let mut v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
+        let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
         let mut prims = Vec::new();
         for i in 0..n {
             let a = v(&mut s);

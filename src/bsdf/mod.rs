@@ -107,8 +107,9 @@ impl Bxdf {
                 }
             }
             _ => {
+                // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);
-                a.weight + b.weight
+                a.weight * (a.eta * a.eta) + b.weight * (b.eta * b.eta)
             }
         }
     }

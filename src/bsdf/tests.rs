@@ -114,6 +114,10 @@ fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
         let se = (p * (1.0 - p) / n as f64).sqrt().max(1e-9);
         assert!(((refl as f64 / n as f64) - p).abs() <= 5.0 * se + 1e-9, "F = {p}, freq {}", refl as f64 / n as f64);
     }
+    // Clear glass returns all the energy: albedo 1 from either side.
+    for wo in wo_set() {
+        assert!((b.albedo(wo) - Color::ONE).abs().max_element() < 1e-5, "albedo {}", b.albedo(wo));
+    }
     // Total internal reflection from inside beyond the critical angle.
     let wo = Vec3::new(0.95, 0.0, -(1.0f32 - 0.95 * 0.95).sqrt());
     let [r, t] = b.delta_lobes(wo);

@@ -344,7 +344,7 @@ impl<'a> PathIntegrator<'a> {
     ) -> bool {
         let q = self.termination.survival(state);
         if q < 1.0 {
-            if !(sampler.next_1d() < q) {
+            if sampler.next_1d() >= q {
                 stats.end(End::Roulette, state.depth + 1);
                 return false;
             }

@@ -136,6 +136,7 @@ class Worker:
 # ---------------------------------------------------------------- roulette
 TIME_RE = re.compile(r"^\s*time ([0-9.eE+-]+) s,", re.M)
 MEAN_RE = re.compile(r"image mean \(linear RGB\): (\S+) (\S+) (\S+)")
+STDERR_RE = re.compile(r"image mean \(linear RGB\):.*\(standard error (\S+) (\S+) (\S+)\)")  # newer builds
 TRIS_RE = re.compile(r"(\d+) triangles")
 
 
@@ -155,12 +156,14 @@ def run_roulette(exe, scene, args, seed, out_exr):
     m = TIME_RE.search(text)
     mm = MEAN_RE.search(text)
     mt = TRIS_RE.search(text)
+    se = STDERR_RE.search(text)
     if not m or not mm:
         raise RuntimeError(f"could not parse roulette output:\n{text}")
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     return {"seconds": float(m.group(1)), "process_wall": wall, "cpu_wall": cpu / wall,
             "other": max(0.0, (b1 - b0 - cpu) / wall),
             "mean": [float(mm.group(i)) for i in (1, 2, 3)],
+            "mean_stderr": [float(se.group(i)) for i in (1, 2, 3)] if se else None,
             "triangles": int(mt.group(1)) if mt else None}
 
 
@@ -238,7 +241,9 @@ def main():
                 for name, m in runs:
                     print(f"rep {rep} {sname:12s} {name:12s} {m['seconds']:7.3f} s "
                           f"{n / m['seconds'] / 1e6:6.3f} M samples/s  cpu/wall {m['cpu_wall']:.2f} "
-                          f"other {m['other']:.2f}  mean {' '.join(f'{x:.4f}' for x in m['mean'])}",
+                          f"other {m['other']:.2f}  mean {' '.join(f'{x:.4f}' for x in m['mean'])}"
+                          + (f" (stderr {' '.join(f'{x:.1e}' for x in m['mean_stderr'])})"
+                             if m.get("mean_stderr") else ""),
                           flush=True)
         for wk in workers.values():
             wk.close()

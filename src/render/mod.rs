@@ -47,9 +47,10 @@ struct TileResult {
     stats: PathStats,
 }
 
-/// Splits spp into passes: small first passes (quick feedback), then up to 32 equal ones.
+/// Splits spp into at most 8 passes: each pass is parallel over tiles, and few passes keep the
+/// idle tail at the end of each pass small.
 fn passes(spp: u32) -> Vec<(u32, u32)> {
-    let chunk = (spp / 32).max(1);
+    let chunk = spp.div_ceil(8).max(1);
     let mut v = Vec::new();
     let mut s = 0;
     while s < spp {

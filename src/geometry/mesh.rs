@@ -132,9 +132,10 @@ pub fn intersect_triangle(
     p1: Vec3,
     p2: Vec3,
 ) -> Option<(f32, f32, f32)> {
-    let a = p0 - ray.o;
-    let b = p1 - ray.o;
-    let c = p2 - ray.o;
+    // Arrays, not Vec3: indexing a glam vector by a runtime axis is a match, an array a load.
+    let a: [f32; 3] = (p0 - ray.o).into();
+    let b: [f32; 3] = (p1 - ray.o).into();
+    let c: [f32; 3] = (p2 - ray.o).into();
     let (ax, ay, az) = (a[sh.kx], a[sh.ky], a[sh.kz]);
     let (bx, by, bz) = (b[sh.kx], b[sh.ky], b[sh.kz]);
     let (cx, cy, cz) = (c[sh.kx], c[sh.ky], c[sh.kz]);

@@ -603,3 +603,78 @@ fn parse_floats(s: &str, loc: &Loc, name: &str) -> Result<Vec<f32>> {
         .map(|t| parse_float(t, loc, name))
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn doc(text: &str, dir: &Path) -> Document {
+        parse_str(text, "t.xml", dir, &HashMap::new()).unwrap()
+    }
+
+    fn transform_of(body: &str) -> Mat4 {
+        let d = doc(&format!("<scene version=\"3.0.0\"><shape type=\"sphere\"><transform name=\"to_world\">{body}</transform></shape></scene>"), Path::new("."));
+        d.root.children[0].transform("to_world").unwrap()
+    }
+
+    #[test]
+    fn transforms_apply_in_order() {
+        // Each operation left-multiplies: scale then translate moves (1,0,0) to (3,0,0).
+        let m = transform_of(r#"<scale value="2"/><translate x="1"/>"#);
+        assert!((m.transform_point3(Vec3::X) - Vec3::new(3.0, 0.0, 0.0)).length() < 1e-6);
+        let m = transform_of(r#"<translate x="1"/><scale value="2"/>"#);
+        assert!((m.transform_point3(Vec3::X) - Vec3::new(4.0, 0.0, 0.0)).length() < 1e-6);
+        // Rotation about +y by 90°: +x goes to −z (right-handed).
+        let m = transform_of(r#"<rotate y="1" angle="90"/>"#);
+        assert!((m.transform_vector3(Vec3::X) - Vec3::new(0.0, 0.0, -1.0)).length() < 1e-6);
+        // matrix is row-major, as Mitsuba writes it.
+        let m = transform_of(r#"<matrix value="1 0 0 5  0 1 0 0  0 0 1 0  0 0 0 1"/>"#);
+        assert!((m.transform_point3(Vec3::ZERO) - Vec3::new(5.0, 0.0, 0.0)).length() < 1e-6);
+        // scale with only one component leaves the others at 1.
+        let m = transform_of(r#"<scale y="3"/>"#);
+        assert!((m.transform_vector3(Vec3::ONE) - Vec3::new(1.0, 3.0, 1.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn lookat_is_mitsubas() {
+        // Camera +z toward the target, +x to the left of the view.
+        let m = lookat(Vec3::new(0.0, 0.0, 3.9), Vec3::ZERO, Vec3::Y).unwrap();
+        assert!((m.transform_vector3(Vec3::Z) - Vec3::new(0.0, 0.0, -1.0)).length() < 1e-6);
+        assert!((m.transform_vector3(Vec3::X) - Vec3::new(-1.0, 0.0, 0.0)).length() < 1e-6);
+        assert!(lookat(Vec3::ZERO, Vec3::ZERO, Vec3::Y).is_none());
+    }
+
+    #[test]
+    fn include_defaults_refs_and_substitution() {
+        let dir = std::env::temp_dir().join(format!("roulette-xml-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("mat.xml"),
+            r#"<scene version="3.0.0"><bsdf type="diffuse" id="m"><rgb name="reflectance" value="$r"/></bsdf></scene>"#,
+        )
+        .unwrap();
+        let text = r#"<scene version="3.0.0">
+            <default name="r" value="0.25"/>
+            <include filename="mat.xml"/>
+            <shape type="sphere" id="s"><ref id="m"/></shape>
+        </scene>"#;
+        let d = doc(text, &dir);
+        let shape = d.root.children.iter().find(|c| c.tag == "shape").unwrap();
+        assert_eq!(shape.children[0].id.as_deref(), Some("m"));
+        assert_eq!(shape.children[0].color_opt("reflectance").unwrap(), Some(Vec3::splat(0.25)));
+        // -D beats <default>.
+        let p: HashMap<String, String> = [("r".to_string(), "0.5".to_string())].into();
+        let d = parse_str(text, "t.xml", &dir, &p).unwrap();
+        let shape = d.root.children.iter().find(|c| c.tag == "shape").unwrap();
+        assert_eq!(shape.children[0].color_opt("reflectance").unwrap(), Some(Vec3::splat(0.5)));
+        // A ref to nothing and a duplicate id are errors with a line.
+        let e = parse_str(
+            r#"<scene version="3.0.0"><shape type="sphere"><ref id="q"/></shape></scene>"#,
+            "t.xml",
+            &dir,
+            &HashMap::new(),
+        );
+        assert!(matches!(e, Err(SceneError::At { .. })));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

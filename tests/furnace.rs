@@ -84,6 +84,28 @@ fn furnace_a_cutoff_is_biased_by_the_formula() {
 }
 
 #[test]
+fn hide_emitters_removes_only_directly_seen_emission() {
+    // Furnace A without the first vertex's own emission: Le/(1 − ρ) − Le = ρ Le/(1 − ρ).
+    let (rho, le) = (0.8f64, 1.0f64);
+    let mut desc = desc_from_xml(
+        SPHERE_FURNACE,
+        &[
+            ("rho", rho.to_string()),
+            ("le", le.to_string()),
+            ("max_depth", "-1".into()),
+            ("rr_depth", "5".into()),
+            ("spp", "256".into()),
+            ("seed", "2".into()),
+        ],
+    );
+    desc.integrator.hide_emitters = true;
+    let (_, out) = run(desc, None);
+    let (m, se) = image_mean(&out, 0);
+    let exact = rho * le / (1.0 - rho);
+    assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
+}
+
+#[test]
 fn furnace_c_point_light_at_the_centre() {
     // No emission on the wall; a point light of intensity I at the centre:
     // L = ρ I / (π R² (1 − ρ)).
@@ -204,12 +226,23 @@ fn furnace_b_partial_emission() {
 </scene>"#
         )
     };
+    // Every termination strategy, with each sampling mode under the default rule.
+    let cases: Vec<(Sampling, &str)> = [Sampling::Mis, Sampling::Light, Sampling::Bsdf]
+        .into_iter()
+        .map(|s| (s, "rr:mitsuba"))
+        .chain(
+            ["rr:constant:0.95", "rr:albedo", "rr:throughput", "rr:cycles", "split:2+rr:albedo,start=1"]
+                .into_iter()
+                .map(|t| (Sampling::Mis, t)),
+        )
+        .collect();
     for &rho in &[0.5, 0.9] {
-        for sampling in [Sampling::Mis, Sampling::Light, Sampling::Bsdf] {
+        for &(sampling, spec) in &cases {
             // Looking down (away from the cap) and up (into it).
             for (target, up, direct) in [("0, 0, -1", "1, 0, 0", 0.0), ("0, 0, 1", "1, 0, 0", le)] {
                 let mut desc = desc_from_xml_in(&scene(target, up), &dir, &[("rho", rho.to_string())]);
                 desc.integrator.sampling = sampling;
+                desc.integrator.termination = roulette::integrator::termination::Termination::parse(spec, 5).unwrap();
                 let (_, out) = run(desc, None);
                 let (m, se) = image_mean(&out, 0);
                 let exact = direct + rho * le_bar / (1.0 - rho);

@@ -103,10 +103,9 @@ fn cutoff_matches_its_biased_formula() {
 }
 
 #[test]
-fn furnace_b_and_c_every_strategy() {
-    // B here: an emitting sphere inside the diffuse sphere would break the form-factor
-    // argument, so B is covered by tests/furnace.rs (tessellated cap); for termination the
-    // point light (C) exercises light sampling with every rule:
+fn furnace_c_every_strategy() {
+    // Furnace B (partial emission, a tessellated PLY sphere) runs every rule in
+    // tests/furnace.rs; here the point light (C) exercises light sampling with every rule:
     // L = ρ I / (π R² (1 − ρ)).
     let point = r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;
     for &spec in STRATEGIES {

@@ -64,6 +64,9 @@ struct RenderArgs {
     /// first K dielectric events, default K = 2, then select).
     #[arg(long)]
     dielectric: Option<String>,
+    /// Sample rectangle lights uniformly in solid angle (spherical rectangles) instead of by area.
+    #[arg(long)]
+    rect_solid_angle: bool,
     /// Write path statistics (length histogram, how paths ended, roulette weights) as JSON.
     #[arg(long, value_name = "FILE.json")]
     stats: Option<PathBuf>,
@@ -192,6 +195,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     if let Some(seed) = a.seed {
         desc.seed = seed;
     }
+    desc.integrator.rect_solid_angle = a.rect_solid_angle;
     if let Some(s) = &a.sampling {
         desc.integrator.sampling = match s.as_str() {
             "light" => roulette::scene::Sampling::Light,

@@ -20,6 +20,16 @@ use std::path::Path;
 
 #[test]
 fn cornell_box_matches_mitsuba() {
+    compare(false);
+}
+
+/// The same, with the light sampled by solid angle (spherical rectangle).
+#[test]
+fn cornell_box_matches_mitsuba_with_solid_angle_light_sampling() {
+    compare(true);
+}
+
+fn compare(rect_solid_angle: bool) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference");
     let (rw, rh, ref_mean) = read_exr(&root.join("cornell-box-mitsuba-mean64.exr")).unwrap();
     let (_, _, ref_var) = read_exr(&root.join("cornell-box-mitsuba-var64.exr")).unwrap();
@@ -28,6 +38,7 @@ fn cornell_box_matches_mitsuba() {
         [("spp", "64"), ("res", "256")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
     let mut desc = build::load("builtin:cornell-box", &params).unwrap();
     desc.seed = 12345;
+    desc.integrator.rect_solid_angle = rect_solid_angle;
     let (_, out) = run(desc, None);
     assert_eq!(out.stats.nonfinite, 0);
     let (w, b) = (256usize, 4usize);

@@ -8,7 +8,8 @@
 //! from inside or from their own surface, uniformly by area. Both `sample` and `pdf` decide
 //! inside/outside with the same predicate ([`sphere_sees_cone`]): a disagreement there is what
 //! biases Mitsuba 3.9's sphere furnace.
-//! Triangle meshes are sampled by area (triangle chosen ∝ area, then uniformly on it).
+//! Rectangles are sampled uniformly in the solid angle they subtend (spherical rectangles,
+//! [`sphquad`]); other triangle meshes by area (triangle chosen ∝ area, then uniformly on it).
 
 use crate::geometry::sphere::Sphere;
 use crate::math::{square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI};
@@ -114,11 +115,44 @@ impl Light {
                         let ns = if shape.flip_normals { -n } else { n };
                         finish_area_sample(p, err, n, ns, *radiance, 1.0 / area, p_ref)
                     }
+                    ShapeGeom::Mesh(m) if shape.rect.is_some() => {
+                        let Some(q) = rect_quad(shape, p_ref) else {
+                            return sample_mesh_area(
+                                m,
+                                shape.flip_normals,
+                                triangles.as_ref()?,
+                                *radiance,
+                                *area,
+                                p_ref,
+                                u,
+                            );
+                        };
+                        let p = q.sample(u.x as f64, u.y as f64).as_vec3();
+                        let mut ng = m.face_normal(0);
+                        if shape.flip_normals {
+                            ng = -ng;
+                        }
+                        let err = p.abs() * crate::math::gamma(7);
+                        let d = p - p_ref;
+                        let dist = d.length();
+                        if dist == 0.0 {
+                            return None;
+                        }
+                        let wi = d / dist;
+                        let li = if ng.dot(-wi) > 0.0 { *radiance } else { Color::ZERO };
+                        Some(LightSample {
+                            wi,
+                            li,
+                            pdf: (1.0 / q.s) as f32,
+                            delta: false,
+                            p,
+                            p_error: err,
+                            n: ng,
+                            infinite: false,
+                        })
+                    }
                     ShapeGeom::Mesh(m) => {
-                        let (tri, ur) = triangles.as_ref()?.sample(u.x);
-                        let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
-                        let (p, err, ng, ns) = m.surface_normals(tri, Vec2::new(b1, b2), shape.flip_normals);
-                        finish_area_sample(p, err, ng, ns, *radiance, 1.0 / area, p_ref)
+                        sample_mesh_area(m, shape.flip_normals, triangles.as_ref()?, *radiance, *area, p_ref, u)
                     }
                 }
             }
@@ -138,6 +172,9 @@ impl Light {
                         return 1.0 / (2.0 * PI * one_minus_cos_max(s, p_ref));
                     }
                 }
+                if let Some(q) = rect_quad(shape, p_ref) {
+                    return (1.0 / q.s) as f32;
+                }
                 let d = p_l - p_ref;
                 let d2 = d.length_squared();
                 let cos = (n_l.dot(d) / d2.sqrt()).abs();
@@ -148,6 +185,29 @@ impl Light {
             }
         }
     }
+}
+
+fn sample_mesh_area(
+    m: &crate::geometry::mesh::TriangleMesh,
+    flip: bool,
+    triangles: &Distribution1D,
+    radiance: Color,
+    area: f32,
+    p_ref: Vec3,
+    u: Vec2,
+) -> Option<LightSample> {
+    let (tri, ur) = triangles.sample(u.x);
+    let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
+    let (p, err, ng, ns) = m.surface_normals(tri, Vec2::new(b1, b2), flip);
+    finish_area_sample(p, err, ng, ns, radiance, 1.0 / area, p_ref)
+}
+
+/// The spherical rectangle of a `rectangle` light seen from `p_ref` (None: sample by area).
+/// `sample` and `pdf` both decide through this one function.
+#[inline]
+fn rect_quad(shape: &Shape, p_ref: Vec3) -> Option<sphquad::SphQuad> {
+    let [c, ex, ey] = shape.rect?;
+    sphquad::SphQuad::new(c.as_dvec3(), ex.as_dvec3(), ey.as_dvec3(), p_ref.as_dvec3())
 }
 
 fn finish_area_sample(
@@ -216,6 +276,8 @@ fn sample_sphere_cone(s: &Sphere, flip: bool, radiance: Color, p_ref: Vec3, u: V
     let li = if ns.dot(-wi) > 0.0 { radiance } else { Color::ZERO };
     Some(LightSample { wi, li, pdf: 1.0 / (2.0 * PI * omc), delta: false, p, p_error: err, n, infinite: false })
 }
+
+pub mod sphquad;
 
 #[cfg(test)]
 mod tests;

@@ -15,6 +15,7 @@ fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
         light: Some(0),
         flip_normals: flip,
         name: "s".into(),
+        rect: None,
     }
 }
 
@@ -30,7 +31,14 @@ fn rect_shape() -> Shape {
         normals: vec![],
         indices: vec![[0, 2, 1], [0, 3, 2]],
     };
-    Shape { geom: ShapeGeom::Mesh(m), bsdf: 0, light: Some(0), flip_normals: false, name: "r".into() }
+    Shape { geom: ShapeGeom::Mesh(m), bsdf: 0, light: Some(0), flip_normals: false, name: "r".into(), rect: None }
+}
+
+/// The same rectangle, known as one: sampled by solid angle.
+fn rect_shape_solid_angle() -> Shape {
+    let mut s = rect_shape();
+    s.rect = Some([Vec3::new(-1.0, -1.0, 1.0), Vec3::new(2.5, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0)]);
+    s
 }
 
 fn area_light(shape: &Shape) -> Light {
@@ -142,6 +150,25 @@ fn sphere_from_its_surface_is_consistent() {
 fn rectangle_by_area() {
     check(rect_shape(), Vec3::new(0.1, 0.3, 0.0), "rectangle");
     check(rect_shape(), Vec3::new(2.5, -0.3, 0.7), "rectangle grazing");
+}
+
+#[test]
+fn rectangle_by_solid_angle() {
+    check(rect_shape_solid_angle(), Vec3::new(0.1, 0.3, 0.0), "rectangle solid angle");
+    check(rect_shape_solid_angle(), Vec3::new(2.5, -0.3, 0.7), "rectangle solid angle grazing");
+    check(rect_shape_solid_angle(), Vec3::new(0.2, 0.1, 2.0), "rectangle solid angle from behind");
+    // E[1/pdf] is the solid angle itself for every sample.
+    let shapes = vec![rect_shape_solid_angle()];
+    let light = area_light(&shapes[0]);
+    let ls = light.sample(&shapes, Vec3::new(0.1, 0.3, 0.0), Vec2::new(0.3, 0.6)).unwrap();
+    let q = super::sphquad::SphQuad::new(
+        Vec3::new(-1.0, -1.0, 1.0).as_dvec3(),
+        Vec3::new(2.5, 0.0, 0.0).as_dvec3(),
+        Vec3::new(0.0, 2.0, 0.0).as_dvec3(),
+        Vec3::new(0.1, 0.3, 0.0).as_dvec3(),
+    )
+    .unwrap();
+    assert!((1.0 / ls.pdf as f64 - q.s).abs() < 1e-4 * q.s);
 }
 
 #[test]

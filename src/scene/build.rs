@@ -171,6 +171,7 @@ fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
             Some((spec, loc)) => Termination::parse(&spec, rr as u32).map_err(|e| SceneError::at(&loc, e))?,
         },
         dielectric: super::DielectricMode::Select,
+        rect_solid_angle: false,
     })
 }
 
@@ -332,6 +333,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     }
     let flip_normals = o.bool("flip_normals", false)?;
     let mut warnings = Vec::new();
+    let mut rect = None;
     let geom = match o.ty.as_str() {
         "sphere" => {
             let c = o.point_opt("center")?.unwrap_or(Vec3::ZERO);
@@ -364,6 +366,14 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                 }
             }
             transform_mesh(&mut mesh, &xf, true);
+            if o.ty == "rectangle" {
+                let p = &mesh.positions;
+                let (c, ex, ey) = (p[0], p[1] - p[0], p[3] - p[0]);
+                // Sheared rectangles are parallelograms: those stay on area sampling.
+                if ex.dot(ey).abs() <= 1e-5 * ex.length() * ey.length() {
+                    rect = Some([c, ex, ey]);
+                }
+            }
             ShapeGeom::Mesh(mesh)
         }
         "obj" | "ply" => {
@@ -431,7 +441,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     }
     let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) })));
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
-    Ok((Shape { geom, bsdf: 0, light: None, flip_normals, name }, bsdf, emitter, warnings))
+    Ok((Shape { geom, bsdf: 0, light: None, flip_normals, name, rect }, bsdf, emitter, warnings))
 }
 
 fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {

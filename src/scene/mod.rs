@@ -32,6 +32,9 @@ pub struct IntegratorSettings {
     pub termination: Termination,
     /// Choice or splitting at smooth dielectrics.
     pub dielectric: DielectricMode,
+    /// Sample rectangle lights by solid angle (spherical rectangles) instead of by area.
+    /// Off by default: on the Cornell box it costs 28% of samples/s for ~4% less error.
+    pub rect_solid_angle: bool,
 }
 
 /// What happens at a smooth dielectric (and thin dielectric) interface.
@@ -63,6 +66,7 @@ impl Default for IntegratorSettings {
             sampling: Sampling::Mis,
             termination: Termination::mitsuba(5),
             dielectric: DielectricMode::Select,
+            rect_solid_angle: false,
         }
     }
 }
@@ -155,6 +159,11 @@ impl Scene {
         drop(geoms);
         let scene_radius = if bmin.x <= bmax.x { 0.5 * (bmax - bmin).length() } else { 1.0 };
 
+        if !integrator.rect_solid_angle {
+            for s in shapes.iter_mut() {
+                s.rect = None;
+            }
+        }
         let mut lights = Vec::new();
         for (si, radiance) in area_radiance.iter().enumerate() {
             if let Some(radiance) = radiance {

@@ -22,6 +22,9 @@ pub struct Shape {
     pub flip_normals: bool,
     /// Name for messages (the XML id, or "shape #i").
     pub name: String,
+    /// For a `rectangle` with orthogonal edges: corner and the two edge vectors, so that
+    /// lights can sample it by solid angle.
+    pub rect: Option<[Vec3; 3]>,
 }
 
 impl Shape {

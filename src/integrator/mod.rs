@@ -16,6 +16,10 @@ use crate::scene::DielectricMode;
 use crate::scene::{Sampling, Scene};
 use termination::{PathState, Termination};
 
+/// Whether paths are counted (how they end, their lengths, roulette weights, splits). Only the
+/// `no-path-stats` feature turns it off, to measure what the counting costs (BENCHMARKS.md).
+pub const PATH_STATS: bool = !cfg!(feature = "no-path-stats");
+
 /// Bins of the path-length histogram (the last collects everything longer).
 pub const HIST_BINS: usize = 65;
 
@@ -86,6 +90,9 @@ impl PathStats {
 
     #[inline]
     fn end(&mut self, why: End, bounces: u32) {
+        if !PATH_STATS {
+            return;
+        }
         self.ended[why as usize] += 1;
         self.length_hist[(bounces as usize).min(HIST_BINS - 1)] += 1;
         self.length_sum += bounces as u64;
@@ -246,7 +253,9 @@ impl<'a> PathIntegrator<'a> {
                 for _ in 1..n {
                     stack.push(Branch { resume: Some(si), ..b });
                 }
-                stats.splits += (n - 1) as u64;
+                if PATH_STATS {
+                    stats.splits += (n - 1) as u64;
+                }
             }
 
             let bsdf = scene.bsdf_of(&si);
@@ -285,7 +294,7 @@ impl<'a> PathIntegrator<'a> {
                         nb.depth += 1;
                         if first {
                             first = false;
-                        } else {
+                        } else if PATH_STATS {
                             stats.splits += 1;
                         }
                         stack.push(nb);
@@ -349,10 +358,12 @@ impl<'a> PathIntegrator<'a> {
                 return false;
             }
             *throughput /= q;
-            let w = 1.0 / q as f64;
-            stats.roulette_survivals += 1;
-            stats.roulette_weight_sum += w;
-            stats.roulette_weight_max = stats.roulette_weight_max.max(w);
+            if PATH_STATS {
+                let w = 1.0 / q as f64;
+                stats.roulette_survivals += 1;
+                stats.roulette_weight_sum += w;
+                stats.roulette_weight_max = stats.roulette_weight_max.max(w);
+            }
         }
         if max_comp(*throughput) <= 0.0 {
             stats.end(End::Absorb, state.depth + 1);

@@ -86,7 +86,7 @@ const MESH_SHAPE: &str = r#"    <shape type="ply" id="bumpy">
 fn write_mesh_scene(dir: &Path, rings: u32) -> Result<(PathBuf, usize)> {
     std::fs::create_dir_all(dir).with_context(|| format!("create {}", dir.display()))?;
     let tris = write_bumpy_ply(&dir.join("bumpy.ply"), rings)?;
-    let (_, cornell) = build::BUILTINS[0];
+    let cornell = build::BUILTINS[0].text;
     let text = cornell.replace("</scene>", MESH_SHAPE);
     let xml = dir.join("cornell-mesh.xml");
     std::fs::write(&xml, text).with_context(|| format!("write {}", xml.display()))?;

@@ -47,7 +47,8 @@ fn srgb(v: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-pub fn write_png(path: &Path, w: u32, h: u32, mean: &[Color], exposure: f32) -> Result<()> {
+/// 8-bit sRGB of a linear image scaled by 2^exposure, three bytes per pixel.
+pub fn to_srgb8(mean: &[Color], exposure: f32) -> Vec<u8> {
     let scale = 2f32.powf(exposure);
     let mut data = Vec::with_capacity(mean.len() * 3);
     for p in mean {
@@ -55,14 +56,30 @@ pub fn write_png(path: &Path, w: u32, h: u32, mean: &[Color], exposure: f32) -> 
             data.push(srgb(p[c] * scale));
         }
     }
-    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-    let mut wr = enc.write_header().with_context(|| format!("cannot write {}", path.display()))?;
-    wr.write_image_data(&data).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    data
+}
+
+/// Encodes 8-bit RGB pixels as a PNG file in memory.
+pub fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut wr = enc.write_header()?;
+        wr.write_image_data(rgb)?;
+    }
+    Ok(out)
+}
+
+pub fn write_png(path: &Path, w: u32, h: u32, mean: &[Color], exposure: f32) -> Result<()> {
+    write_png_rgb8(path, w, h, &to_srgb8(mean, exposure))
+}
+
+pub fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
+    let bytes = encode_png(w, h, rgb)?;
+    std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Reads the RGB channels of the first layer of an EXR file.
@@ -77,4 +94,37 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>)> {
     .with_context(|| format!("cannot read EXR {}", path.display()))?;
     let (w, h, px) = img.layer_data.channel_data.pixels;
     Ok((w as u32, h as u32, px))
+}
+
+/// An image read back: width, height, RGB, and the variance channels when the file has them.
+pub type ExrWithVariance = (u32, u32, Vec<Color>, Option<Vec<Color>>);
+
+/// Reads an EXR's RGB channels and, when present, its `variance.R/G/B` channels (as written by
+/// `--variance`).
+pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
+    let (w, h, rgb) = read_exr(path)?;
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .with_context(|| format!("cannot read EXR {}", path.display()))?;
+    let chans = &img.layer_data.channel_data.list;
+    let find = |name: &str| chans.iter().find(|c| c.name.to_string() == name);
+    let var = match (find("variance.R"), find("variance.G"), find("variance.B")) {
+        (Some(r), Some(g), Some(b)) => {
+            let n = (w * h) as usize;
+            let get = |c: &AnyChannel<FlatSamples>| -> Vec<f32> { c.sample_data.values_as_f32().take(n).collect() };
+            let (r, g, b) = (get(r), get(g), get(b));
+            if r.len() != n || g.len() != n || b.len() != n {
+                None
+            } else {
+                Some((0..n).map(|i| Color::new(r[i], g[i], b[i])).collect())
+            }
+        }
+        _ => None,
+    };
+    Ok((w, h, rgb, var))
 }

@@ -5,12 +5,13 @@ use clap::{Parser, Subcommand};
 use roulette::image::{write_exr, write_png, ExrMeta};
 use roulette::integrator::termination::Termination;
 use roulette::render::{render, RenderOptions, RenderOutput, INTERRUPT};
-use roulette::scene::{build, DielectricMode, Scene};
+use roulette::scene::{build, parse_dielectric, Scene};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod bench;
+mod study_cmd;
 
 #[derive(Parser)]
 #[command(name = "roulette", version, about = "A path tracer about how light paths end")]
@@ -25,6 +26,10 @@ enum Command {
     Render(RenderArgs),
     /// Measure samples/s, rays/s and BVH build time on the Cornell box and a 1M-triangle scene.
     Bench(bench::BenchArgs),
+    /// Compare termination strategies: bias, variance, error, time and efficiency, with a report.
+    Study(study_cmd::StudyArgs),
+    /// Compare two EXR images (the second is the reference): MSE, relMSE, MAE, max error, means.
+    Diff(study_cmd::DiffArgs),
 }
 
 #[derive(clap::Args)]
@@ -83,7 +88,7 @@ struct RenderArgs {
 
 /// An error the user caused (bad input): exit code 2.
 #[derive(Debug)]
-struct UserError(String);
+pub struct UserError(String);
 impl std::fmt::Display for UserError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)
@@ -91,7 +96,7 @@ impl std::fmt::Display for UserError {
 }
 impl std::error::Error for UserError {}
 
-fn user(msg: impl Into<String>) -> anyhow::Error {
+pub fn user(msg: impl Into<String>) -> anyhow::Error {
     UserError(msg.into()).into()
 }
 
@@ -100,6 +105,8 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Render(a) => cmd_render(a),
         Command::Bench(a) => bench::run(a),
+        Command::Study(a) => study_cmd::study(a),
+        Command::Diff(a) => study_cmd::diff(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -167,19 +174,7 @@ pub fn load_scene(
     Ok(desc)
 }
 
-pub fn parse_dielectric(s: &str) -> std::result::Result<DielectricMode, String> {
-    match s.split_once(':') {
-        None if s == "select" => Ok(DielectricMode::Select),
-        None if s == "split" => Ok(DielectricMode::Split(2)),
-        Some(("split", k)) => match k.parse::<u32>() {
-            Ok(k) if k <= 64 => Ok(DielectricMode::Split(k)),
-            _ => Err(format!("--dielectric split:{k}: K must be an integer in 0..=64")),
-        },
-        _ => Err(format!("--dielectric '{s}': valid forms are select, split, split:K")),
-    }
-}
-
-fn stem_of(source: &str) -> String {
+pub fn stem_of(source: &str) -> String {
     if let Some(n) = source.strip_prefix("builtin:") {
         return n.to_string();
     }

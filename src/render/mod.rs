@@ -74,43 +74,87 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
 }
 
 fn render_inner(scene: &Scene, opts: &RenderOptions) -> RenderOutput {
-    let cam = &scene.camera;
-    let (w, h) = (cam.width, cam.height);
-    let tiles: Vec<(u32, u32)> =
-        (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE))).collect();
-    let integrator = PathIntegrator::new(scene);
-    let mut film = Film::new(w, h);
-    let mut stats = PathStats::default();
-    let total = w as u64 * h as u64 * opts.spp as u64;
-    let done = AtomicU64::new(0);
+    let mut acc = Accumulator::new(scene);
+    let total = scene.camera.width as u64 * scene.camera.height as u64 * opts.spp as u64;
     let progress = progress::Progress::new(total, opts.progress);
     let start = Instant::now();
     let mut interrupted = false;
     for (s0, s1) in passes(opts.spp) {
-        let results: Vec<Option<TileResult>> = tiles
-            .par_iter()
-            .map(|&(x0, y0)| {
-                if INTERRUPT.load(Ordering::Relaxed) {
-                    return None;
-                }
-                let r = render_tile(scene, &integrator, opts.seed, x0, y0, s0, s1);
-                let n = r.count.iter().map(|&c| c as u64).sum::<u64>() + r.stats.nonfinite;
-                let d = done.fetch_add(n, Ordering::Relaxed) + n;
-                progress.update(d);
-                Some(r)
-            })
-            .collect();
-        for r in results.into_iter().flatten() {
-            film.merge(&r.idx, &r.sum, &r.sum_sq, &r.count);
-            stats.merge(&r.stats);
-        }
-        if INTERRUPT.load(Ordering::Relaxed) {
+        if !acc.pass(opts.seed, s0, s1, Some(&progress)) {
             interrupted = true;
             break;
         }
     }
     progress.finish();
-    RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted, spp: opts.spp }
+    RenderOutput {
+        film: acc.film,
+        stats: acc.stats,
+        seconds: start.elapsed().as_secs_f64(),
+        interrupted,
+        spp: opts.spp,
+    }
+}
+
+/// A film being filled pass by pass: `render` uses it for its passes, `roulette study` for
+/// its power-of-two schedule. Runs on the current rayon pool.
+pub struct Accumulator<'a> {
+    scene: &'a Scene,
+    integrator: PathIntegrator<'a>,
+    tiles: Vec<(u32, u32)>,
+    done: AtomicU64,
+    pub film: Film,
+    pub stats: PathStats,
+    /// Samples per pixel accumulated so far (the next pass starts at this sample index).
+    pub spp: u32,
+}
+
+impl<'a> Accumulator<'a> {
+    pub fn new(scene: &'a Scene) -> Self {
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let tiles: Vec<(u32, u32)> =
+            (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE))).collect();
+        Accumulator {
+            scene,
+            integrator: PathIntegrator::new(scene),
+            tiles,
+            done: AtomicU64::new(0),
+            film: Film::new(w, h),
+            stats: PathStats::default(),
+            spp: 0,
+        }
+    }
+
+    /// Adds `n` more samples per pixel (sample indices continue from the last pass, so the
+    /// passes together equal one render of the total). False if interrupted.
+    pub fn add(&mut self, seed: u64, n: u32) -> bool {
+        let s0 = self.spp;
+        self.pass(seed, s0, s0.saturating_add(n), None)
+    }
+
+    fn pass(&mut self, seed: u64, s0: u32, s1: u32, progress: Option<&progress::Progress>) -> bool {
+        let (scene, integrator, done) = (self.scene, &self.integrator, &self.done);
+        let results: Vec<Option<TileResult>> = self
+            .tiles
+            .par_iter()
+            .map(|&(x0, y0)| {
+                if INTERRUPT.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let r = render_tile(scene, integrator, seed, x0, y0, s0, s1);
+                if let Some(p) = progress {
+                    let n = r.count.iter().map(|&c| c as u64).sum::<u64>() + r.stats.nonfinite;
+                    p.update(done.fetch_add(n, Ordering::Relaxed) + n);
+                }
+                Some(r)
+            })
+            .collect();
+        for r in results.into_iter().flatten() {
+            self.film.merge(&r.idx, &r.sum, &r.sum_sq, &r.count);
+            self.stats.merge(&r.stats);
+        }
+        self.spp = s1;
+        !INTERRUPT.load(Ordering::Relaxed)
+    }
 }
 
 fn render_tile(

@@ -19,8 +19,24 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::rc::Rc;
 
-/// Built-in scenes, addressed as `builtin:NAME`.
-pub const BUILTINS: &[(&str, &str)] = &[("cornell-box", include_str!("../../scenes/cornell-box.xml"))];
+/// A built-in scene, addressed as `builtin:NAME`: the XML text and the `<default>`s it changes
+/// (a `-D` on the command line still wins over them).
+pub struct Builtin {
+    pub name: &'static str,
+    pub text: &'static str,
+    pub defaults: &'static [(&'static str, &'static str)],
+}
+
+const ROOM: &str = include_str!("../../scenes/room.xml");
+
+/// The built-in scenes (the files in `scenes/`, embedded).
+pub const BUILTINS: &[Builtin] = &[
+    Builtin { name: "cornell-box", text: include_str!("../../scenes/cornell-box.xml"), defaults: &[] },
+    Builtin { name: "white-room", text: ROOM, defaults: &[("rho", "0.95")] },
+    Builtin { name: "dark-room", text: ROOM, defaults: &[("rho", "0.1")] },
+    Builtin { name: "glass", text: include_str!("../../scenes/glass.xml"), defaults: &[] },
+    Builtin { name: "furnace", text: include_str!("../../scenes/furnace.xml"), defaults: &[] },
+];
 
 /// Largest film the renderer will allocate (bytes); beyond it a render is refused.
 pub const MAX_FILM_BYTES: u64 = 8 << 30;
@@ -28,15 +44,21 @@ pub const MAX_FILM_BYTES: u64 = 8 << 30;
 /// Loads `builtin:NAME` or a Mitsuba XML file, with `-D` parameters.
 pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc> {
     let doc = if let Some(name) = source.strip_prefix("builtin:") {
-        let (_, text) = BUILTINS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-            let names: Vec<String> = BUILTINS.iter().map(|(n, _)| format!("builtin:{n}")).collect();
+        let b = BUILTINS.iter().find(|b| b.name == name).ok_or_else(|| {
+            let names: Vec<String> = BUILTINS.iter().map(|b| format!("builtin:{}", b.name)).collect();
             SceneError::Msg(format!("unknown built-in scene '{source}' (available: {})", names.join(", ")))
         })?;
-        xml::parse_str(text, source, Path::new("."), params)?
+        let mut params = params.clone();
+        for (k, v) in b.defaults {
+            params.entry(k.to_string()).or_insert_with(|| v.to_string());
+        }
+        xml::parse_str(b.text, source, Path::new("."), &params)?
     } else {
         xml::parse_file(Path::new(source), params)?
     };
-    build(&doc.root)
+    let mut desc = build(&doc.root)?;
+    desc.content_hash = doc.root.content_hash();
+    Ok(desc)
 }
 
 fn unsupported(o: &Object, supported: &str) -> SceneError {
@@ -132,6 +154,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         environment,
         point_lights,
         warnings,
+        content_hash: 0,
     })
 }
 

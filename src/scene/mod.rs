@@ -37,6 +37,19 @@ pub struct IntegratorSettings {
     pub rect_solid_angle: bool,
 }
 
+/// Parses `select`, `split` (K = 2) or `split:K` (K ≤ 64), as `--dielectric` takes them.
+pub fn parse_dielectric(s: &str) -> std::result::Result<DielectricMode, String> {
+    match s.split_once(':') {
+        None if s == "select" => Ok(DielectricMode::Select),
+        None if s == "split" => Ok(DielectricMode::Split(2)),
+        Some(("split", k)) => match k.parse::<u32>() {
+            Ok(k) if k <= 64 => Ok(DielectricMode::Split(k)),
+            _ => Err(format!("--dielectric split:{k}: K must be an integer in 0..=64")),
+        },
+        _ => Err(format!("--dielectric '{s}': valid forms are select, split, split:K")),
+    }
+}
+
 /// What happens at a smooth dielectric (and thin dielectric) interface.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DielectricMode {
@@ -87,6 +100,8 @@ pub struct SceneDesc {
     pub point_lights: Vec<(Vec3, Color)>,
     /// Warnings found while loading (unused properties, dropped triangles).
     pub warnings: Vec<String>,
+    /// Hash of the scene's content (see `xml::Object::content_hash`); 0 when built directly.
+    pub content_hash: u64,
 }
 
 /// The immutable scene a render traces.
@@ -106,6 +121,8 @@ pub struct Scene {
     prims: Vec<(u32, u32)>,
     accel: Box<dyn Accel>,
     pub triangle_count: usize,
+    /// Hash of the scene's content (cache key of study references).
+    pub content_hash: u64,
     pub bvh_build_seconds: f64,
     pub accel_bytes: usize,
 }
@@ -123,6 +140,7 @@ impl Scene {
             area_radiance,
             environment,
             point_lights,
+            content_hash,
             ..
         } = desc;
         let mut geoms = Vec::new();
@@ -201,6 +219,7 @@ impl Scene {
             prims,
             accel: Box::new(bvh),
             triangle_count,
+            content_hash,
             bvh_build_seconds,
             accel_bytes,
         }

@@ -180,6 +180,39 @@ impl Object {
         self.find(name).map(|p| p.loc.clone()).unwrap_or_else(|| self.loc.clone())
     }
 
+    /// A hash of what this object describes: tags, types, properties (after `$name`
+    /// substitution and includes) and the bytes of every mesh file it names. Two loads hash
+    /// equal exactly when they would build the same scene; `roulette study` keys its cached
+    /// references by it. Locations and comments do not count.
+    pub fn content_hash(&self) -> u64 {
+        let mut h = crate::hash::Fnv64::new();
+        self.hash_into(&mut h);
+        h.finish()
+    }
+
+    fn hash_into(&self, h: &mut crate::hash::Fnv64) {
+        for s in [&self.tag, &self.ty] {
+            h.write_str(s);
+        }
+        h.write_str(self.name.as_deref().unwrap_or(""));
+        for p in &self.props {
+            h.write_str(&p.name);
+            h.write_str(&format!("{:?}", p.value));
+            if p.name == "filename" {
+                if let Value::Str(f) = &p.value {
+                    match std::fs::read(self.dir.join(f)) {
+                        Ok(bytes) => h.write(&bytes),
+                        Err(_) => h.write_str("<unreadable>"),
+                    }
+                }
+            }
+        }
+        h.write_u64(self.children.len() as u64);
+        for c in &self.children {
+            c.hash_into(h);
+        }
+    }
+
     /// Every property nobody read, in this object and below (each shared object once).
     pub fn unused(self: &Rc<Self>, out: &mut Vec<String>, seen: &mut Vec<*const Object>) {
         let ptr = Rc::as_ptr(self);

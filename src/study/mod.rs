@@ -1,0 +1,612 @@
+//! `roulette study`: renders one scene with several termination strategies, at equal samples
+//! or equal time, in K independent runs each, and measures bias, variance, error, time and
+//! efficiency against a reference, with convergence curves on a power-of-two schedule.
+//!
+//! Each run fills one film in passes whose cumulative sample counts are 1, 2, 4, 8, … (the
+//! sample indices continue across passes, so the passes together are one ordinary render);
+//! after each pass the run's relMSE is measured, which gives the curve. Only the passes are
+//! timed as render time; the measuring is timed apart as bookkeeping and reported.
+
+pub mod metrics;
+pub mod report;
+
+use crate::film::Film;
+use crate::hash::Fnv64;
+use crate::image::{read_exr_with_variance, write_exr, ExrMeta};
+use crate::integrator::termination::Termination;
+use crate::integrator::PathStats;
+use crate::math::Color;
+use crate::render::{Accumulator, INTERRUPT};
+use crate::scene::{parse_dielectric, DielectricMode, Scene};
+use anyhow::{bail, Context, Result};
+use metrics::{efficiency, rel_error_map, rel_mse, runs_metrics, RunImage, RunsMetrics};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// How much each run renders.
+#[derive(Clone, Copy, Debug)]
+pub enum Budget {
+    Spp(u32),
+    Seconds(f64),
+}
+
+/// Where the reference image comes from.
+#[derive(Clone, Debug)]
+pub enum ReferenceSource {
+    File(PathBuf),
+    /// Rendered by roulette with an unbiased strategy, cached in `cache` (None: not cached).
+    Render {
+        spp: u32,
+        termination: String,
+        cache: Option<PathBuf>,
+    },
+}
+
+pub struct StudyConfig {
+    /// The scene as the user named it (for the page).
+    pub scene_name: String,
+    pub strategies: Vec<String>,
+    pub budget: Budget,
+    pub runs: u32,
+    pub seed: u64,
+    pub reference: ReferenceSource,
+    /// The command line, for the page.
+    pub command: String,
+    /// Progress lines on stderr.
+    pub verbose: bool,
+}
+
+/// One strategy: a termination rule and what to do at smooth dielectrics. Written
+/// `TERMINATION` or `TERMINATION/DIELECTRIC`, e.g. `rr:albedo,start=3` or `rr:mitsuba/split:2`.
+#[derive(Clone, Debug)]
+pub struct Strategy {
+    pub name: String,
+    pub termination: Termination,
+    pub dielectric: Option<DielectricMode>,
+}
+
+pub fn parse_strategies(list: &str, rr_depth: u32) -> std::result::Result<Vec<Strategy>, String> {
+    let mut v = Vec::new();
+    for s in list.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+        let (t, d) = match s.split_once('/') {
+            Some((t, d)) => (t, Some(parse_dielectric(d).map_err(|e| format!("strategy '{s}': {e}"))?)),
+            None => (s, None),
+        };
+        let termination = Termination::parse(t, rr_depth).map_err(|e| format!("strategy '{s}': {e}"))?;
+        v.push(Strategy { name: s.to_string(), termination, dielectric: d });
+    }
+    if v.is_empty() {
+        return Err("--strategies: give at least one strategy, separated by ';' (e.g. 'cutoff:5;rr:albedo')".into());
+    }
+    let mut names: Vec<&str> = v.iter().map(|s| s.name.as_str()).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("--strategies: '{}' is given twice", w[0]));
+    }
+    Ok(v)
+}
+
+/// A point of a convergence curve: after `spp` samples per pixel and `seconds` of rendering.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct CurvePoint {
+    pub spp: f64,
+    pub seconds: f64,
+    pub rel_mse: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StrategyResult {
+    pub name: String,
+    pub termination: String,
+    pub dielectric: String,
+    /// The rule cuts paths off (a cutoff or a depth= limit, or the scene's max_depth).
+    pub biased_by_construction: bool,
+    /// Samples per pixel per run (mean over runs; equal-time runs may differ).
+    pub spp: f64,
+    pub spp_per_run: Vec<u32>,
+    /// Render seconds per run (mean), the passes only.
+    pub seconds: f64,
+    pub samples_per_second: f64,
+    pub rays_per_second: f64,
+    pub rays_per_sample: f64,
+    pub mean_path_length: f64,
+    /// Share of paths ended by escape, absorption, roulette, cutoff.
+    pub ended_by: [f64; 4],
+    pub mean_roulette_weight: f64,
+    pub max_roulette_weight: f64,
+    pub splits: u64,
+    pub metrics: RunsMetrics,
+    pub efficiency: f64,
+    /// Efficiency over the best strategy's (1 for the best).
+    pub relative_efficiency: f64,
+    pub best: bool,
+    /// relMSE against samples and seconds, averaged over runs.
+    pub curve: Vec<CurvePoint>,
+    /// Seconds spent measuring (relMSE after each pass, metrics, maps), over all runs.
+    pub bookkeeping_seconds: f64,
+    /// Render seconds over all runs.
+    pub render_seconds: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StudyResult {
+    pub scene: String,
+    pub width: u32,
+    pub height: u32,
+    pub mode: String,
+    pub runs: u32,
+    pub seed: u64,
+    pub reference: String,
+    pub reference_rel_variance: f64,
+    pub command: String,
+    pub renderer_version: String,
+    pub strategies: Vec<StrategyResult>,
+    pub bookkeeping_share: f64,
+    pub notes: Vec<String>,
+}
+
+/// The images of a study, for the page and the EXR files.
+pub struct StudyImages {
+    pub reference: Vec<Color>,
+    pub reference_var: Option<Vec<Color>>,
+    /// Per strategy, per run: (mean, variance of the mean, spp, seconds).
+    pub runs: Vec<Vec<RunOutput>>,
+}
+
+pub struct RunOutput {
+    pub mean: Vec<Color>,
+    pub var: Vec<Color>,
+    pub spp: u32,
+    pub seconds: f64,
+    pub seed: u64,
+}
+
+/// Seed of the reference render: far from the runs' seeds (seed, seed + 1, …).
+fn reference_seed(seed: u64) -> u64 {
+    seed ^ 0x9e37_79b9_7f4a_7c15
+}
+
+/// The cache key of a reference render: scene content, the settings that change the image,
+/// the reference's spp, seed and strategy, and the renderer version.
+pub fn reference_key(scene: &Scene, spp: u32, seed: u64, termination: &str) -> u64 {
+    let mut h = Fnv64::new();
+    h.write_str(env!("CARGO_PKG_VERSION"));
+    h.write_u64(scene.content_hash);
+    let i = &scene.integrator;
+    h.write_str(&format!(
+        "{}x{} spp={spp} seed={seed} t={termination} max_depth={:?} sampling={:?} rect={} hide={}",
+        scene.camera.width, scene.camera.height, i.max_depth, i.sampling, i.rect_solid_angle, i.hide_emitters
+    ));
+    h.finish()
+}
+
+fn log(cfg: &StudyConfig, msg: String) {
+    if cfg.verbose {
+        eprintln!("{msg}");
+    }
+}
+
+fn check_interrupt() -> Result<()> {
+    if INTERRUPT.load(Ordering::Relaxed) {
+        bail!("study interrupted");
+    }
+    Ok(())
+}
+
+fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option<Vec<Color>>, String)> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    match &cfg.reference {
+        ReferenceSource::File(p) => {
+            let (rw, rh, img, var) = read_exr_with_variance(p)?;
+            if (rw, rh) != (w, h) {
+                bail!("reference {}: {rw}×{rh} pixels, but the scene renders {w}×{h}", p.display());
+            }
+            if img.iter().any(|c| !c.is_finite()) {
+                bail!("reference {}: holds NaN or infinite pixels", p.display());
+            }
+            Ok((img, var, format!("{} (given)", p.display())))
+        }
+        ReferenceSource::Render { spp, termination, cache } => {
+            let t = Termination::parse(termination, scene.integrator.rr_depth)
+                .map_err(|e| anyhow::anyhow!("--reference-termination: {e}"))?;
+            if t.is_biased() {
+                bail!("--reference-termination {termination}: the reference needs an unbiased strategy");
+            }
+            let seed = reference_seed(cfg.seed);
+            let key = reference_key(scene, *spp, seed, &t.spec);
+            let file = cache.as_ref().map(|d| d.join(format!("reference-{key:016x}.exr")));
+            if let Some(f) = file.as_ref().filter(|f| f.is_file()) {
+                if let Ok((rw, rh, img, var)) = read_exr_with_variance(f) {
+                    if (rw, rh) == (w, h) {
+                        log(cfg, format!("reference: cached {}", f.display()));
+                        return Ok((img, var, format!("roulette, {spp} spp, {} (cached {})", t.spec, f.display())));
+                    }
+                }
+            }
+            log(cfg, format!("reference: rendering {spp} spp with {}", t.spec));
+            let saved = (scene.integrator.termination.clone(), scene.integrator.dielectric);
+            scene.integrator.termination = t.clone();
+            let start = Instant::now();
+            let (ok, img, var) = {
+                let mut acc = Accumulator::new(scene);
+                let ok = acc.add(seed, *spp);
+                (ok, acc.film.mean_image(), acc.film.variance_image())
+            };
+            let secs = start.elapsed().as_secs_f64();
+            scene.integrator.termination = saved.0;
+            scene.integrator.dielectric = saved.1;
+            if !ok {
+                bail!("study interrupted while rendering the reference");
+            }
+            if let Some(f) = &file {
+                let dir = f.parent().unwrap_or(Path::new("."));
+                std::fs::create_dir_all(dir).with_context(|| format!("creating cache folder {}", dir.display()))?;
+                write_exr(f, w, h, &img, Some(&var), &ExrMeta { spp: *spp, seconds: secs, seed })?;
+                log(cfg, format!("reference: {secs:.1} s, cached as {}", f.display()));
+            }
+            Ok((img, Some(var), format!("roulette, {spp} spp, {}", t.spec)))
+        }
+    }
+}
+
+/// One run: passes with cumulative spp 1, 2, 4, … until the budget is spent.
+fn run_once(
+    scene: &Scene,
+    seed: u64,
+    budget: Budget,
+    reference: &[Color],
+) -> Result<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
+    let mut acc = Accumulator::new(scene);
+    let mut curve = Vec::new();
+    let (mut render_s, mut book_s) = (0.0f64, 0.0f64);
+    let mut next = 1u32;
+    loop {
+        let n = match budget {
+            Budget::Spp(total) => next.min(total) - acc.spp,
+            Budget::Seconds(t) => {
+                let left = t - render_s;
+                if left <= 0.0 {
+                    break;
+                }
+                let want = next - acc.spp;
+                if acc.spp == 0 {
+                    want
+                } else {
+                    // Shorten the last pass so that it ends near the budget.
+                    let rate = acc.spp as f64 / render_s.max(1e-9);
+                    want.min(((left * rate).ceil() as u32).max(1))
+                }
+            }
+        };
+        if n == 0 {
+            break;
+        }
+        let t0 = Instant::now();
+        let ok = acc.add(seed, n);
+        render_s += t0.elapsed().as_secs_f64();
+        if !ok {
+            bail!("study interrupted");
+        }
+        let t1 = Instant::now();
+        curve.push(CurvePoint {
+            spp: acc.spp as f64,
+            seconds: render_s,
+            rel_mse: rel_mse(&acc.film.mean_image(), reference),
+        });
+        book_s += t1.elapsed().as_secs_f64();
+        if acc.spp >= next {
+            next = next.saturating_mul(2);
+        }
+        if let Budget::Spp(total) = budget {
+            if acc.spp >= total {
+                break;
+            }
+        }
+        if acc.spp == u32::MAX {
+            break;
+        }
+    }
+    Ok((acc.film, acc.stats, curve, render_s, book_s))
+}
+
+/// Averages the runs' curves at the sample counts every run reached on the power-of-two
+/// schedule, then appends the mean final point.
+fn mean_curve(curves: &[Vec<CurvePoint>]) -> Vec<CurvePoint> {
+    let pow2 = |c: &Vec<CurvePoint>| -> Vec<CurvePoint> {
+        c.iter().copied().filter(|p| (p.spp as u64).is_power_of_two()).collect()
+    };
+    let p2: Vec<Vec<CurvePoint>> = curves.iter().map(pow2).collect();
+    let len = p2.iter().map(Vec::len).min().unwrap_or(0);
+    let k = curves.len() as f64;
+    let mut out: Vec<CurvePoint> = (0..len)
+        .map(|j| CurvePoint {
+            spp: p2[0][j].spp,
+            seconds: p2.iter().map(|c| c[j].seconds).sum::<f64>() / k,
+            rel_mse: p2.iter().map(|c| c[j].rel_mse).sum::<f64>() / k,
+        })
+        .collect();
+    let last: Vec<CurvePoint> = curves.iter().filter_map(|c| c.last().copied()).collect();
+    if last.len() == curves.len() && !last.is_empty() {
+        let fin = CurvePoint {
+            spp: last.iter().map(|p| p.spp).sum::<f64>() / k,
+            seconds: last.iter().map(|p| p.seconds).sum::<f64>() / k,
+            rel_mse: last.iter().map(|p| p.rel_mse).sum::<f64>() / k,
+        };
+        if out.last().is_none_or(|p| p.spp != fin.spp) {
+            out.push(fin);
+        }
+    }
+    out
+}
+
+/// Runs the study. The scene's termination and dielectric settings are changed per strategy
+/// and restored at the end.
+pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Result<(StudyResult, StudyImages)> {
+    if cfg.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let (reference, reference_var, ref_desc) = reference(scene, cfg)?;
+    let saved = (scene.integrator.termination.clone(), scene.integrator.dielectric);
+    let mut results = Vec::new();
+    let mut images = Vec::new();
+    let mut notes = Vec::new();
+    if scene.integrator.max_depth.is_some() {
+        notes.push(format!(
+            "the scene's max_depth cuts every path (and the reference) after {} vertices: \
+             the study measures error against that cut-off image",
+            scene.integrator.max_depth.unwrap_or(0)
+        ));
+    }
+    for st in strategies {
+        check_interrupt()?;
+        scene.integrator.termination = st.termination.clone();
+        scene.integrator.dielectric = st.dielectric.unwrap_or(saved.1);
+        let mut runs = Vec::new();
+        let mut curves = Vec::new();
+        let mut stats = PathStats::default();
+        let (mut render_s, mut book_s) = (0.0, 0.0);
+        for k in 0..cfg.runs {
+            let seed = cfg.seed.wrapping_add(k as u64);
+            let (film, s, curve, rs, bs) = run_once(scene, seed, cfg.budget, &reference)?;
+            log(cfg, format!("  {} run {}/{}: {} spp in {rs:.2} s", st.name, k + 1, cfg.runs, film_spp(&curve)));
+            stats.merge(&s);
+            render_s += rs;
+            book_s += bs;
+            runs.push(RunOutput {
+                mean: film.mean_image(),
+                var: film.variance_image(),
+                spp: film_spp(&curve),
+                seconds: rs,
+                seed,
+            });
+            curves.push(curve);
+        }
+        let t0 = Instant::now();
+        let ri: Vec<RunImage> = runs.iter().map(|r| RunImage { mean: &r.mean, var_of_mean: &r.var }).collect();
+        let m = runs_metrics(&ri, &reference, reference_var.as_deref());
+        book_s += t0.elapsed().as_secs_f64();
+        let kf = cfg.runs as f64;
+        let secs = render_s / kf;
+        let paths = stats.paths().max(1) as f64;
+        results.push(StrategyResult {
+            name: st.name.clone(),
+            termination: st.termination.spec.clone(),
+            dielectric: format!("{:?}", scene.integrator.dielectric),
+            biased_by_construction: st.termination.is_biased() || scene.integrator.max_depth.is_some(),
+            spp: runs.iter().map(|r| r.spp as f64).sum::<f64>() / kf,
+            spp_per_run: runs.iter().map(|r| r.spp).collect(),
+            seconds: secs,
+            samples_per_second: stats.samples as f64 / render_s.max(1e-9),
+            rays_per_second: stats.rays as f64 / render_s.max(1e-9),
+            rays_per_sample: stats.rays as f64 / stats.samples.max(1) as f64,
+            mean_path_length: stats.mean_path_length(),
+            ended_by: [0, 1, 2, 3].map(|i| stats.ended[i] as f64 / paths),
+            mean_roulette_weight: stats.roulette_weight_sum / stats.roulette_survivals.max(1) as f64,
+            max_roulette_weight: stats.roulette_weight_max,
+            splits: stats.splits,
+            efficiency: efficiency(m.rel_mse, secs),
+            metrics: m,
+            relative_efficiency: 0.0,
+            best: false,
+            curve: mean_curve(&curves),
+            bookkeeping_seconds: book_s,
+            render_seconds: render_s,
+        });
+        images.push(runs);
+    }
+    scene.integrator.termination = saved.0;
+    scene.integrator.dielectric = saved.1;
+    let best = results.iter().map(|r| r.efficiency).fold(0.0, f64::max);
+    for r in &mut results {
+        r.relative_efficiency = if best > 0.0 { r.efficiency / best } else { 0.0 };
+    }
+    if let Some(b) =
+        results.iter_mut().filter(|r| r.efficiency > 0.0).max_by(|a, b| a.efficiency.total_cmp(&b.efficiency))
+    {
+        b.best = true;
+    }
+    let ref_noise = reference_var.as_ref().map_or(0.0, |v| {
+        let z = vec![Color::ZERO; v.len()];
+        runs_metrics(&[RunImage { mean: &reference, var_of_mean: &z }], &reference, Some(v)).reference_rel_variance
+    });
+    for r in &results {
+        if !r.biased_by_construction && r.metrics.rel_mse < 4.0 * ref_noise {
+            notes.push(format!(
+                "{}: its relMSE {:.2e} is within 4× the reference's own noise {ref_noise:.2e}; \
+                 raise --reference-spp for a sharper measurement",
+                r.name, r.metrics.rel_mse
+            ));
+        }
+    }
+    let render_total: f64 = results.iter().map(|r| r.render_seconds).sum();
+    let book_total: f64 = results.iter().map(|r| r.bookkeeping_seconds).sum();
+    let mode = match cfg.budget {
+        Budget::Spp(n) => format!("equal samples: {n} spp per run"),
+        Budget::Seconds(t) => format!("equal time: {t} s per run"),
+    };
+    let study = StudyResult {
+        scene: cfg.scene_name.clone(),
+        width: w,
+        height: h,
+        mode,
+        runs: cfg.runs,
+        seed: cfg.seed,
+        reference: ref_desc,
+        reference_rel_variance: ref_noise,
+        command: cfg.command.clone(),
+        renderer_version: env!("CARGO_PKG_VERSION").to_string(),
+        strategies: results,
+        bookkeeping_share: book_total / render_total.max(1e-12),
+        notes,
+    };
+    Ok((study, StudyImages { reference, reference_var, runs: images }))
+}
+
+fn film_spp(curve: &[CurvePoint]) -> u32 {
+    curve.last().map_or(0, |p| p.spp as u32)
+}
+
+/// Per-pixel error and variance maps of each strategy, for the page.
+pub fn maps(images: &StudyImages) -> Vec<report::Maps> {
+    let r = &images.reference;
+    images
+        .runs
+        .iter()
+        .map(|runs| {
+            let k = runs.len() as f64;
+            let mut error = vec![0.0; r.len()];
+            for run in runs {
+                for (e, v) in error.iter_mut().zip(rel_error_map(&run.mean, r)) {
+                    *e += v / k;
+                }
+            }
+            let variance = (0..r.len())
+                .map(|p| {
+                    (0..3)
+                        .map(|c| {
+                            let rc = r[p][c] as f64;
+                            let s2 = if runs.len() >= 2 {
+                                let m = runs.iter().map(|x| x.mean[p][c] as f64).sum::<f64>() / k;
+                                runs.iter().map(|x| (x.mean[p][c] as f64 - m).powi(2)).sum::<f64>() / (k - 1.0)
+                            } else {
+                                runs[0].var[p][c] as f64
+                            };
+                            s2 / (rc * rc + metrics::REL_EPS)
+                        })
+                        .sum::<f64>()
+                        / 3.0
+                })
+                .collect();
+            report::Maps { error, variance }
+        })
+        .collect()
+}
+
+/// A file-name-safe form of a strategy name.
+pub fn slug(name: &str) -> String {
+    let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '-' }).collect();
+    s.trim_matches('-').to_string()
+}
+
+/// Writes index.html, metrics.json, metrics.csv, reference.exr and every run's EXR into `dir`.
+pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let (w, h) = (study.width, study.height);
+    let t0 = Instant::now();
+    let maps = maps(images);
+    let first: Vec<Vec<Color>> = images.runs.iter().map(|r| r[0].mean.clone()).collect();
+    let page = report::html(study, &images.reference, &first, &maps)?;
+    let book = t0.elapsed().as_secs_f64();
+    let render_total: f64 = study.strategies.iter().map(|r| r.render_seconds).sum();
+    let book_total: f64 = study.strategies.iter().map(|r| r.bookkeeping_seconds).sum::<f64>() + book;
+    study.bookkeeping_share = book_total / render_total.max(1e-12);
+    let write = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))
+    };
+    write("index.html", page.as_bytes())?;
+    write("metrics.json", serde_json::to_string_pretty(study)?.as_bytes())?;
+    write("metrics.csv", csv(study).as_bytes())?;
+    let meta = |spp, seconds, seed| ExrMeta { spp, seconds, seed };
+    write_exr(&dir.join("reference.exr"), w, h, &images.reference, images.reference_var.as_deref(), &meta(0, 0.0, 0))?;
+    for (s, runs) in study.strategies.iter().zip(&images.runs) {
+        for (k, r) in runs.iter().enumerate() {
+            let p = dir.join(format!("{}-run{}.exr", slug(&s.name), k + 1));
+            write_exr(&p, w, h, &r.mean, Some(&r.var), &meta(r.spp, r.seconds, r.seed))?;
+        }
+    }
+    Ok(())
+}
+
+pub fn csv(study: &StudyResult) -> String {
+    let mut o = String::from(
+        "strategy,termination,dielectric,spp,seconds,samples_per_second,rays_per_second,rays_per_sample,\
+         mean_path_length,mse,rel_mse,rel_bias2,rel_bias2_se,rel_variance,bias,bias_se,efficiency,\
+         relative_efficiency,best\n",
+    );
+    for s in &study.strategies {
+        let m = &s.metrics;
+        let q = |x: &str| format!("\"{}\"", x.replace('"', "\"\""));
+        o.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            q(&s.name),
+            q(&s.termination),
+            q(&s.dielectric),
+            s.spp,
+            s.seconds,
+            s.samples_per_second,
+            s.rays_per_second,
+            s.rays_per_sample,
+            s.mean_path_length,
+            m.mse,
+            m.rel_mse,
+            m.rel_bias2,
+            m.rel_bias2_se,
+            m.rel_variance,
+            metrics::Diff::avg(&m.bias),
+            metrics::Diff::avg(&m.bias_se),
+            s.efficiency,
+            s.relative_efficiency,
+            s.best
+        ));
+    }
+    o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strategies_parse_with_dielectric_modes() {
+        let v = parse_strategies("cutoff:5; rr:albedo ;rr:mitsuba/split:3", 5).unwrap();
+        assert_eq!(v.len(), 3);
+        assert!(v[0].termination.is_biased());
+        assert_eq!(v[2].dielectric, Some(DielectricMode::Split(3)));
+        assert!(parse_strategies("", 5).is_err());
+        assert!(parse_strategies("rr:nope", 5).unwrap_err().contains("rr:nope"));
+        assert!(parse_strategies("rr:albedo;rr:albedo", 5).unwrap_err().contains("twice"));
+        assert!(parse_strategies("rr:albedo/mirror", 5).is_err());
+    }
+
+    #[test]
+    fn mean_curve_keeps_common_powers_of_two_and_the_final_point() {
+        let p = |spp: f64, s: f64, e: f64| CurvePoint { spp, seconds: s, rel_mse: e };
+        let a = vec![p(1.0, 1.0, 1.0), p(2.0, 2.0, 0.5), p(4.0, 4.0, 0.25), p(7.0, 7.0, 0.1)];
+        let b = vec![p(1.0, 3.0, 3.0), p(2.0, 4.0, 1.5), p(5.0, 9.0, 0.3)];
+        let m = mean_curve(&[a, b]);
+        assert_eq!(m.len(), 3);
+        assert_eq!((m[0].spp, m[0].seconds, m[0].rel_mse), (1.0, 2.0, 2.0));
+        assert_eq!((m[1].spp, m[1].seconds, m[1].rel_mse), (2.0, 3.0, 1.0));
+        assert_eq!((m[2].spp, m[2].seconds), (6.0, 8.0));
+        assert!((m[2].rel_mse - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slugs_are_file_names() {
+        assert_eq!(slug("rr:albedo,start=3/split:2"), "rr-albedo-start-3-split-2");
+        assert_eq!(slug("cutoff:5"), "cutoff-5");
+    }
+}

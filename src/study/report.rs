@@ -1,0 +1,394 @@
+//! The study's `index.html`: one self-contained page (images as PNG data URIs, plots as inline
+//! SVG drawn by plotters, no external files, no network), with a table of every metric.
+
+use super::metrics::Diff;
+use super::{StrategyResult, StudyResult};
+use crate::image::{encode_png, to_srgb8};
+use crate::math::Color;
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use plotters::style::Color as _;
+use std::fmt::Write as _;
+
+/// Standard base64 (RFC 4648) for data URIs.
+pub fn base64(data: &[u8]) -> String {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(data.len().div_ceil(3) * 4);
+    for ch in data.chunks(3) {
+        let b = [ch[0], *ch.get(1).unwrap_or(&0), *ch.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for i in 0..4 {
+            if i <= ch.len() {
+                s.push(T[(n >> (18 - 6 * i) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+/// Viridis, sampled at 9 stops (from matplotlib's published table), interpolated linearly.
+const VIRIDIS: [[f32; 3]; 9] = [
+    [0.267, 0.005, 0.329],
+    [0.283, 0.141, 0.458],
+    [0.254, 0.265, 0.530],
+    [0.207, 0.372, 0.553],
+    [0.164, 0.471, 0.558],
+    [0.128, 0.567, 0.551],
+    [0.135, 0.659, 0.518],
+    [0.267, 0.749, 0.441],
+    [0.993, 0.906, 0.144],
+];
+
+pub fn viridis(t: f64) -> [u8; 3] {
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } as f32 * 8.0;
+    let i = (t.floor() as usize).min(7);
+    let f = t - i as f32;
+    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
+    let mut o = [0u8; 3];
+    for c in 0..3 {
+        o[c] = ((a[c] + (b[c] - a[c]) * f) * 255.0 + 0.5) as u8;
+    }
+    o
+}
+
+/// A false-colour map of non-negative values on a log scale from `lo` to `hi` (values ≤ lo,
+/// zero included, are the darkest colour).
+pub fn falsecolor(values: &[f64], lo: f64, hi: f64) -> Vec<u8> {
+    let (l0, l1) = (lo.log10(), hi.log10().max(lo.log10() + 1e-9));
+    values
+        .iter()
+        .flat_map(|&v| {
+            let t = if v > lo { (v.log10() - l0) / (l1 - l0) } else { 0.0 };
+            viridis(t)
+        })
+        .collect()
+}
+
+/// A log range [lo, hi] covering the 1st to 99th percentile of the positive values.
+pub fn log_range<'a>(maps: impl IntoIterator<Item = &'a [f64]>) -> (f64, f64) {
+    let mut v: Vec<f64> = maps.into_iter().flatten().copied().filter(|x| *x > 0.0 && x.is_finite()).collect();
+    if v.is_empty() {
+        return (1e-6, 1.0);
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let q = |p: f64| v[((v.len() - 1) as f64 * p) as usize];
+    let (lo, hi) = (q(0.01), q(0.99));
+    if hi > lo * 1.0001 {
+        (lo, hi)
+    } else {
+        (lo / 10.0, lo * 10.0)
+    }
+}
+
+fn png_uri(w: u32, h: u32, rgb: &[u8]) -> Result<String> {
+    Ok(format!("data:image/png;base64,{}", base64(&encode_png(w, h, rgb)?)))
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Exposure (stops) that maps the reference's mean luminance to 0.18.
+fn auto_exposure(reference: &[Color]) -> f32 {
+    let n = reference.len().max(1) as f64;
+    let mean: f64 = reference.iter().map(|c| (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64).sum::<f64>() / n;
+    if mean > 0.0 && mean.is_finite() {
+        (0.18 / mean).log2().clamp(-20.0, 20.0) as f32
+    } else {
+        0.0
+    }
+}
+
+pub const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn css(c: RGBColor) -> String {
+    format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
+}
+
+/// One line of a convergence plot.
+pub struct Series<'a> {
+    pub name: &'a str,
+    pub points: Vec<(f64, f64)>,
+    /// A dashed horizontal line (the strategy's bias²), when the strategy is biased.
+    pub level: Option<f64>,
+}
+
+/// A log-log plot of relMSE (y) against `xlabel` (x) as an SVG string. `floor` draws a dotted
+/// grey line (the reference's own noise).
+pub fn loglog_svg(title: &str, xlabel: &str, series: &[Series], floor: Option<f64>) -> Result<String> {
+    let pos = |v: f64| v > 0.0 && v.is_finite();
+    let xs: Vec<f64> = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).filter(|&v| pos(v)).collect();
+    let ys: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1).chain(s.level))
+        .chain(floor)
+        .filter(|&v| pos(v))
+        .collect();
+    if xs.is_empty() || ys.is_empty() {
+        return Ok(format!("<p>{}: nothing to plot</p>", esc(title)));
+    }
+    let (x0, x1) = (xs.iter().cloned().fold(f64::MAX, f64::min), xs.iter().cloned().fold(0.0, f64::max));
+    let (y0, y1) = (ys.iter().cloned().fold(f64::MAX, f64::min), ys.iter().cloned().fold(0.0, f64::max));
+    let (x0, x1) = (x0 / 1.3, x1 * 1.3);
+    let (y0, y1) = (y0 / 2.0, y1 * 2.0);
+    let mut svg = String::new();
+    let e = |e: &dyn std::fmt::Debug| anyhow!("plot '{title}': {e:?}");
+    {
+        let root = SVGBackend::with_string(&mut svg, (600, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc("relMSE")
+            .x_label_formatter(&|v| if *v >= 1.0 { format!("{v:.0}") } else { format!("{v:.3}") })
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(|x| e(&x))?;
+        if let Some(f) = floor.filter(|&f| pos(f)) {
+            chart
+                .draw_series(DashedLineSeries::new(vec![(x0, f), (x1, f)], 2, 4, RGBColor(120, 120, 120).into()))
+                .map_err(|x| e(&x))?
+                .label("reference noise")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(120, 120, 120)));
+        }
+        for (i, s) in series.iter().enumerate() {
+            let col = PALETTE[i % PALETTE.len()];
+            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| pos(p.0) && pos(p.1)).collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(s.name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, col.filled()))).map_err(|x| e(&x))?;
+            if let Some(b) = s.level.filter(|&b| pos(b)) {
+                chart
+                    .draw_series(DashedLineSeries::new(vec![(x0, b), (x1, b)], 8, 5, col.stroke_width(1)))
+                    .map_err(|x| e(&x))?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerLeft)
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+    }
+    Ok(svg)
+}
+
+fn colorbar(lo: f64, hi: f64, what: &str) -> String {
+    let stops: String = (0..=8)
+        .map(|i| {
+            let c = viridis(i as f64 / 8.0);
+            format!("<stop offset=\"{}%\" stop-color=\"rgb({},{},{})\"/>", i * 100 / 8, c[0], c[1], c[2])
+        })
+        .collect();
+    format!(
+        "<div class=\"bar\"><span>{lo:.1e}</span><svg width=\"240\" height=\"14\"><defs><linearGradient \
+         id=\"g{id}\">{stops}</linearGradient></defs><rect width=\"240\" height=\"14\" fill=\"url(#g{id})\"/></svg>\
+         <span>{hi:.1e}</span> <em>{what}, log scale</em></div>",
+        id = what.len()
+    )
+}
+
+fn fmt_e(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+fn row(s: &StrategyResult, i: usize) -> String {
+    let m = &s.metrics;
+    let col = css(PALETTE[i % PALETTE.len()]);
+    format!(
+        "<tr{cls}><td><span class=\"sw\" style=\"background:{col}\"></span>{name}{star}</td><td>{spp:.0}</td>\
+         <td>{secs:.3}</td><td>{sps:.3}</td><td>{rps:.3}</td><td>{len:.2}</td><td>{mse}</td><td>{rel}</td>\
+         <td>{b2} ± {b2se}</td><td>{var}</td><td>{bias}</td><td>{eff:.4}</td><td>{reff:.2}×</td></tr>",
+        cls = if s.best { " class=\"best\"" } else { "" },
+        name = esc(&s.name),
+        star = if s.best { " ★" } else { "" },
+        spp = s.spp,
+        secs = s.seconds,
+        sps = s.samples_per_second / 1e6,
+        rps = s.rays_per_second / 1e6,
+        len = s.mean_path_length,
+        mse = fmt_e(m.mse),
+        rel = fmt_e(m.rel_mse),
+        b2 = fmt_e(m.rel_bias2),
+        b2se = fmt_e(m.rel_bias2_se),
+        var = fmt_e(m.rel_variance),
+        bias = format_args!("{:+.2e} ± {:.1e}", Diff::avg(&m.bias), Diff::avg(&m.bias_se)),
+        eff = s.efficiency,
+        reff = s.relative_efficiency,
+    )
+}
+
+/// Per-pixel maps of one strategy, for the page.
+pub struct Maps {
+    /// Mean over runs of the per-pixel relative squared error.
+    pub error: Vec<f64>,
+    /// Per-pixel relative variance of one run's pixel mean.
+    pub variance: Vec<f64>,
+}
+
+/// Builds the page.
+pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], maps: &[Maps]) -> Result<String> {
+    let (w, h) = (study.width, study.height);
+    let exposure = auto_exposure(reference);
+    let (elo, ehi) = log_range(maps.iter().map(|m| m.error.as_slice()));
+    let (vlo, vhi) = log_range(maps.iter().map(|m| m.variance.as_slice()));
+    let curve = |by_time: bool| -> Vec<Series> {
+        study
+            .strategies
+            .iter()
+            .map(|s| Series {
+                name: &s.name,
+                points: s.curve.iter().map(|p| (if by_time { p.seconds } else { p.spp }, p.rel_mse)).collect(),
+                level: (s.metrics.rel_bias2 > 3.0 * s.metrics.rel_bias2_se && s.metrics.rel_bias2 > 0.0)
+                    .then_some(s.metrics.rel_bias2),
+            })
+            .collect()
+    };
+    let floor = (study.reference_rel_variance > 0.0).then_some(study.reference_rel_variance);
+    let plot_t = loglog_svg("relMSE against render time", "seconds", &curve(true), floor)?;
+    let plot_s = loglog_svg("relMSE against samples per pixel", "samples per pixel", &curve(false), floor)?;
+
+    let mut o = String::new();
+    let title = format!("roulette study: {}", study.scene);
+    write!(
+        o,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title><style>\n\
+         body{{font-family:system-ui,sans-serif;margin:1.5em;color:#222;max-width:1400px}}\
+         table{{border-collapse:collapse;font-size:13px}}td,th{{border:1px solid #ccc;padding:3px 7px;text-align:right}}\
+         td:first-child,th:first-child{{text-align:left}}tr.best{{background:#fff4c2;font-weight:600}}\
+         .sw{{display:inline-block;width:10px;height:10px;margin-right:6px}}\
+         .grid{{display:flex;flex-wrap:wrap;gap:14px}}figure{{margin:0}}figcaption{{font-size:12px;max-width:{dw}px}}\
+         img.px{{image-rendering:pixelated;width:{dw}px}}.bar{{font-size:12px;display:flex;gap:6px;align-items:center;margin:4px 0}}\
+         .plots{{display:flex;flex-wrap:wrap;gap:10px}}code{{background:#f3f3f3;padding:1px 3px}}\n\
+         </style></head><body>\n<h1>{t}</h1>\n",
+        t = esc(&title),
+        dw = w * 256u32.div_ceil(w).max(1),
+    )?;
+    writeln!(
+        o,
+        "<p>{w}×{h} pixels; {mode}; {runs} independent run(s) per strategy (seeds {s0}…); reference: {r}. \
+         Command: <code>{cmd}</code></p>",
+        mode = esc(&study.mode),
+        runs = study.runs,
+        s0 = study.seed,
+        r = esc(&study.reference),
+        cmd = esc(&study.command),
+    )?;
+    o.push_str(
+        "<p>relMSE = mean of (x − r)² / (r² + 0.01) over pixels and channels; bias² and variance are its \
+         parts (relative, so relMSE ≈ bias² + variance + the reference's own noise); bias is the signed error \
+         of the image mean; efficiency = 1 / (relMSE × seconds per run). ★ marks the most efficient strategy. \
+         A dashed line in the plots is a biased strategy's bias²: its error cannot fall below it.</p>\n",
+    );
+    o.push_str(
+        "<table><tr><th>strategy</th><th>spp</th><th>seconds</th><th>M samples/s</th><th>M rays/s</th>\
+         <th>mean path length</th><th>MSE</th><th>relMSE</th><th>bias² ± SE</th><th>variance</th>\
+         <th>bias of mean ± SE</th><th>efficiency</th><th>vs best</th></tr>\n",
+    );
+    for (i, s) in study.strategies.iter().enumerate() {
+        o.push_str(&row(s, i));
+        o.push('\n');
+    }
+    o.push_str("</table>\n");
+    for n in &study.notes {
+        writeln!(o, "<p><strong>Note:</strong> {}</p>", esc(n))?;
+    }
+    write!(o, "<h2>Convergence</h2>\n<div class=\"plots\">{plot_t}{plot_s}</div>\n")?;
+    writeln!(
+        o,
+        "<h2>Images</h2>\n<p>Exposure {exposure:+.2} stops for every image (the reference's mean at 0.18).</p>"
+    )?;
+    o.push_str(&colorbar(elo, ehi, "relative squared error"));
+    o.push_str(&colorbar(vlo, vhi, "relative variance"));
+    o.push_str("<div class=\"grid\">\n");
+    let fig = |uri: String, cap: &str| {
+        format!(
+            "<figure><img class=\"px\" alt=\"{c}\" src=\"{uri}\"><figcaption>{c}</figcaption></figure>\n",
+            c = esc(cap)
+        )
+    };
+    o.push_str(&fig(png_uri(w, h, &to_srgb8(reference, exposure))?, "reference"));
+    o.push_str("</div>\n");
+    for (i, s) in study.strategies.iter().enumerate() {
+        writeln!(
+            o,
+            "<h3><span class=\"sw\" style=\"background:{}\"></span>{}</h3>",
+            css(PALETTE[i % 8]),
+            esc(&s.name)
+        )?;
+        o.push_str("<div class=\"grid\">\n");
+        o.push_str(&fig(png_uri(w, h, &to_srgb8(&images[i], exposure))?, &format!("{} (run 1)", s.name)));
+        o.push_str(&fig(
+            png_uri(w, h, &falsecolor(&maps[i].error, elo, ehi))?,
+            &format!("error: relMSE per pixel {}", fmt_e(s.metrics.rel_mse)),
+        ));
+        o.push_str(&fig(
+            png_uri(w, h, &falsecolor(&maps[i].variance, vlo, vhi))?,
+            &format!("variance: {}", fmt_e(s.metrics.rel_variance)),
+        ));
+        o.push_str("</div>\n");
+    }
+    // Lets a headless browser (tests/report_browser.rs) confirm that every image decoded.
+    o.push_str(
+        "<script>window.addEventListener('error',function(e){document.body.setAttribute('data-errors',\
+         (document.body.getAttribute('data-errors')||'')+' '+(e.message||'resource failed'));},true);\
+         window.addEventListener('load',function(){var i=document.images,n=0;\
+         for(var k=0;k<i.length;k++){if(i[k].complete&&i[k].naturalWidth>0)n++;}\
+         document.body.setAttribute('data-images-loaded',n+'/'+i.length);});</script>\n",
+    );
+    o.push_str("</body></html>\n");
+    Ok(o)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_rfc4648_vectors() {
+        for (i, o) in
+            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("foobar", "Zm9vYmFy")]
+        {
+            assert_eq!(base64(i.as_bytes()), o);
+        }
+    }
+
+    #[test]
+    fn falsecolor_ends_and_log_range() {
+        let px = falsecolor(&[0.0, 1e-3, 1e-1, 10.0], 1e-3, 1e-1);
+        assert_eq!(&px[0..3], &viridis(0.0));
+        assert_eq!(&px[3..6], &viridis(0.0));
+        assert_eq!(&px[6..9], &viridis(1.0));
+        assert_eq!(&px[9..12], &viridis(1.0));
+        let v: Vec<f64> = (1..=100).map(|i| i as f64).collect();
+        let (lo, hi) = log_range([v.as_slice()]);
+        assert_eq!((lo, hi), (1.0, 99.0));
+    }
+}

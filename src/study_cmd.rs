@@ -1,0 +1,251 @@
+//! The `study` and `diff` subcommands: argument handling over `roulette::study`.
+
+use crate::{load_scene, stem_of, user};
+use anyhow::{Context, Result};
+use roulette::image::{read_exr, write_png_rgb8};
+use roulette::render::INTERRUPT;
+use roulette::scene::{build, Scene};
+use roulette::study::metrics::{diff as diff_images, rel_error_map, Diff};
+use roulette::study::report::{falsecolor, log_range};
+use roulette::study::{self, Budget, ReferenceSource, StudyConfig};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    /// Scene file (Mitsuba 3 XML) or builtin:NAME (cornell-box, white-room, dark-room, glass, furnace).
+    scene: String,
+    /// Strategies separated by ';', each a --termination SPEC, optionally /DIELECTRIC
+    /// (e.g. 'cutoff:5;rr:albedo;rr:mitsuba;rr:mitsuba/split:2').
+    #[arg(long)]
+    strategies: String,
+    /// Equal samples: every run renders N samples per pixel.
+    #[arg(long, conflicts_with = "time", required_unless_present = "time")]
+    spp: Option<u64>,
+    /// Equal time: every run renders in passes until SECONDS of rendering are spent.
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    time: Option<f64>,
+    /// Independent runs per strategy (seeds seed, seed + 1, …), to separate bias from variance.
+    #[arg(long, default_value_t = 4)]
+    runs: u32,
+    /// Reference image (EXR of the same size); default: rendered by roulette and cached.
+    #[arg(long, conflicts_with = "reference_spp")]
+    reference: Option<PathBuf>,
+    /// Samples per pixel of the reference roulette renders when no --reference is given.
+    #[arg(long, default_value_t = 1024)]
+    reference_spp: u64,
+    /// Unbiased strategy of the reference render.
+    #[arg(long, default_value = "rr:mitsuba")]
+    reference_termination: String,
+    /// Where rendered references are cached (default: $XDG_CACHE_HOME/roulette or ~/.cache/roulette).
+    #[arg(long)]
+    cache_dir: Option<PathBuf>,
+    /// Do not read or write the reference cache.
+    #[arg(long)]
+    no_cache: bool,
+    /// Output folder (default: study-<scene>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Base seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Set a scene parameter (repeatable), as for render.
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    defines: Vec<String>,
+    /// Override the integrator's max_depth (-1 = unbounded).
+    #[arg(long, allow_hyphen_values = true)]
+    max_depth: Option<i64>,
+    /// Override the integrator's rr_depth (the default start of roulette rules).
+    #[arg(long)]
+    rr_depth: Option<u32>,
+    /// Dielectric mode of strategies that do not name one: select or split[:K].
+    #[arg(long)]
+    dielectric: Option<String>,
+    /// No progress lines.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn default_cache() -> Option<PathBuf> {
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|x| !x.is_empty()) {
+        return Some(PathBuf::from(x).join("roulette"));
+    }
+    std::env::var_os("HOME").filter(|x| !x.is_empty()).map(|h| PathBuf::from(h).join(".cache").join("roulette"))
+}
+
+pub fn study(a: StudyArgs) -> Result<()> {
+    let budget = match (a.spp, a.time) {
+        (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(user)?),
+        (None, Some(t)) if t.is_finite() && t > 0.0 && t <= 1e6 => Budget::Seconds(t),
+        (None, Some(t)) => return Err(user(format!("--time {t}: must be a number of seconds in (0, 1e6]"))),
+        (None, None) => return Err(user("give --spp N or --time SECONDS")),
+    };
+    if a.runs == 0 || a.runs > 1000 {
+        return Err(user(format!("--runs {}: must be in 1..=1000", a.runs)));
+    }
+    if a.threads == Some(0) {
+        return Err(user("--threads must be at least 1"));
+    }
+    let desc = load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth, None, a.dielectric.as_deref())?;
+    let strategies = study::parse_strategies(&a.strategies, desc.integrator.rr_depth).map_err(user)?;
+    let reference = match &a.reference {
+        Some(p) => {
+            if !p.is_file() {
+                return Err(user(format!("--reference {}: no such file", p.display())));
+            }
+            ReferenceSource::File(p.clone())
+        }
+        None => ReferenceSource::Render {
+            spp: build::check_spp(a.reference_spp).map_err(user)?,
+            termination: a.reference_termination.clone(),
+            cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
+        },
+    };
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&a.scene))));
+    let cfg = StudyConfig {
+        scene_name: a.scene.clone(),
+        strategies: strategies.iter().map(|s| s.name.clone()).collect(),
+        budget,
+        runs: a.runs,
+        seed: a.seed,
+        reference,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        verbose: !a.quiet,
+    };
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: stopping the study");
+    });
+    let mut scene = Scene::new(desc);
+    let mut run = || study::run(&mut scene, &cfg, &strategies);
+    let (mut result, images) = match a.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t).build().context("thread pool")?.install(run),
+        None => run(),
+    }
+    .map_err(|e| {
+        // A bad --reference is the user's error.
+        if matches!(cfg.reference, ReferenceSource::File(_)) && !INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+            user(format!("{e:#}"))
+        } else {
+            e
+        }
+    })?;
+    study::write_outputs(&out, &mut result, &images)?;
+    print_table(&result);
+    eprintln!(
+        "  bookkeeping {:.2}% of render time; wrote {}/index.html, metrics.json, metrics.csv and the EXRs",
+        100.0 * result.bookkeeping_share,
+        out.display()
+    );
+    Ok(())
+}
+
+fn print_table(r: &study::StudyResult) {
+    eprintln!("{} ({}×{}), {}, {} run(s), reference {}", r.scene, r.width, r.height, r.mode, r.runs, r.reference);
+    eprintln!(
+        "  {:<28} {:>7} {:>8} {:>9} {:>10} {:>10} {:>20} {:>10} {:>10} {:>7}",
+        "strategy", "spp", "seconds", "path len", "MSE", "relMSE", "bias² ± SE", "variance", "efficiency", "vs best"
+    );
+    for s in &r.strategies {
+        let m = &s.metrics;
+        eprintln!(
+            "  {:<28} {:>7.0} {:>8.3} {:>9.2} {:>10.3e} {:>10.3e} {:>10.2e} ± {:<8.1e} {:>10.3e} {:>10.3} {:>6.2}×{}",
+            s.name,
+            s.spp,
+            s.seconds,
+            s.mean_path_length,
+            m.mse,
+            m.rel_mse,
+            m.rel_bias2,
+            m.rel_bias2_se,
+            m.rel_variance,
+            s.efficiency,
+            s.relative_efficiency,
+            if s.best { " ★" } else { "" }
+        );
+    }
+    for n in &r.notes {
+        eprintln!("  note: {n}");
+    }
+}
+
+#[derive(clap::Args)]
+pub struct DiffArgs {
+    /// The image to judge (EXR).
+    a: PathBuf,
+    /// The reference (EXR of the same size).
+    b: PathBuf,
+    /// Write a false-colour map of the per-pixel relative squared error (PNG, log scale).
+    #[arg(long, value_name = "OUT.png")]
+    falsecolor: Option<PathBuf>,
+    /// Exit with status 1 when the metric (--metric) exceeds X.
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    fail_above: Option<f64>,
+    /// The metric --fail-above tests: relmse (default), mse, mae or max (all channels averaged, max: largest).
+    #[arg(long, default_value = "relmse", value_parser = ["relmse", "mse", "mae", "max"])]
+    metric: String,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn diff(a: DiffArgs) -> Result<()> {
+    let read = |p: &PathBuf| -> Result<(u32, u32, Vec<roulette::math::Color>)> {
+        if !p.is_file() {
+            return Err(user(format!("{}: no such file", p.display())));
+        }
+        read_exr(p).map_err(|e| user(format!("{e:#}")))
+    };
+    let (wa, ha, ia) = read(&a.a)?;
+    let (wb, hb, ib) = read(&a.b)?;
+    if (wa, ha) != (wb, hb) {
+        return Err(user(format!(
+            "{} is {wa}×{ha} but {} is {wb}×{hb}: images must have the same size",
+            a.a.display(),
+            a.b.display()
+        )));
+    }
+    if let Some(x) = a.fail_above {
+        if !x.is_finite() || x < 0.0 {
+            return Err(user(format!("--fail-above {x}: must be a finite number ≥ 0")));
+        }
+    }
+    let d = diff_images(&ia, &ib);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&d)?);
+    } else {
+        println!("{} vs {} ({wa}×{ha})", a.a.display(), a.b.display());
+        println!("{:<14} {:>12} {:>12} {:>12} {:>12}", "", "R", "G", "B", "average");
+        let line = |name: &str, v: &[f64; 3]| {
+            println!("{name:<14} {:>12.5e} {:>12.5e} {:>12.5e} {:>12.5e}", v[0], v[1], v[2], Diff::avg(v));
+        };
+        line("MSE", &d.mse);
+        line("relMSE", &d.rel_mse);
+        line("MAE", &d.mae);
+        line("max |error|", &d.max_abs_error);
+        line("mean A", &d.mean_a);
+        line("mean B", &d.mean_b);
+    }
+    if let Some(p) = &a.falsecolor {
+        let map = rel_error_map(&ia, &ib);
+        let (lo, hi) = log_range([map.as_slice()]);
+        write_png_rgb8(p, wa, ha, &falsecolor(&map, lo, hi)).map_err(|e| user(format!("{e:#}")))?;
+        eprintln!("wrote {} (relative squared error, log scale {lo:.1e} … {hi:.1e})", p.display());
+    }
+    if let Some(x) = a.fail_above {
+        let v = match a.metric.as_str() {
+            "mse" => Diff::avg(&d.mse),
+            "mae" => Diff::avg(&d.mae),
+            "max" => d.max_abs_error.iter().cloned().fold(0.0, f64::max),
+            _ => Diff::avg(&d.rel_mse),
+        };
+        if v > x || !v.is_finite() {
+            anyhow::bail!("{} {v:.5e} is above --fail-above {x}", a.metric);
+        }
+    }
+    Ok(())
+}

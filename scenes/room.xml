@@ -2,15 +2,16 @@
 <!-- A closed room for termination studies: the inside of the cube [-1,1]^3, every wall and the
      sphere on the floor diffuse with albedo $rho, lit by a small square light under the ceiling.
      builtin:white-room is this file with rho = 0.95 (very long paths: energy survives about
-     1/(1 - 0.95) = 20 bounces); builtin:dark-room is the same with rho = 0.1. Nothing escapes,
-     so every path ends by absorption, roulette or a cutoff. Override with -D name=value. -->
+     1/(1 - 0.95) = 20 bounces); builtin:dark-room is the same with rho = 0.1 and le = 300 (so
+     that both images have a similar brightness). Nothing escapes, so every path ends by
+     absorption, roulette or a cutoff. Override with -D name=value. -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="res" value="128"/>
     <default name="max_depth" value="-1"/>
     <default name="rr_depth" value="5"/>
     <default name="rho" value="0.95"/>
-    <default name="le" value="10"/>
+    <default name="le" value="3"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>

@@ -147,13 +147,22 @@ pub fn study(a: StudyArgs) -> Result<()> {
 fn print_table(r: &study::StudyResult) {
     eprintln!("{} ({}×{}), {}, {} run(s), reference {}", r.scene, r.width, r.height, r.mode, r.runs, r.reference);
     eprintln!(
-        "  {:<28} {:>7} {:>8} {:>9} {:>10} {:>10} {:>20} {:>10} {:>10} {:>7}",
-        "strategy", "spp", "seconds", "path len", "MSE", "relMSE", "bias² ± SE", "variance", "efficiency", "vs best"
+        "  {:<28} {:>7} {:>8} {:>9} {:>10} {:>10} {:>20} {:>10} {:>20} {:>7}",
+        "strategy",
+        "spp",
+        "seconds",
+        "path len",
+        "MSE",
+        "relMSE",
+        "bias² ± SE",
+        "variance",
+        "efficiency ± SE",
+        "vs best"
     );
     for s in &r.strategies {
         let m = &s.metrics;
         eprintln!(
-            "  {:<28} {:>7.0} {:>8.3} {:>9.2} {:>10.3e} {:>10.3e} {:>10.2e} ± {:<8.1e} {:>10.3e} {:>10.3} {:>6.2}×{}",
+            "  {:<28} {:>7.0} {:>8.3} {:>9.2} {:>10.3e} {:>10.3e} {:>10.2e} ± {:<8.1e} {:>10.3e} {:>10.4} ± {:<7.2} {:>6.2}×{}",
             s.name,
             s.spp,
             s.seconds,
@@ -164,6 +173,7 @@ fn print_table(r: &study::StudyResult) {
             m.rel_bias2_se,
             m.rel_variance,
             s.efficiency,
+            s.efficiency_se,
             s.relative_efficiency,
             if s.best { " ★" } else { "" }
         );

@@ -182,11 +182,13 @@ fn every_builtin_scene_renders_and_takes_its_parameters() {
     // beyond their noise.
     let white = mean(&["builtin:white-room", "-D", "res=8", "--spp", "64"]);
     let dark = mean(&["builtin:dark-room", "-D", "res=8", "--spp", "64"]);
-    let dark_as_white = mean(&["builtin:dark-room", "-D", "res=8", "--spp", "64", "-D", "rho=0.95"]);
-    assert!(white > 5.0 * dark, "white {white}, dark {dark}");
+    let dark_as_white = mean(&["builtin:dark-room", "-D", "res=8", "--spp", "64", "-D", "rho=0.95", "-D", "le=3"]);
+    let dark_at_le3 = mean(&["builtin:dark-room", "-D", "res=8", "--spp", "64", "-D", "le=3"]);
+    assert!(white > 5.0 * dark_at_le3, "white {white}, dark {dark_at_le3} at the same le");
+    assert!((dark / dark_at_le3 - 100.0).abs() < 1e-2, "dark-room's le default is 300: {dark} vs {dark_at_le3}");
     assert_eq!(white, dark_as_white, "same scene, same seed: the same image");
-    let bright = mean(&["builtin:white-room", "-D", "res=8", "--spp", "64", "-D", "le=20"]);
-    assert!((bright / white - 2.0).abs() < 1e-4, "le=20 vs 10: {bright} / {white}");
+    let bright = mean(&["builtin:white-room", "-D", "res=8", "--spp", "64", "-D", "le=6"]);
+    assert!((bright / white - 2.0).abs() < 1e-4, "le=6 vs 3: {bright} / {white}");
     // The furnace's exact answer, Le / (1 − ρ) = 2 / 0.5 = 4, within 4 standard errors (the
     // image mean of 16×16 pixels at 64 spp; its SE from the summary line is ~0.01).
     let (c, _, err) =

@@ -33,7 +33,7 @@ const ROOM: &str = include_str!("../../scenes/room.xml");
 pub const BUILTINS: &[Builtin] = &[
     Builtin { name: "cornell-box", text: include_str!("../../scenes/cornell-box.xml"), defaults: &[] },
     Builtin { name: "white-room", text: ROOM, defaults: &[("rho", "0.95")] },
-    Builtin { name: "dark-room", text: ROOM, defaults: &[("rho", "0.1")] },
+    Builtin { name: "dark-room", text: ROOM, defaults: &[("rho", "0.1"), ("le", "300")] },
     Builtin { name: "glass", text: include_str!("../../scenes/glass.xml"), defaults: &[] },
     Builtin { name: "furnace", text: include_str!("../../scenes/furnace.xml"), defaults: &[] },
 ];

@@ -12,7 +12,7 @@ pub mod report;
 
 use crate::film::Film;
 use crate::hash::Fnv64;
-use crate::image::{read_exr_with_variance, write_exr, ExrMeta};
+use crate::image::{read_exr_with_variance, to_srgb8, write_exr, write_png_rgb8, ExrMeta};
 use crate::integrator::termination::Termination;
 use crate::integrator::PathStats;
 use crate::math::Color;
@@ -117,7 +117,12 @@ pub struct StrategyResult {
     pub max_roulette_weight: f64,
     pub splits: u64,
     pub metrics: RunsMetrics,
+    /// Each run's final relMSE, and the standard error of their mean (`metrics.rel_mse`).
+    pub rel_mse_per_run: Vec<f64>,
+    pub rel_mse_se: f64,
     pub efficiency: f64,
+    /// Standard error of the efficiency, from that of relMSE (time per run is nearly fixed).
+    pub efficiency_se: f64,
     /// Efficiency over the best strategy's (1 for the best).
     pub relative_efficiency: f64,
     pub best: bool,
@@ -389,6 +394,14 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
         book_s += t0.elapsed().as_secs_f64();
         let kf = cfg.runs as f64;
         let secs = render_s / kf;
+        let per_run: Vec<f64> = curves.iter().map(|c| c.last().map_or(0.0, |p| p.rel_mse)).collect();
+        let rel_mse_se = if per_run.len() >= 2 {
+            let mean = per_run.iter().sum::<f64>() / kf;
+            (per_run.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (kf - 1.0) / kf).sqrt()
+        } else {
+            0.0
+        };
+        let eff = efficiency(m.rel_mse, secs);
         let paths = stats.paths().max(1) as f64;
         results.push(StrategyResult {
             name: st.name.clone(),
@@ -406,7 +419,10 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
             mean_roulette_weight: stats.roulette_weight_sum / stats.roulette_survivals.max(1) as f64,
             max_roulette_weight: stats.roulette_weight_max,
             splits: stats.splits,
-            efficiency: efficiency(m.rel_mse, secs),
+            efficiency: eff,
+            efficiency_se: if m.rel_mse > 0.0 { eff * rel_mse_se / m.rel_mse } else { 0.0 },
+            rel_mse_per_run: per_run,
+            rel_mse_se,
             metrics: m,
             relative_efficiency: 0.0,
             best: false,
@@ -510,7 +526,8 @@ pub fn slug(name: &str) -> String {
     s.trim_matches('-').to_string()
 }
 
-/// Writes index.html, metrics.json, metrics.csv, reference.exr and every run's EXR into `dir`.
+/// Writes index.html, metrics.json, metrics.csv, reference.exr and every run's EXR into `dir`,
+/// with the two plots as SVG and each strategy's first run (and the reference) as PNG.
 pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let (w, h) = (study.width, study.height);
@@ -527,6 +544,15 @@ pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) 
         std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))
     };
     write("index.html", page.as_bytes())?;
+    // The plots and images also as files, for documents that cite a study.
+    let (pt, ps) = report::plots(study)?;
+    write("convergence-time.svg", pt.as_bytes())?;
+    write("convergence-spp.svg", ps.as_bytes())?;
+    let exposure = report::auto_exposure(&images.reference);
+    write_png_rgb8(&dir.join("reference.png"), w, h, &to_srgb8(&images.reference, exposure))?;
+    for (s, runs) in study.strategies.iter().zip(&images.runs) {
+        write_png_rgb8(&dir.join(format!("{}.png", slug(&s.name))), w, h, &to_srgb8(&runs[0].mean, exposure))?;
+    }
     write("metrics.json", serde_json::to_string_pretty(study)?.as_bytes())?;
     write("metrics.csv", csv(study).as_bytes())?;
     let meta = |spp, seconds, seed| ExrMeta { spp, seconds, seed };
@@ -543,14 +569,14 @@ pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) 
 pub fn csv(study: &StudyResult) -> String {
     let mut o = String::from(
         "strategy,termination,dielectric,spp,seconds,samples_per_second,rays_per_second,rays_per_sample,\
-         mean_path_length,mse,rel_mse,rel_bias2,rel_bias2_se,rel_variance,bias,bias_se,efficiency,\
-         relative_efficiency,best\n",
+         mean_path_length,mse,rel_mse,rel_mse_se,rel_bias2,rel_bias2_se,rel_variance,bias,bias_se,\
+         efficiency,efficiency_se,relative_efficiency,best\n",
     );
     for s in &study.strategies {
         let m = &s.metrics;
         let q = |x: &str| format!("\"{}\"", x.replace('"', "\"\""));
         o.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             q(&s.name),
             q(&s.termination),
             q(&s.dielectric),
@@ -562,12 +588,14 @@ pub fn csv(study: &StudyResult) -> String {
             s.mean_path_length,
             m.mse,
             m.rel_mse,
+            s.rel_mse_se,
             m.rel_bias2,
             m.rel_bias2_se,
             m.rel_variance,
             metrics::Diff::avg(&m.bias),
             metrics::Diff::avg(&m.bias_se),
             s.efficiency,
+            s.efficiency_se,
             s.relative_efficiency,
             s.best
         ));

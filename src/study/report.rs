@@ -91,7 +91,7 @@ fn esc(s: &str) -> String {
 }
 
 /// Exposure (stops) that maps the reference's mean luminance to 0.18.
-fn auto_exposure(reference: &[Color]) -> f32 {
+pub fn auto_exposure(reference: &[Color]) -> f32 {
     let n = reference.len().max(1) as f64;
     let mean: f64 = reference.iter().map(|c| (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64).sum::<f64>() / n;
     if mean > 0.0 && mean.is_finite() {
@@ -219,13 +219,26 @@ fn fmt_e(v: f64) -> String {
     }
 }
 
+/// Four significant digits, plainly for moderate numbers.
+fn sig4(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if (-3..6).contains(&mag) {
+        format!("{:.*}", (3 - mag).max(0) as usize, v)
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 fn row(s: &StrategyResult, i: usize) -> String {
     let m = &s.metrics;
     let col = css(PALETTE[i % PALETTE.len()]);
     format!(
         "<tr{cls}><td><span class=\"sw\" style=\"background:{col}\"></span>{name}{star}</td><td>{spp:.0}</td>\
-         <td>{secs:.3}</td><td>{sps:.3}</td><td>{rps:.3}</td><td>{len:.2}</td><td>{mse}</td><td>{rel}</td>\
-         <td>{b2} ± {b2se}</td><td>{var}</td><td>{bias}</td><td>{eff:.4}</td><td>{reff:.2}×</td></tr>",
+         <td>{secs:.3}</td><td>{sps:.3}</td><td>{rps:.3}</td><td>{len:.2}</td><td>{mse}</td><td>{rel} ± {relse}</td>\
+         <td>{b2} ± {b2se}</td><td>{var}</td><td>{bias}</td><td>{eff} ± {effse}</td><td>{reff:.2}×</td></tr>",
         cls = if s.best { " class=\"best\"" } else { "" },
         name = esc(&s.name),
         star = if s.best { " ★" } else { "" },
@@ -236,11 +249,13 @@ fn row(s: &StrategyResult, i: usize) -> String {
         len = s.mean_path_length,
         mse = fmt_e(m.mse),
         rel = fmt_e(m.rel_mse),
+        relse = fmt_e(s.rel_mse_se),
         b2 = fmt_e(m.rel_bias2),
         b2se = fmt_e(m.rel_bias2_se),
         var = fmt_e(m.rel_variance),
         bias = format_args!("{:+.2e} ± {:.1e}", Diff::avg(&m.bias), Diff::avg(&m.bias_se)),
-        eff = s.efficiency,
+        eff = sig4(s.efficiency),
+        effse = sig4(s.efficiency_se),
         reff = s.relative_efficiency,
     )
 }
@@ -253,12 +268,8 @@ pub struct Maps {
     pub variance: Vec<f64>,
 }
 
-/// Builds the page.
-pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], maps: &[Maps]) -> Result<String> {
-    let (w, h) = (study.width, study.height);
-    let exposure = auto_exposure(reference);
-    let (elo, ehi) = log_range(maps.iter().map(|m| m.error.as_slice()));
-    let (vlo, vhi) = log_range(maps.iter().map(|m| m.variance.as_slice()));
+/// The two convergence plots (relMSE against seconds, against spp) as SVG.
+pub fn plots(study: &StudyResult) -> Result<(String, String)> {
     let curve = |by_time: bool| -> Vec<Series> {
         study
             .strategies
@@ -274,6 +285,16 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
     let floor = (study.reference_rel_variance > 0.0).then_some(study.reference_rel_variance);
     let plot_t = loglog_svg("relMSE against render time", "seconds", &curve(true), floor)?;
     let plot_s = loglog_svg("relMSE against samples per pixel", "samples per pixel", &curve(false), floor)?;
+    Ok((plot_t, plot_s))
+}
+
+/// Builds the page.
+pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], maps: &[Maps]) -> Result<String> {
+    let (w, h) = (study.width, study.height);
+    let exposure = auto_exposure(reference);
+    let (elo, ehi) = log_range(maps.iter().map(|m| m.error.as_slice()));
+    let (vlo, vhi) = log_range(maps.iter().map(|m| m.variance.as_slice()));
+    let (plot_t, plot_s) = plots(study)?;
 
     let mut o = String::new();
     let title = format!("roulette study: {}", study.scene);
@@ -309,8 +330,8 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
     );
     o.push_str(
         "<table><tr><th>strategy</th><th>spp</th><th>seconds</th><th>M samples/s</th><th>M rays/s</th>\
-         <th>mean path length</th><th>MSE</th><th>relMSE</th><th>bias² ± SE</th><th>variance</th>\
-         <th>bias of mean ± SE</th><th>efficiency</th><th>vs best</th></tr>\n",
+         <th>mean path length</th><th>MSE</th><th>relMSE ± SE</th><th>bias² ± SE</th><th>variance</th>\
+         <th>bias of mean ± SE</th><th>efficiency ± SE</th><th>vs best</th></tr>\n",
     );
     for (i, s) in study.strategies.iter().enumerate() {
         o.push_str(&row(s, i));

@@ -342,40 +342,47 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
         writeln!(o, "<p><strong>Note:</strong> {}</p>", esc(n))?;
     }
     write!(o, "<h2>Convergence</h2>\n<div class=\"plots\">{plot_t}{plot_s}</div>\n")?;
-    writeln!(
-        o,
-        "<h2>Images</h2>\n<p>Exposure {exposure:+.2} stops for every image (the reference's mean at 0.18).</p>"
-    )?;
-    o.push_str(&colorbar(elo, ehi, "relative squared error"));
-    o.push_str(&colorbar(vlo, vhi, "relative variance"));
-    o.push_str("<div class=\"grid\">\n");
-    let fig = |uri: String, cap: &str| {
+    // A figure; `i` is the strategy whose colour swatch starts the caption.
+    let fig = |uri: String, cap: &str, i: Option<usize>| {
+        let sw = i.map_or(String::new(), |i| {
+            format!("<span class=\"sw\" style=\"background:{}\"></span>", css(PALETTE[i % PALETTE.len()]))
+        });
         format!(
-            "<figure><img class=\"px\" alt=\"{c}\" src=\"{uri}\"><figcaption>{c}</figcaption></figure>\n",
+            "<figure><img class=\"px\" alt=\"{c}\" src=\"{uri}\"><figcaption>{sw}{c}</figcaption></figure>\n",
             c = esc(cap)
         )
     };
-    o.push_str(&fig(png_uri(w, h, &to_srgb8(reference, exposure))?, "reference"));
-    o.push_str("</div>\n");
+    writeln!(
+        o,
+        "<h2>Images</h2>\n<p>The reference and each strategy's first run, side by side; exposure \
+         {exposure:+.2} stops for every image (the reference's mean at 0.18).</p>"
+    )?;
+    o.push_str("<div class=\"grid\">\n");
+    o.push_str(&fig(png_uri(w, h, &to_srgb8(reference, exposure))?, "reference", None));
     for (i, s) in study.strategies.iter().enumerate() {
-        writeln!(
-            o,
-            "<h3><span class=\"sw\" style=\"background:{}\"></span>{}</h3>",
-            css(PALETTE[i % 8]),
-            esc(&s.name)
-        )?;
-        o.push_str("<div class=\"grid\">\n");
-        o.push_str(&fig(png_uri(w, h, &to_srgb8(&images[i], exposure))?, &format!("{} (run 1)", s.name)));
-        o.push_str(&fig(
-            png_uri(w, h, &falsecolor(&maps[i].error, elo, ehi))?,
-            &format!("error: relMSE per pixel {}", fmt_e(s.metrics.rel_mse)),
-        ));
-        o.push_str(&fig(
-            png_uri(w, h, &falsecolor(&maps[i].variance, vlo, vhi))?,
-            &format!("variance: {}", fmt_e(s.metrics.rel_variance)),
-        ));
-        o.push_str("</div>\n");
+        o.push_str(&fig(png_uri(w, h, &to_srgb8(&images[i], exposure))?, &s.name, Some(i)));
     }
+    o.push_str(
+        "</div>\n<h2>Error</h2>\n<p>Relative squared error (x − r)²/(r² + 0.01) per pixel, mean over \
+                runs and channels, one colour scale for all.</p>\n",
+    );
+    o.push_str(&colorbar(elo, ehi, "relative squared error"));
+    o.push_str("<div class=\"grid\">\n");
+    for (i, s) in study.strategies.iter().enumerate() {
+        let uri = png_uri(w, h, &falsecolor(&maps[i].error, elo, ehi))?;
+        o.push_str(&fig(uri, &format!("{}: relMSE {}", s.name, fmt_e(s.metrics.rel_mse)), Some(i)));
+    }
+    o.push_str(
+        "</div>\n<h2>Variance</h2>\n<p>Relative variance of a run's pixel mean (across runs; within \
+                the run when there is one), one colour scale for all.</p>\n",
+    );
+    o.push_str(&colorbar(vlo, vhi, "relative variance"));
+    o.push_str("<div class=\"grid\">\n");
+    for (i, s) in study.strategies.iter().enumerate() {
+        let uri = png_uri(w, h, &falsecolor(&maps[i].variance, vlo, vhi))?;
+        o.push_str(&fig(uri, &format!("{}: variance {}", s.name, fmt_e(s.metrics.rel_variance)), Some(i)));
+    }
+    o.push_str("</div>\n");
     // Lets a headless browser (tests/report_browser.rs) confirm that every image decoded.
     o.push_str(
         "<script>window.addEventListener('error',function(e){document.body.setAttribute('data-errors',\

@@ -141,6 +141,9 @@ pub fn study(a: StudyArgs) -> Result<()> {
         100.0 * result.bookkeeping_share,
         out.display()
     );
+    if result.interrupted {
+        anyhow::bail!("study interrupted; the strategies finished so far are written");
+    }
     Ok(())
 }
 

@@ -17,6 +17,22 @@ use std::time::Instant;
 
 pub const TILE: u32 = 16;
 
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn passes_cover_every_sample_once_starting_small() {
+        for spp in [1u32, 2, 3, 7, 8, 64, 100, 1000, 1 << 20] {
+            let p = super::passes(spp);
+            assert_eq!(p[0], (0, 1));
+            assert!(p.windows(2).all(|w| w[0].1 == w[1].0), "{spp}: {p:?}");
+            assert_eq!(p.last().unwrap().1, spp);
+            let chunk = spp.div_ceil(8);
+            assert!(p.iter().all(|&(a, b)| b > a && b - a <= chunk.max(1)));
+            assert!(p.len() <= 8 + 1 + chunk.max(1).ilog2() as usize, "{spp}: {} passes", p.len());
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct RenderOptions {
     pub spp: u32,
@@ -47,16 +63,18 @@ struct TileResult {
     stats: PathStats,
 }
 
-/// Splits spp into at most 8 passes: each pass is parallel over tiles, and few passes keep the
-/// idle tail at the end of each pass small.
+/// Splits spp into passes of 1, 2, 4, … samples per pixel, then chunks of spp/8: few large
+/// passes keep the idle tail at the end of each pass small, and the small first ones give
+/// every pixel samples early, so that an interrupted render has a whole image.
 fn passes(spp: u32) -> Vec<(u32, u32)> {
     let chunk = spp.div_ceil(8).max(1);
     let mut v = Vec::new();
-    let mut s = 0;
+    let (mut s, mut n) = (0u32, 1u32);
     while s < spp {
-        let n = chunk.min(spp - s);
-        v.push((s, s + n));
-        s += n;
+        let k = n.min(chunk).min(spp - s);
+        v.push((s, s + k));
+        s += k;
+        n = n.saturating_mul(2);
     }
     v
 }
@@ -181,6 +199,13 @@ fn render_tile(
     let mut scratch = Scratch::default();
     for y in y0..y1 {
         for x in x0..x1 {
+            // An interrupt stops within a pixel's samples of this pass: the pixels done keep
+            // them, the rest keep what earlier passes gave them.
+            if INTERRUPT.load(Ordering::Relaxed) {
+                r.idx.push((y * cam.width + x) as usize);
+                k += 1;
+                continue;
+            }
             let pixel = y as u64 * cam.width as u64 + x as u64;
             r.idx.push(pixel as usize);
             for s in s0..s1 {

@@ -149,6 +149,8 @@ pub struct StudyResult {
     pub strategies: Vec<StrategyResult>,
     pub bookkeeping_share: f64,
     pub notes: Vec<String>,
+    /// Ctrl-C stopped the study; only the strategies done by then are in it.
+    pub interrupted: bool,
 }
 
 /// The images of a study, for the page and the EXR files.
@@ -190,13 +192,6 @@ fn log(cfg: &StudyConfig, msg: String) {
     if cfg.verbose {
         eprintln!("{msg}");
     }
-}
-
-fn check_interrupt() -> Result<()> {
-    if INTERRUPT.load(Ordering::Relaxed) {
-        bail!("study interrupted");
-    }
-    Ok(())
 }
 
 fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option<Vec<Color>>, String)> {
@@ -255,13 +250,14 @@ fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option
     }
 }
 
-/// One run: passes with cumulative spp 1, 2, 4, … until the budget is spent.
+/// One run: passes with cumulative spp 1, 2, 4, … until the budget is spent. None if
+/// interrupted.
 fn run_once(
     scene: &Scene,
     seed: u64,
     budget: Budget,
     reference: &[Color],
-) -> Result<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
+) -> Option<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
     let mut acc = Accumulator::new(scene);
     let mut curve = Vec::new();
     let (mut render_s, mut book_s) = (0.0f64, 0.0f64);
@@ -291,7 +287,7 @@ fn run_once(
         let ok = acc.add(seed, n);
         render_s += t0.elapsed().as_secs_f64();
         if !ok {
-            bail!("study interrupted");
+            return None;
         }
         let t1 = Instant::now();
         curve.push(CurvePoint {
@@ -312,7 +308,7 @@ fn run_once(
             break;
         }
     }
-    Ok((acc.film, acc.stats, curve, render_s, book_s))
+    Some((acc.film, acc.stats, curve, render_s, book_s))
 }
 
 /// Averages the runs' curves at the sample counts every run reached on the power-of-two
@@ -364,8 +360,12 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
             scene.integrator.max_depth.unwrap_or(0)
         ));
     }
-    for st in strategies {
-        check_interrupt()?;
+    let mut interrupted = false;
+    'strategies: for st in strategies {
+        if INTERRUPT.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
         scene.integrator.termination = st.termination.clone();
         scene.integrator.dielectric = st.dielectric.unwrap_or(saved.1);
         let mut runs = Vec::new();
@@ -374,7 +374,10 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
         let (mut render_s, mut book_s) = (0.0, 0.0);
         for k in 0..cfg.runs {
             let seed = cfg.seed.wrapping_add(k as u64);
-            let (film, s, curve, rs, bs) = run_once(scene, seed, cfg.budget, &reference)?;
+            let Some((film, s, curve, rs, bs)) = run_once(scene, seed, cfg.budget, &reference) else {
+                interrupted = true;
+                break 'strategies;
+            };
             log(cfg, format!("  {} run {}/{}: {} spp in {rs:.2} s", st.name, k + 1, cfg.runs, film_spp(&curve)));
             stats.merge(&s);
             render_s += rs;
@@ -434,6 +437,16 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
     }
     scene.integrator.termination = saved.0;
     scene.integrator.dielectric = saved.1;
+    if interrupted {
+        if results.is_empty() {
+            bail!("study interrupted before its first strategy was done; nothing written");
+        }
+        notes.push(format!(
+            "interrupted: {} of {} strategies measured (the one in progress was left out)",
+            results.len(),
+            strategies.len()
+        ));
+    }
     let best = results.iter().map(|r| r.efficiency).fold(0.0, f64::max);
     for r in &mut results {
         r.relative_efficiency = if best > 0.0 { r.efficiency / best } else { 0.0 };
@@ -476,6 +489,7 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
         strategies: results,
         bookkeeping_share: book_total / render_total.max(1e-12),
         notes,
+        interrupted,
     };
     Ok((study, StudyImages { reference, reference_var, runs: images }))
 }
@@ -520,13 +534,42 @@ pub fn maps(images: &StudyImages) -> Vec<report::Maps> {
         .collect()
 }
 
+/// Per-pixel mean of the runs' images and the variance of that mean: across runs (s²/K)
+/// when there are several, else the run's own.
+pub fn mean_over_runs(runs: &[RunOutput]) -> (Vec<Color>, Vec<Color>) {
+    let k = runs.len();
+    let n = runs[0].mean.len();
+    let kf = k as f32;
+    let mut mean = vec![Color::ZERO; n];
+    for r in runs {
+        for (m, x) in mean.iter_mut().zip(&r.mean) {
+            *m += *x / kf;
+        }
+    }
+    let var = if k >= 2 {
+        (0..n)
+            .map(|p| {
+                let ss = runs.iter().fold(Color::ZERO, |acc, r| {
+                    let d = r.mean[p] - mean[p];
+                    acc + d * d
+                });
+                ss / ((kf - 1.0) * kf)
+            })
+            .collect()
+    } else {
+        runs[0].var.clone()
+    };
+    (mean, var)
+}
+
 /// A file-name-safe form of a strategy name.
 pub fn slug(name: &str) -> String {
     let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '-' }).collect();
     s.trim_matches('-').to_string()
 }
 
-/// Writes index.html, metrics.json, metrics.csv, reference.exr and every run's EXR into `dir`,
+/// Writes index.html, metrics.json, metrics.csv, reference.exr, every run's EXR and each
+/// strategy's mean over runs (`<strategy>-mean.exr`, variance across runs) into `dir`,
 /// with the two plots as SVG and each strategy's first run (and the reference) as PNG.
 pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -558,6 +601,9 @@ pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) 
     let meta = |spp, seconds, seed| ExrMeta { spp, seconds, seed };
     write_exr(&dir.join("reference.exr"), w, h, &images.reference, images.reference_var.as_deref(), &meta(0, 0.0, 0))?;
     for (s, runs) in study.strategies.iter().zip(&images.runs) {
+        let (mean, var) = mean_over_runs(runs);
+        let p = dir.join(format!("{}-mean.exr", slug(&s.name)));
+        write_exr(&p, w, h, &mean, Some(&var), &meta(runs.iter().map(|r| r.spp).sum(), s.render_seconds, study.seed))?;
         for (k, r) in runs.iter().enumerate() {
             let p = dir.join(format!("{}-run{}.exr", slug(&s.name), k + 1));
             write_exr(&p, w, h, &r.mean, Some(&r.var), &meta(r.spp, r.seconds, r.seed))?;

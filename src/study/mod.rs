@@ -679,6 +679,24 @@ mod tests {
     }
 
     #[test]
+    fn mean_over_runs_and_its_variance() {
+        let run = |v: f32, var: f32| RunOutput {
+            mean: vec![Color::splat(v); 2],
+            var: vec![Color::splat(var); 2],
+            spp: 1,
+            seconds: 0.0,
+            seed: 0,
+        };
+        // Runs 1, 2, 3, 6: mean 3, sample variance (4 + 1 + 0 + 9)/3 = 14/3, of the mean /4.
+        let (m, v) = mean_over_runs(&[run(1.0, 9.0), run(2.0, 9.0), run(3.0, 9.0), run(6.0, 9.0)]);
+        assert!((m[1].x - 3.0).abs() < 1e-6);
+        assert!((v[0].y - 14.0 / 12.0).abs() < 1e-6, "{}", v[0].y);
+        // One run: its own variance of the mean.
+        let (m, v) = mean_over_runs(&[run(2.0, 0.5)]);
+        assert_eq!((m[0].z, v[0].z), (2.0, 0.5));
+    }
+
+    #[test]
     fn slugs_are_file_names() {
         assert_eq!(slug("rr:albedo,start=3/split:2"), "rr-albedo-start-3-split-2");
         assert_eq!(slug("cutoff:5"), "cutoff-5");

@@ -182,8 +182,14 @@ pub fn reference_key(scene: &Scene, spp: u32, seed: u64, termination: &str) -> u
     h.write_u64(scene.content_hash);
     let i = &scene.integrator;
     h.write_str(&format!(
-        "{}x{} spp={spp} seed={seed} t={termination} max_depth={:?} sampling={:?} rect={} hide={}",
-        scene.camera.width, scene.camera.height, i.max_depth, i.sampling, i.rect_solid_angle, i.hide_emitters
+        "{}x{} spp={spp} seed={seed} t={termination} max_depth={:?} sampling={:?} rect={} hide={} dielectric={:?}",
+        scene.camera.width,
+        scene.camera.height,
+        i.max_depth,
+        i.sampling,
+        i.rect_solid_angle,
+        i.hide_emitters,
+        i.dielectric
     ));
     h.finish()
 }

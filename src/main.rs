@@ -46,18 +46,8 @@ struct RenderArgs {
     /// Seed of the random numbers (overrides the sampler's seed).
     #[arg(long)]
     seed: Option<u64>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Set a scene parameter, as Mitsuba's -D (repeatable): -D spp=1024 -D res=512.
-    #[arg(short = 'D', value_name = "NAME=VALUE")]
-    defines: Vec<String>,
-    /// Override the integrator's max_depth (Mitsuba's counting; -1 = unbounded).
-    #[arg(long, allow_hyphen_values = true)]
-    max_depth: Option<i64>,
-    /// Override the integrator's rr_depth.
-    #[arg(long)]
-    rr_depth: Option<u32>,
+    #[command(flatten)]
+    common: SceneArgs,
     /// Direct-light estimators: mis (default), light (light sampling only) or bsdf (BSDF sampling only).
     #[arg(long, value_parser = ["mis", "light", "bsdf"])]
     sampling: Option<String>,
@@ -84,6 +74,23 @@ struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Scene parameters and overrides shared by `render` and `study`.
+#[derive(clap::Args)]
+pub struct SceneArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Set a scene parameter, as Mitsuba's -D (repeatable): -D spp=1024 -D res=512.
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    pub defines: Vec<String>,
+    /// Override the integrator's max_depth (Mitsuba's counting; -1 = unbounded).
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_depth: Option<i64>,
+    /// Override the integrator's rr_depth (the default start of roulette rules).
+    #[arg(long)]
+    pub rr_depth: Option<u32>,
 }
 
 /// An error the user caused (bad input): exit code 2.
@@ -140,13 +147,12 @@ pub fn parse_defines(defs: &[String]) -> Result<HashMap<String, String>> {
 /// Loads a scene and applies command-line overrides.
 pub fn load_scene(
     source: &str,
-    defines: &[String],
-    max_depth: Option<i64>,
-    rr_depth: Option<u32>,
+    common: &SceneArgs,
     termination: Option<&str>,
     dielectric: Option<&str>,
 ) -> Result<roulette::scene::SceneDesc> {
-    let params = parse_defines(defines)?;
+    let (max_depth, rr_depth) = (common.max_depth, common.rr_depth);
+    let params = parse_defines(&common.defines)?;
     let mut desc = build::load(source, &params)?;
     for w in &desc.warnings {
         eprintln!("{w}");
@@ -182,8 +188,7 @@ pub fn stem_of(source: &str) -> String {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<()> {
-    let mut desc =
-        load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth, a.termination.as_deref(), a.dielectric.as_deref())?;
+    let mut desc = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(user)?;
     }
@@ -198,7 +203,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             _ => roulette::scene::Sampling::Mis,
         };
     }
-    if a.threads == Some(0) {
+    if a.common.threads == Some(0) {
         return Err(user("--threads must be at least 1"));
     }
     if !a.exposure.is_finite() {
@@ -228,7 +233,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             "\ninterrupted: finishing the tiles in flight and writing the samples so far (Ctrl-C again to abort)"
         );
     });
-    let opts = RenderOptions { spp: scene.spp, seed: scene.seed, threads: a.threads, progress: !a.quiet };
+    let opts = RenderOptions { spp: scene.spp, seed: scene.seed, threads: a.common.threads, progress: !a.quiet };
     let out = render(&scene, &opts);
     for p in &outputs {
         write_output(p, &scene, &out, a.variance, a.exposure)?;

@@ -1,6 +1,6 @@
 //! The `study` and `diff` subcommands: argument handling over `roulette::study`.
 
-use crate::{load_scene, stem_of, user};
+use crate::{load_scene, stem_of, user, SceneArgs};
 use anyhow::{Context, Result};
 use roulette::image::{read_exr, write_png_rgb8};
 use roulette::render::INTERRUPT;
@@ -48,18 +48,8 @@ pub struct StudyArgs {
     /// Base seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Set a scene parameter (repeatable), as for render.
-    #[arg(short = 'D', value_name = "NAME=VALUE")]
-    defines: Vec<String>,
-    /// Override the integrator's max_depth (-1 = unbounded).
-    #[arg(long, allow_hyphen_values = true)]
-    max_depth: Option<i64>,
-    /// Override the integrator's rr_depth (the default start of roulette rules).
-    #[arg(long)]
-    rr_depth: Option<u32>,
+    #[command(flatten)]
+    common: SceneArgs,
     /// Dielectric mode of strategies that do not name one: select or split[:K].
     #[arg(long)]
     dielectric: Option<String>,
@@ -85,10 +75,10 @@ pub fn study(a: StudyArgs) -> Result<()> {
     if a.runs == 0 || a.runs > 1000 {
         return Err(user(format!("--runs {}: must be in 1..=1000", a.runs)));
     }
-    if a.threads == Some(0) {
+    if a.common.threads == Some(0) {
         return Err(user("--threads must be at least 1"));
     }
-    let desc = load_scene(&a.scene, &a.defines, a.max_depth, a.rr_depth, None, a.dielectric.as_deref())?;
+    let desc = load_scene(&a.scene, &a.common, None, a.dielectric.as_deref())?;
     let strategies = study::parse_strategies(&a.strategies, desc.integrator.rr_depth).map_err(user)?;
     let reference = match &a.reference {
         Some(p) => {
@@ -122,7 +112,7 @@ pub fn study(a: StudyArgs) -> Result<()> {
     });
     let mut scene = Scene::new(desc);
     let mut run = || study::run(&mut scene, &cfg, &strategies);
-    let (mut result, images) = match a.threads {
+    let (mut result, images) = match a.common.threads {
         Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t).build().context("thread pool")?.install(run),
         None => run(),
     }

@@ -248,7 +248,11 @@ fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option
             if let Some(f) = &file {
                 let dir = f.parent().unwrap_or(Path::new("."));
                 std::fs::create_dir_all(dir).with_context(|| format!("creating cache folder {}", dir.display()))?;
-                write_exr(f, w, h, &img, Some(&var), &ExrMeta { spp: *spp, seconds: secs, seed })?;
+                // Written under a temporary name and renamed, so that a study running beside
+                // this one never reads a half-written reference.
+                let tmp = f.with_extension(format!("tmp{}", std::process::id()));
+                write_exr(&tmp, w, h, &img, Some(&var), &ExrMeta { spp: *spp, seconds: secs, seed })?;
+                std::fs::rename(&tmp, f).with_context(|| format!("moving {} to {}", tmp.display(), f.display()))?;
                 log(cfg, format!("reference: {secs:.1} s, cached as {}", f.display()));
             }
             Ok((img, Some(var), format!("roulette, {spp} spp, {}", t.spec)))

@@ -102,7 +102,6 @@ pub type ExrWithVariance = (u32, u32, Vec<Color>, Option<Vec<Color>>);
 /// Reads an EXR's RGB channels and, when present, its `variance.R/G/B` channels (as written by
 /// `--variance`).
 pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
-    let (w, h, rgb) = read_exr(path)?;
     let img = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -111,20 +110,20 @@ pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
         .all_attributes()
         .from_file(path)
         .with_context(|| format!("cannot read EXR {}", path.display()))?;
+    let size = img.layer_data.size;
+    let (w, h) = (size.0 as u32, size.1 as u32);
+    let n = size.0 * size.1;
     let chans = &img.layer_data.channel_data.list;
-    let find = |name: &str| chans.iter().find(|c| c.name.to_string() == name);
-    let var = match (find("variance.R"), find("variance.G"), find("variance.B")) {
-        (Some(r), Some(g), Some(b)) => {
-            let n = (w * h) as usize;
-            let get = |c: &AnyChannel<FlatSamples>| -> Vec<f32> { c.sample_data.values_as_f32().take(n).collect() };
-            let (r, g, b) = (get(r), get(g), get(b));
-            if r.len() != n || g.len() != n || b.len() != n {
-                None
-            } else {
-                Some((0..n).map(|i| Color::new(r[i], g[i], b[i])).collect())
-            }
-        }
-        _ => None,
+    // Three channels named `prefix`R/G/B, as one image (None if any is missing).
+    let rgb = |prefix: &str| -> Option<Vec<Color>> {
+        let get = |c: &str| {
+            let ch = chans.iter().find(|ch| ch.name.to_string() == format!("{prefix}{c}"))?;
+            let v: Vec<f32> = ch.sample_data.values_as_f32().collect();
+            (v.len() == n).then_some(v)
+        };
+        let (r, g, b) = (get("R")?, get("G")?, get("B")?);
+        Some((0..n).map(|i| Color::new(r[i], g[i], b[i])).collect())
     };
-    Ok((w, h, rgb, var))
+    let mean = rgb("").ok_or_else(|| anyhow::anyhow!("{}: no R, G and B channels", path.display()))?;
+    Ok((w, h, mean, rgb("variance.")))
 }

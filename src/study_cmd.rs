@@ -96,7 +96,6 @@ pub fn study(a: StudyArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&a.scene))));
     let cfg = StudyConfig {
         scene_name: a.scene.clone(),
-        strategies: strategies.iter().map(|s| s.name.clone()).collect(),
         budget,
         runs: a.runs,
         seed: a.seed,

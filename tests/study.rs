@@ -34,10 +34,9 @@ fn furnace(res: u32) -> Scene {
     load(&[("res", res.to_string()), ("rho", RHO.to_string()), ("le", LE.to_string())])
 }
 
-fn config(strategies: &str, reference: ReferenceSource) -> StudyConfig {
+fn config(reference: ReferenceSource) -> StudyConfig {
     StudyConfig {
         scene_name: "builtin:furnace".into(),
-        strategies: strategies.split(';').map(String::from).collect(),
         budget: Budget::Spp(64),
         runs: 4,
         seed: 7,
@@ -66,7 +65,7 @@ fn furnace_bias_is_the_cutoff_formula_and_zero_for_every_roulette_rule() {
     write_exr(&refp, w, h, &r, None, &ExrMeta { spp: 0, seconds: 0.0, seed: 0 }).unwrap();
     let list = "cutoff:1;cutoff:3;cutoff:6;rr:constant:0.7;rr:albedo;rr:albedo,start=1,min=0.05;rr:throughput;\
                 rr:mitsuba;rr:cycles;split:2+rr:albedo";
-    let cfg = config(list, ReferenceSource::File(refp));
+    let cfg = config(ReferenceSource::File(refp));
     let strategies = study::parse_strategies(list, scene.integrator.rr_depth).unwrap();
     let (res, _) = study::run(&mut scene, &cfg, &strategies).unwrap();
     assert_eq!(res.strategies.len(), strategies.len());
@@ -114,7 +113,7 @@ fn rendered_reference_is_cached_and_reused() {
     let mut scene = furnace(8);
     let reference =
         ReferenceSource::Render { spp: 256, termination: "rr:albedo".into(), cache: Some(dir.join("cache")) };
-    let cfg = config("cutoff:2;rr:mitsuba", reference);
+    let cfg = config(reference);
     let strategies = study::parse_strategies("cutoff:2;rr:mitsuba", 5).unwrap();
     let (a, ia) = study::run(&mut scene, &cfg, &strategies).unwrap();
     let files: Vec<_> = std::fs::read_dir(dir.join("cache")).unwrap().collect();
@@ -140,8 +139,7 @@ fn rendered_reference_is_cached_and_reused() {
 #[test]
 fn equal_time_runs_spend_their_time() {
     let mut scene = furnace(16);
-    let mut cfg =
-        config("rr:albedo", ReferenceSource::Render { spp: 64, termination: "rr:mitsuba".into(), cache: None });
+    let mut cfg = config(ReferenceSource::Render { spp: 64, termination: "rr:mitsuba".into(), cache: None });
     cfg.budget = Budget::Seconds(0.3);
     cfg.runs = 2;
     let strategies = study::parse_strategies("rr:albedo", 5).unwrap();

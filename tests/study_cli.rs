@@ -18,6 +18,13 @@ fn run(dir: &Path, args: &[&str]) -> (i32, String, String) {
     (out.status.code().unwrap_or(-1), s(&out.stdout), s(&out.stderr))
 }
 
+/// Renders builtin:furnace at `res`² pixels and `spp` into `dir/name`.
+fn furnace_exr(dir: &Path, res: u32, spp: u32, name: &str) {
+    let (res, spp) = (format!("res={res}"), spp.to_string());
+    let (c, _, err) = run(dir, &["render", "builtin:furnace", "-D", &res, "--spp", &spp, "-o", name, "--quiet"]);
+    assert_eq!(c, 0, "{err}");
+}
+
 fn expect_exit(dir: &Path, args: &[&str], code: i32, needles: &[&str]) {
     let (c, _, err) = run(dir, args);
     assert_eq!(c, code, "{args:?}: exit {c}, stderr:\n{err}");
@@ -107,12 +114,7 @@ fn study_bad_input() {
         &["unbiased"],
     );
     // A reference of the wrong size.
-    let c = Command::new(env!("CARGO_BIN_EXE_roulette"))
-        .current_dir(&d)
-        .args(["render", "builtin:furnace", "-D", "res=6", "--spp", "1", "-o", "six.exr", "--quiet"])
-        .status()
-        .unwrap();
-    assert!(c.success());
+    furnace_exr(&d, 6, 1, "six.exr");
     expect_exit(&d, &with(&["--strategies", "rr:albedo", "--spp", "4", "--reference", "six.exr"]), 2, &["6×6", "4×4"]);
     expect_exit(&d, &["study", "builtin:nothing", "--strategies", "rr:albedo", "--spp", "4"], 2, &["unknown built-in"]);
 }
@@ -120,14 +122,8 @@ fn study_bad_input() {
 #[test]
 fn diff_metrics_falsecolor_and_fail_above() {
     let d = tmpdir("diff");
-    for (name, spp) in [("a.exr", "4"), ("b.exr", "64")] {
-        let c = Command::new(env!("CARGO_BIN_EXE_roulette"))
-            .current_dir(&d)
-            .args(["render", "builtin:furnace", "-D", "res=8", "--spp", spp, "-o", name, "--quiet"])
-            .status()
-            .unwrap();
-        assert!(c.success());
-    }
+    furnace_exr(&d, 8, 4, "a.exr");
+    furnace_exr(&d, 8, 64, "b.exr");
     // An image against itself: every error is zero, and --fail-above 0 passes.
     let (c, out, err) = run(&d, &["diff", "a.exr", "a.exr", "--fail-above", "0"]);
     assert_eq!(c, 0, "{err}");
@@ -149,12 +145,7 @@ fn diff_metrics_falsecolor_and_fail_above() {
     expect_exit(&d, &["diff", "a.exr", "nope.exr"], 2, &["nope.exr"]);
     std::fs::write(d.join("junk.exr"), b"not an exr").unwrap();
     expect_exit(&d, &["diff", "a.exr", "junk.exr"], 2, &["junk.exr"]);
-    let c = Command::new(env!("CARGO_BIN_EXE_roulette"))
-        .current_dir(&d)
-        .args(["render", "builtin:furnace", "-D", "res=5", "--spp", "1", "-o", "five.exr", "--quiet"])
-        .status()
-        .unwrap();
-    assert!(c.success());
+    furnace_exr(&d, 5, 1, "five.exr");
     expect_exit(&d, &["diff", "a.exr", "five.exr"], 2, &["same size"]);
     expect_exit(&d, &["diff", "a.exr", "a.exr", "--fail-above", "-1"], 2, &["--fail-above"]);
 }

@@ -46,7 +46,6 @@ pub enum ReferenceSource {
 pub struct StudyConfig {
     /// The scene as the user named it (for the page).
     pub scene_name: String,
-    pub strategies: Vec<String>,
     pub budget: Budget,
     pub runs: u32,
     pub seed: u64,
@@ -522,20 +521,14 @@ pub fn maps(images: &StudyImages) -> Vec<report::Maps> {
                     *e += v / k;
                 }
             }
-            let variance = (0..r.len())
-                .map(|p| {
-                    (0..3)
-                        .map(|c| {
-                            let rc = r[p][c] as f64;
-                            let s2 = if runs.len() >= 2 {
-                                let m = runs.iter().map(|x| x.mean[p][c] as f64).sum::<f64>() / k;
-                                runs.iter().map(|x| (x.mean[p][c] as f64 - m).powi(2)).sum::<f64>() / (k - 1.0)
-                            } else {
-                                runs[0].var[p][c] as f64
-                            };
-                            s2 / (rc * rc + metrics::REL_EPS)
-                        })
-                        .sum::<f64>()
+            // The variance of one run's pixel mean: K times that of the mean over K ≥ 2 runs.
+            let (_, var_of_mean) = mean_over_runs(runs);
+            let per_run = if runs.len() >= 2 { k } else { 1.0 };
+            let variance = var_of_mean
+                .iter()
+                .zip(r)
+                .map(|(v, rc)| {
+                    (0..3).map(|c| per_run * v[c] as f64 / ((rc[c] as f64).powi(2) + metrics::REL_EPS)).sum::<f64>()
                         / 3.0
                 })
                 .collect();

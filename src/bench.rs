@@ -4,7 +4,9 @@
 //! exactly the same thing (see BENCHMARKS.md).
 
 use anyhow::{Context, Result};
-use roulette::render::{render, RenderOptions};
+use roulette::integrator::{PathIntegrator, PathSettings};
+use roulette::render::render_image;
+use std::sync::atomic::AtomicBool;
 use roulette::scene::{build, Scene};
 use std::collections::HashMap;
 use std::io::Write;
@@ -106,11 +108,13 @@ fn bench_scene(label: &str, source: &str, a: &BenchArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let desc = build::load(source, &params)?;
     let load = t0.elapsed().as_secs_f64();
+    let spp = desc.spp;
+    let integrator = PathIntegrator::new(PathSettings::from_desc(&desc.integrator)?);
     let scene = Scene::new(desc);
-    let opts = RenderOptions { spp: scene.spp, seed: 0, threads: a.threads, progress: false };
+    let never = AtomicBool::new(false);
     let mut best: Option<(f64, u64, u64)> = None;
     for _ in 0..a.repeat.max(1) {
-        let out = render(&scene, &opts);
+        let out = render_image(&scene, &integrator, spp, 0, a.threads, &never, &|_| {});
         let r = (out.seconds, out.stats.samples, out.stats.rays);
         if best.is_none_or(|b| r.0 < b.0) {
             best = Some(r);

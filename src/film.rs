@@ -117,26 +117,18 @@ impl Film {
         width * height * (24 + 24 + 4 + 12 + 12 + 4)
     }
 
-    #[inline]
-    pub fn add(&mut self, index: usize, value: Color) {
-        let s = &mut self.sum[index];
-        let q = &mut self.sum_sq[index];
-        for c in 0..3 {
-            let v = value[c] as f64;
-            s[c] += v;
-            q[c] += v * v;
-        }
-        self.count[index] += 1;
-    }
-
-    /// Adds a block of accumulated pixel sums (from one tile) at pixel indices `idx`.
-    pub fn merge(&mut self, idx: &[usize], sum: &[[f64; 3]], sum_sq: &[[f64; 3]], count: &[u32]) {
-        for (k, &i) in idx.iter().enumerate() {
-            for c in 0..3 {
-                self.sum[i][c] += sum[k][c];
-                self.sum_sq[i][c] += sum_sq[k][c];
+    /// Adds a tile's sums (the tile's pixels are disjoint from other tiles').
+    pub fn merge_tile(&mut self, t: &FilmTile) {
+        for ty in 0..t.height {
+            for tx in 0..t.width {
+                let k = (ty * t.width + tx) as usize;
+                let i = ((t.y0 + ty) * self.width + t.x0 + tx) as usize;
+                for c in 0..3 {
+                    self.sum[i][c] += t.sum[k][c];
+                    self.sum_sq[i][c] += t.sum_sq[k][c];
+                }
+                self.count[i] += t.count[k];
             }
-            self.count[i] += count[k];
         }
     }
 
@@ -171,6 +163,45 @@ impl Film {
 
     pub fn variance_image(&self) -> Vec<Color> {
         (0..self.count.len()).map(|i| self.variance_of_mean(i)).collect()
+    }
+}
+
+/// The sums of one rectangle of the film, filled by one worker; merged into the film with
+/// [`Film::merge_tile`] in a fixed tile order.
+#[derive(Clone, Debug)]
+pub struct FilmTile {
+    pub x0: u32,
+    pub y0: u32,
+    pub width: u32,
+    pub height: u32,
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    count: Vec<u32>,
+}
+
+impl FilmTile {
+    pub fn new(x0: u32, y0: u32, width: u32, height: u32) -> FilmTile {
+        let n = (width * height) as usize;
+        FilmTile { x0, y0, width, height, sum: vec![[0.0; 3]; n], sum_sq: vec![[0.0; 3]; n], count: vec![0; n] }
+    }
+
+    /// Adds one sample's value at film pixel (x, y), which must lie in the tile.
+    #[inline]
+    pub fn add(&mut self, x: u32, y: u32, value: Color) {
+        let k = ((y - self.y0) * self.width + (x - self.x0)) as usize;
+        let s = &mut self.sum[k];
+        let q = &mut self.sum_sq[k];
+        for c in 0..3 {
+            let v = value[c] as f64;
+            s[c] += v;
+            q[c] += v * v;
+        }
+        self.count[k] += 1;
+    }
+
+    /// Samples added so far.
+    pub fn samples(&self) -> u64 {
+        self.count.iter().map(|&c| c as u64).sum()
     }
 }
 
@@ -217,12 +248,23 @@ mod tests {
 
     #[test]
     fn film_mean_and_variance() {
-        let mut f = Film::new(1, 1);
+        // A 3×2 film, a 2×1 tile at (1, 1): its samples land in pixels 4 and 5 only.
+        let mut f = Film::new(3, 2);
+        let mut t = FilmTile::new(1, 1, 2, 1);
         for v in [1.0, 2.0, 3.0, 4.0] {
-            f.add(0, Color::splat(v));
+            t.add(2, 1, Color::splat(v));
         }
-        assert_eq!(f.mean(0), Color::splat(2.5));
-        // Sample variance 5/3, variance of the mean 5/12.
-        assert!((f.variance_of_mean(0).x - 5.0 / 12.0).abs() < 1e-6);
+        t.add(1, 1, Color::splat(7.0));
+        assert_eq!(t.samples(), 5);
+        f.merge_tile(&t);
+        assert_eq!(f.mean(5), Color::splat(2.5));
+        assert_eq!((f.count(4), f.count(5), f.count(0)), (1, 4, 0));
+        assert_eq!(f.mean(4), Color::splat(7.0));
+        // Sample variance 5/3, variance of the mean 5/12; one sample has no variance estimate.
+        assert!((f.variance_of_mean(5).x - 5.0 / 12.0).abs() < 1e-6);
+        assert_eq!(f.variance_of_mean(4), Color::ZERO);
+        // Merging twice doubles the counts and keeps the mean.
+        f.merge_tile(&t);
+        assert_eq!((f.count(5), f.mean(5)), (8, Color::splat(2.5)));
     }
 }

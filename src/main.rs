@@ -1,17 +1,35 @@
-//! The `roulette` command line: `render` and `bench`.
+//! The `roulette` command line: `render`, `study`, `diff` and `bench`. It owns what the
+//! library leaves to its caller: Ctrl-C ([`INTERRUPT`]), the progress bar, flag names in
+//! error messages and exit codes.
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use roulette::image::{write_exr, write_png, ExrMeta};
-use roulette::integrator::termination::Termination;
-use roulette::render::{render, RenderOptions, RenderOutput, INTERRUPT};
-use roulette::scene::{build, parse_dielectric, Scene};
+use roulette::integrator::{PathIntegrator, PathSettings};
+use roulette::render::{render_image, RenderOutput};
+use roulette::scene::{build, Scene, SceneDesc};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 mod bench;
+mod progress;
 mod study_cmd;
+
+/// Set by the Ctrl-C handler; renders and studies stop within a pixel when it is set.
+pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
+
+/// Installs the Ctrl-C handler: the first press asks the work in flight to stop and keep
+/// what it has, a second one exits at once.
+pub fn install_interrupt(message: &'static str) {
+    let _ = ctrlc::set_handler(move || {
+        if INTERRUPT.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("{message}");
+    });
+}
 
 #[derive(Parser)]
 #[command(name = "roulette", version, about = "A path tracer about how light paths end")]
@@ -144,40 +162,37 @@ pub fn parse_defines(defs: &[String]) -> Result<HashMap<String, String>> {
     Ok(m)
 }
 
-/// Loads a scene and applies command-line overrides.
+/// Loads a scene and the integrator settings its file gives, with command-line overrides.
 pub fn load_scene(
     source: &str,
     common: &SceneArgs,
     termination: Option<&str>,
     dielectric: Option<&str>,
-) -> Result<roulette::scene::SceneDesc> {
-    let (max_depth, rr_depth) = (common.max_depth, common.rr_depth);
+) -> Result<(SceneDesc, PathSettings)> {
     let params = parse_defines(&common.defines)?;
-    let mut desc = build::load(source, &params)?;
+    let desc = build::load(source, &params)?;
     for w in &desc.warnings {
         eprintln!("{w}");
     }
-    if let Some(d) = max_depth {
-        desc.integrator.max_depth = match d {
+    let mut settings = PathSettings::from_desc(&desc.integrator)?;
+    if let Some(d) = common.max_depth {
+        settings.max_depth = match d {
             -1 => None,
             d if (0..=u32::MAX as i64).contains(&d) => Some(d as u32),
             d => return Err(user(format!("--max-depth {d}: must be -1 (unbounded) or ≥ 0"))),
         };
     }
-    if let Some(r) = rr_depth {
-        // The default rule follows the new rr_depth; an explicit rule keeps its own start.
-        if desc.integrator.termination == Termination::mitsuba(desc.integrator.rr_depth) {
-            desc.integrator.termination = Termination::mitsuba(r);
-        }
-        desc.integrator.rr_depth = r;
+    if let Some(r) = common.rr_depth {
+        // Rules without their own start= follow it, wherever the rule came from.
+        settings.rr_depth = r;
     }
     if let Some(spec) = termination {
-        desc.integrator.termination = Termination::parse(spec, desc.integrator.rr_depth).map_err(user)?;
+        settings.termination = spec.parse().map_err(|e| user(format!("--termination {e}")))?;
     }
     if let Some(d) = dielectric {
-        desc.integrator.dielectric = parse_dielectric(d).map_err(user)?;
+        settings.dielectric = d.parse().map_err(|e| user(format!("--dielectric {e}")))?;
     }
-    Ok(desc)
+    Ok((desc, settings))
 }
 
 pub fn stem_of(source: &str) -> String {
@@ -188,20 +203,16 @@ pub fn stem_of(source: &str) -> String {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<()> {
-    let mut desc = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
+    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(user)?;
     }
     if let Some(seed) = a.seed {
         desc.seed = seed;
     }
-    desc.integrator.rect_solid_angle = a.rect_solid_angle;
+    desc.rect_solid_angle = a.rect_solid_angle;
     if let Some(s) = &a.sampling {
-        desc.integrator.sampling = match s.as_str() {
-            "light" => roulette::scene::Sampling::Light,
-            "bsdf" => roulette::scene::Sampling::Bsdf,
-            _ => roulette::scene::Sampling::Mis,
-        };
+        settings.sampling = s.parse().map_err(|e| user(format!("--sampling {e}")))?;
     }
     if a.common.threads == Some(0) {
         return Err(user("--threads must be at least 1"));
@@ -222,25 +233,24 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             vec![PathBuf::from(format!("{s}.exr")), PathBuf::from(format!("{s}.png"))]
         }
     };
+    let (spp, seed) = (desc.spp, desc.seed);
     let load_start = std::time::Instant::now();
     let scene = Scene::new(desc);
     let load_secs = load_start.elapsed().as_secs_f64();
-    let _ = ctrlc::set_handler(|| {
-        if INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!(
-            "\ninterrupted: finishing the tiles in flight and writing the samples so far (Ctrl-C again to abort)"
-        );
-    });
-    let opts = RenderOptions { spp: scene.spp, seed: scene.seed, threads: a.common.threads, progress: !a.quiet };
-    let out = render(&scene, &opts);
+    let integrator = PathIntegrator::new(settings);
+    install_interrupt("\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)");
+    let total = scene.camera.width as u64 * scene.camera.height as u64 * spp as u64;
+    let bar = progress::Progress::new(total, !a.quiet);
+    let done = AtomicU64::new(0);
+    let report = |n: u64| bar.update(done.fetch_add(n, Ordering::Relaxed) + n);
+    let out = render_image(&scene, &integrator, spp, seed, a.common.threads, &INTERRUPT, &report);
+    bar.finish();
     for p in &outputs {
-        write_output(p, &scene, &out, a.variance, a.exposure)?;
+        write_output(p, &scene, seed, &out, a.variance, a.exposure)?;
     }
-    print_summary(&a.scene, &scene, &out, load_secs, &outputs);
+    print_summary(&a.scene, &scene, &integrator.settings, &out, load_secs, &outputs);
     if let Some(p) = &a.stats {
-        let json = stats_json(&scene, &out);
+        let json = stats_json(&integrator.settings, &out);
         std::fs::write(p, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", p.display()))?;
     }
     if out.interrupted {
@@ -249,13 +259,13 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_output(p: &Path, scene: &Scene, out: &RenderOutput, variance: bool, exposure: f32) -> Result<()> {
+fn write_output(p: &Path, scene: &Scene, seed: u64, out: &RenderOutput, variance: bool, exposure: f32) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mean = out.film.mean_image();
     let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {
         let var = variance.then(|| out.film.variance_image());
-        let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed: scene.seed };
+        let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed };
         write_exr(p, w, h, &mean, var.as_deref(), &meta)
     } else {
         write_png(p, w, h, &mean, exposure)
@@ -266,6 +276,8 @@ fn write_output(p: &Path, scene: &Scene, out: &RenderOutput, variance: bool, exp
 #[derive(serde::Serialize)]
 struct StatsJson {
     scene_termination: String,
+    /// First depth at which the roulette rule plays.
+    roulette_start: u32,
     biased: bool,
     dielectric: String,
     spp: u32,
@@ -292,15 +304,15 @@ struct StatsJson {
     interrupted: bool,
 }
 
-fn stats_json(scene: &Scene, out: &RenderOutput) -> StatsJson {
+fn stats_json(settings: &PathSettings, out: &RenderOutput) -> StatsJson {
     let s = &out.stats;
     let paths = s.paths().max(1) as f64;
     let secs = out.seconds.max(1e-9);
-    let t = &scene.integrator.termination;
     StatsJson {
-        scene_termination: t.spec.clone(),
-        biased: t.is_biased() || scene.integrator.max_depth.is_some(),
-        dielectric: format!("{:?}", scene.integrator.dielectric),
+        scene_termination: settings.termination.to_string(),
+        roulette_start: settings.roulette_start(),
+        biased: settings.is_biased(),
+        dielectric: settings.dielectric.to_string(),
         spp: out.spp,
         seconds: out.seconds,
         samples: s.samples,
@@ -329,7 +341,14 @@ fn stats_json(scene: &Scene, out: &RenderOutput) -> StatsJson {
     }
 }
 
-fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64, outputs: &[PathBuf]) {
+fn print_summary(
+    source: &str,
+    scene: &Scene,
+    settings: &PathSettings,
+    out: &RenderOutput,
+    load_secs: f64,
+    outputs: &[PathBuf],
+) {
     let s = &out.stats;
     let secs = out.seconds.max(1e-9);
     let paths = s.paths().max(1) as f64;
@@ -359,16 +378,17 @@ fn print_summary(source: &str, scene: &Scene, out: &RenderOutput, load_secs: f64
         s.rays as f64 / (s.samples.max(1) as f64),
         s.mean_path_length()
     );
-    let t = &scene.integrator.termination;
+    let t = &settings.termination;
     eprintln!(
-        "  termination {}{}, dielectric {:?}{}",
-        t.spec,
-        if t.is_biased() || scene.integrator.max_depth.is_some() {
-            " (biased: paths are cut off)"
+        "  termination {}{}{}, dielectric {}{}",
+        t,
+        if settings.is_biased() { " (biased: paths are cut off)" } else { " (unbiased)" },
+        if t.rule == roulette::integrator::termination::spec::Rule::None {
+            String::new()
         } else {
-            " (unbiased)"
+            format!(", roulette from depth {}", settings.roulette_start())
         },
-        scene.integrator.dielectric,
+        settings.dielectric,
         if s.splits > 0 { format!(", {} splits", s.splits) } else { String::new() }
     );
     eprintln!("  paths ended by: {}", ends.join(", "));

@@ -31,6 +31,14 @@ impl Sampler {
         Sampler { key, dim: 0 }
     }
 
+    /// The stream of branch `index` created by splitting at vertex `depth` of the path that
+    /// owns this stream. It depends only on this stream's key, `depth` and `index` (not on the
+    /// dimension reached, nor on how many branches came before), and starts at dimension 0.
+    pub fn branch(&self, depth: u32, index: u32) -> Sampler {
+        let tag = ((depth as u64) << 32 | index as u64).wrapping_add(0x632b_e59b_d9b4_e019);
+        Sampler { key: mix64(self.key ^ mix64(tag)), dim: 0 }
+    }
+
     /// The value at dimension `dim` of this stream, without advancing.
     #[inline]
     pub fn at(&self, dim: u64) -> f32 {
@@ -78,6 +86,19 @@ mod tests {
             }
             s.next_1d()
         });
+    }
+
+    #[test]
+    fn branch_streams_are_distinct_and_independent_of_position() {
+        let mut a = Sampler::new(7, 12, 3);
+        let b0 = a.branch(2, 1);
+        a.next_1d();
+        let b1 = a.branch(2, 1);
+        assert_eq!(b0.at(0).to_bits(), b1.at(0).to_bits());
+        assert_eq!(b0.dimension(), 0);
+        assert_ne!(a.branch(2, 1).at(0), a.branch(2, 2).at(0));
+        assert_ne!(a.branch(2, 1).at(0), a.branch(3, 1).at(0));
+        assert_ne!(a.branch(2, 1).at(0), Sampler::new(7, 12, 4).branch(2, 1).at(0));
     }
 
     #[test]

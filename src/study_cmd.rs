@@ -1,9 +1,9 @@
 //! The `study` and `diff` subcommands: argument handling over `roulette::study`.
 
-use crate::{load_scene, stem_of, user, SceneArgs};
-use anyhow::{Context, Result};
+use crate::{install_interrupt, load_scene, stem_of, user, SceneArgs, INTERRUPT};
+use anyhow::Result;
 use roulette::image::{read_exr, write_png_rgb8};
-use roulette::render::INTERRUPT;
+use roulette::render::in_pool;
 use roulette::scene::{build, Scene};
 use roulette::study::metrics::{diff as diff_images, rel_error_map, Diff};
 use roulette::study::report::{falsecolor, log_range};
@@ -78,8 +78,8 @@ pub fn study(a: StudyArgs) -> Result<()> {
     if a.common.threads == Some(0) {
         return Err(user("--threads must be at least 1"));
     }
-    let desc = load_scene(&a.scene, &a.common, None, a.dielectric.as_deref())?;
-    let strategies = study::parse_strategies(&a.strategies, desc.integrator.rr_depth).map_err(user)?;
+    let (desc, settings) = load_scene(&a.scene, &a.common, None, a.dielectric.as_deref())?;
+    let strategies = study::parse_strategies(&a.strategies).map_err(|e| user(format!("--strategies: {e}")))?;
     let reference = match &a.reference {
         Some(p) => {
             if !p.is_file() {
@@ -87,11 +87,23 @@ pub fn study(a: StudyArgs) -> Result<()> {
             }
             ReferenceSource::File(p.clone())
         }
-        None => ReferenceSource::Render {
-            spp: build::check_spp(a.reference_spp).map_err(user)?,
-            termination: a.reference_termination.clone(),
-            cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
-        },
+        None => {
+            let termination: roulette::integrator::termination::spec::Spec = a
+                .reference_termination
+                .parse()
+                .map_err(|e| user(format!("--reference-termination {e}")))?;
+            if termination.is_biased() {
+                return Err(user(format!(
+                    "--reference-termination {}: the reference needs an unbiased strategy",
+                    a.reference_termination
+                )));
+            }
+            ReferenceSource::Render {
+                spp: build::check_spp(a.reference_spp).map_err(user)?,
+                termination,
+                cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
+            }
+        }
     };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&a.scene))));
     let cfg = StudyConfig {
@@ -103,18 +115,9 @@ pub fn study(a: StudyArgs) -> Result<()> {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         verbose: !a.quiet,
     };
-    let _ = ctrlc::set_handler(|| {
-        if INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupted: stopping the study");
-    });
-    let mut scene = Scene::new(desc);
-    let mut run = || study::run(&mut scene, &cfg, &strategies);
-    let (mut result, images) = match a.common.threads {
-        Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t).build().context("thread pool")?.install(run),
-        None => run(),
-    }
+    install_interrupt("\ninterrupted: stopping the study");
+    let scene = Scene::new(desc);
+    let (mut result, images) = in_pool(a.common.threads, || study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT))
     .map_err(|e| {
         // A bad --reference is the user's error.
         if matches!(cfg.reference, ReferenceSource::File(_)) && !INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {

@@ -4,7 +4,8 @@
 //! The slab test widens tmax by 1 + 2γ(3) so that floating-point error never culls a box
 //! the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
-use super::{Aabb, Accel, PrimGeom};
+use super::{primitives, Aabb, Accel, PrimGeom};
+use crate::geometry::shape::Shape;
 use crate::geometry::mesh::RayShear;
 use crate::geometry::{Hit, Ray};
 use crate::math::{gamma, Vec3};
@@ -25,8 +26,8 @@ pub struct Bvh {
     wide: Vec<WideNode>,
     /// Primitive geometry in leaf order.
     geom: Vec<PrimGeom>,
-    /// Leaf slot → index in the caller's primitive list.
-    order: Vec<u32>,
+    /// Leaf slot → (shape, primitive within the shape).
+    order: Vec<(u32, u32)>,
 }
 
 const BINS: usize = 12;
@@ -42,7 +43,13 @@ struct BuildPrim {
 }
 
 impl Bvh {
-    pub fn build(prims: &[PrimGeom]) -> Bvh {
+    /// Builds over every primitive of `shapes`.
+    pub fn build(shapes: &[Shape]) -> Bvh {
+        let (prims, ids) = primitives(shapes);
+        Self::build_prims(&prims, &ids)
+    }
+
+    fn build_prims(prims: &[PrimGeom], ids: &[(u32, u32)]) -> Bvh {
         let mut bp: Vec<BuildPrim> = prims
             .iter()
             .enumerate()
@@ -52,8 +59,8 @@ impl Bvh {
             })
             .collect();
         let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
-        let order: Vec<u32> = bp.iter().map(|p| p.index).collect();
-        let geom = order.iter().map(|&i| prims[i as usize]).collect();
+        let order: Vec<(u32, u32)> = bp.iter().map(|p| ids[p.index as usize]).collect();
+        let geom = bp.iter().map(|p| prims[p.index as usize]).collect();
         Bvh { wide: widen(&nodes), geom, order }
     }
 
@@ -65,7 +72,7 @@ impl Bvh {
     pub fn memory_bytes(&self) -> usize {
         self.wide.len() * std::mem::size_of::<WideNode>()
             + self.geom.len() * std::mem::size_of::<PrimGeom>()
-            + self.order.len() * 4
+            + self.order.len() * 8
     }
 
     #[inline]
@@ -114,11 +121,12 @@ impl Bvh {
                 let first = n.child[k] as usize;
                 for slot in first..first + n.count[k] as usize {
                     if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
+                        let (shape, prim) = self.order[slot];
                         if ANY {
-                            return Some(Hit { t, prim: self.order[slot], uv });
+                            return Some(Hit { t, shape, prim, uv });
                         }
                         tmax = t;
-                        best = Some(Hit { t, prim: self.order[slot], uv });
+                        best = Some(Hit { t, shape, prim, uv });
                     }
                 }
             }
@@ -221,6 +229,9 @@ impl Accel for Bvh {
     }
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         self.traverse::<true>(ray, tmax).is_some()
+    }
+    fn memory_bytes(&self) -> usize {
+        Bvh::memory_bytes(self)
     }
 }
 
@@ -350,82 +361,3 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
     nodes
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::accel::BruteForce;
-    use crate::geometry::sphere::Sphere;
-    use crate::sampler::Sampler;
-
-    fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<PrimGeom> {
-        let mut s = Sampler::new(seed, 0, 0);
-        let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
-        let mut prims = Vec::new();
-        for i in 0..n {
-            let a = v(&mut s);
-            let prim = if i % 17 == 0 {
-                PrimGeom::Sphere(Sphere { center: a, radius: 0.05 + 0.2 * s.next_1d() })
-            } else if degenerate && i % 5 == 0 {
-                // Zero-area triangles: a repeated vertex or collinear points.
-                let b = v(&mut s);
-                if i % 2 == 0 {
-                    PrimGeom::Triangle([a, a, b])
-                } else {
-                    PrimGeom::Triangle([a, (a + b) * 0.5, b])
-                }
-            } else if degenerate && i % 7 == 0 {
-                // Many triangles sharing one centroid.
-                PrimGeom::Triangle([Vec3::ZERO, Vec3::X, Vec3::Y])
-            } else {
-                let b = a + (v(&mut s) * 0.2);
-                let c = a + (v(&mut s) * 0.2);
-                PrimGeom::Triangle([a, b, c])
-            };
-            prims.push(prim);
-        }
-        prims
-    }
-
-    fn check(prims: Vec<PrimGeom>, seed: u64) {
-        let bvh = Bvh::build(&prims);
-        let brute = BruteForce { prims };
-        let mut s = Sampler::new(seed, 1, 0);
-        for i in 0..4000 {
-            let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 6.0 - 3.0;
-            let mut d = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - 1.0;
-            if i % 10 == 0 {
-                d = Vec3::new(0.0, 0.0, d.z.signum()); // axis-aligned rays: infinite inverse components
-            }
-            let ray = Ray::new(o, d);
-            let tmax = if i % 3 == 0 { 2.0 } else { f32::INFINITY };
-            let a = bvh.intersect(&ray, tmax);
-            let b = brute.intersect(&ray, tmax);
-            match (a, b) {
-                (None, None) => {}
-                (Some(a), Some(b)) => {
-                    assert_eq!(a.t, b.t, "ray {i}: different nearest t");
-                }
-                _ => panic!("ray {i}: bvh {:?} vs brute force {:?}", a, b),
-            }
-            assert_eq!(bvh.occluded(&ray, tmax), brute.occluded(&ray, tmax));
-        }
-    }
-
-    #[test]
-    fn equals_brute_force_random() {
-        check(random_scene(1, 3000, false), 2);
-    }
-
-    #[test]
-    fn equals_brute_force_degenerate() {
-        check(random_scene(3, 3000, true), 4);
-    }
-
-    #[test]
-    fn small_and_empty() {
-        check(random_scene(5, 1, false), 6);
-        check(random_scene(7, 3, true), 8);
-        let empty = Bvh::build(&[]);
-        assert!(empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY).is_none());
-    }
-}

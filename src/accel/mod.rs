@@ -1,9 +1,14 @@
-//! Ray queries against the scene's primitives, behind a small trait so that another backend
-//! (Embree, a wide BVH) can be added without touching the integrator.
+//! Ray queries against the scene's shapes, behind a small trait so that another backend
+//! (Embree, a wide BVH) can be added without touching the integrator. Every backend is built
+//! from the shapes by [`build`] and reports hits as (shape, primitive, barycentrics, t); the
+//! equality test against brute force ([`tests`]) runs unchanged for each backend.
 
 pub mod bvh;
+#[cfg(test)]
+mod tests;
 
 use crate::geometry::mesh::{intersect_triangle, RayShear};
+use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::{Hit, Ray};
 use crate::math::{Vec2, Vec3};
@@ -69,11 +74,60 @@ pub trait Accel: Send + Sync {
     fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit>;
     /// Whether anything is hit with t in (0, tmax).
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool;
+    /// Bytes the structure holds.
+    fn memory_bytes(&self) -> usize;
 }
 
-/// The obvious answer: test every primitive. Used to check the BVH.
+/// The backends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AccelKind {
+    /// Binned-SAH BVH (the default).
+    Bvh,
+    /// Tests every primitive: the reference the others are checked against.
+    BruteForce,
+}
+
+/// Builds the chosen backend over the shapes.
+pub fn build(kind: AccelKind, shapes: &[Shape]) -> Box<dyn Accel> {
+    match kind {
+        AccelKind::Bvh => Box::new(bvh::Bvh::build(shapes)),
+        AccelKind::BruteForce => Box::new(BruteForce::build(shapes)),
+    }
+}
+
+/// Every primitive of the shapes (a triangle of a mesh, or a sphere) with its (shape,
+/// primitive) id: the one place where shapes are flattened for the backends.
+pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
+    let mut geoms = Vec::new();
+    let mut ids = Vec::new();
+    for (si, s) in shapes.iter().enumerate() {
+        match &s.geom {
+            ShapeGeom::Mesh(m) => {
+                for t in 0..m.indices.len() {
+                    geoms.push(PrimGeom::Triangle(m.triangle(t)));
+                    ids.push((si as u32, t as u32));
+                }
+            }
+            ShapeGeom::Sphere(sp) => {
+                geoms.push(PrimGeom::Sphere(*sp));
+                ids.push((si as u32, 0));
+            }
+        }
+    }
+    (geoms, ids)
+}
+
+/// The obvious answer: test every primitive. Used to check the other backends.
 pub struct BruteForce {
-    pub prims: Vec<PrimGeom>,
+    prims: Vec<PrimGeom>,
+    ids: Vec<(u32, u32)>,
+}
+
+impl BruteForce {
+    pub fn build(shapes: &[Shape]) -> BruteForce {
+        let (prims, ids) = primitives(shapes);
+        BruteForce { prims, ids }
+    }
 }
 
 impl Accel for BruteForce {
@@ -81,10 +135,10 @@ impl Accel for BruteForce {
         let sh = RayShear::new(ray.d);
         let mut best: Option<Hit> = None;
         let mut tmax = tmax;
-        for (i, p) in self.prims.iter().enumerate() {
+        for (p, &(shape, prim)) in self.prims.iter().zip(&self.ids) {
             if let Some((t, uv)) = p.intersect(ray, &sh, tmax) {
                 tmax = t;
-                best = Some(Hit { t, prim: i as u32, uv });
+                best = Some(Hit { t, shape, prim, uv });
             }
         }
         best
@@ -92,5 +146,8 @@ impl Accel for BruteForce {
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let sh = RayShear::new(ray.d);
         self.prims.iter().any(|p| p.intersect(ray, &sh, tmax).is_some())
+    }
+    fn memory_bytes(&self) -> usize {
+        self.prims.len() * std::mem::size_of::<PrimGeom>() + self.ids.len() * 8
     }
 }

@@ -1,10 +1,10 @@
 //! Smooth conductor: a perfect mirror scaled by the conductor Fresnel term of the complex
 //! index eta + ik and by `specular_reflectance`. `material="none"` is a Fresnel factor of 1.
 
-use super::DeltaLobe;
+use super::{BsdfFlags, DeltaLobe};
 use crate::math::{fresnel_conductor, Color, Vec3};
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Conductor {
     pub specular_reflectance: Color,
     /// None: a perfect mirror (Mitsuba's material="none").
@@ -20,6 +20,6 @@ impl Conductor {
             None => Color::ONE,
             Some((eta, k)) => fresnel_conductor(wo.z, eta, k),
         };
-        DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: 1.0, eta: 1.0 }
+        DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: 1.0, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION }
     }
 }

@@ -8,10 +8,10 @@
 //! Thin dielectric: the infinite series of internal reflections of a parallel slab gives
 //! R = F + (1−F)²F/(1−F²) = 2F/(1+F), T = 1 − R, with the transmitted ray undeflected.
 
-use super::DeltaLobe;
+use super::{BsdfFlags, DeltaLobe};
 use crate::math::{fresnel_dielectric, Color, Vec3};
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Dielectric {
     /// int_ior / ext_ior.
     pub eta: f32,
@@ -24,7 +24,7 @@ impl Dielectric {
     pub fn lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         let (f, cos_t, eta_it, eta_ti) = fresnel_dielectric(wo.z, self.eta);
         let refl =
-            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: f, eta: 1.0 };
+            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: f, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION };
         let t = 1.0 - f;
         let refr = if t > 0.0 {
             DeltaLobe {
@@ -32,6 +32,7 @@ impl Dielectric {
                 weight: self.specular_transmittance * (t * eta_ti * eta_ti),
                 prob: t,
                 eta: eta_it,
+                flags: BsdfFlags::DELTA_TRANSMISSION,
             }
         } else {
             DeltaLobe::NONE
@@ -40,7 +41,7 @@ impl Dielectric {
     }
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct ThinDielectric {
     pub eta: f32,
     pub specular_reflectance: Color,
@@ -55,8 +56,8 @@ impl ThinDielectric {
         }
         let t = 1.0 - r;
         [
-            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * r, prob: r, eta: 1.0 },
-            DeltaLobe { wi: -wo, weight: self.specular_transmittance * t, prob: t, eta: 1.0 },
+            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * r, prob: r, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION },
+            DeltaLobe { wi: -wo, weight: self.specular_transmittance * t, prob: t, eta: 1.0, flags: BsdfFlags::DELTA_TRANSMISSION },
         ]
     }
 }

@@ -1,10 +1,10 @@
 //! Lambertian reflection: f = ρ/π on the front side only (Mitsuba's `diffuse`).
 //! Sampling is cosine-weighted, so the sample weight is exactly ρ.
 
-use super::BsdfSample;
+use super::{BsdfFlags, BsdfSample};
 use crate::math::{square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Diffuse {
     pub reflectance: Color,
 }
@@ -31,6 +31,6 @@ impl Diffuse {
         if pdf <= 0.0 {
             return None;
         }
-        Some(BsdfSample { wi, weight: self.reflectance, pdf, delta: false, eta: 1.0 })
+        Some(BsdfSample { wi, weight: self.reflectance, pdf, eta: 1.0, flags: BsdfFlags::DIFFUSE_REFLECTION })
     }
 }

@@ -8,10 +8,12 @@
 mod conductor;
 mod dielectric;
 mod diffuse;
+mod flags;
 
 pub use conductor::Conductor;
 pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
+pub use flags::BsdfFlags;
 
 use crate::math::{Color, Vec2, Vec3};
 
@@ -22,9 +24,17 @@ pub struct BsdfSample {
     pub weight: Color,
     /// Solid-angle pdf; for delta lobes, the discrete probability of the chosen lobe.
     pub pdf: f32,
-    pub delta: bool,
     /// Relative index of refraction crossed (n_t / n_i); 1 for reflection.
     pub eta: f32,
+    /// The lobe that was sampled.
+    pub flags: BsdfFlags,
+}
+
+impl BsdfSample {
+    #[inline]
+    pub fn is_delta(&self) -> bool {
+        self.flags.intersects(BsdfFlags::DELTA)
+    }
 }
 
 /// One deterministic lobe of a smooth (delta) BSDF: used to choose or to split.
@@ -36,10 +46,11 @@ pub struct DeltaLobe {
     /// The probability with which `sample` picks this lobe.
     pub prob: f32,
     pub eta: f32,
+    pub flags: BsdfFlags,
 }
 
 /// A BSDF that is not itself a `twosided` wrapper.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub enum Bxdf {
     Diffuse(Diffuse),
     Conductor(Conductor),
@@ -47,7 +58,7 @@ pub enum Bxdf {
     ThinDielectric(ThinDielectric),
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub enum Bsdf {
     /// One-sided (or, for dielectrics, naturally two-sided).
     Single(Bxdf),
@@ -56,22 +67,29 @@ pub enum Bsdf {
 }
 
 impl Bxdf {
+    fn flags(&self) -> BsdfFlags {
+        match self {
+            Bxdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
+            Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
+            Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
+        }
+    }
     fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
         match self {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
-            _ => Color::ZERO,
+            Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
     fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         match self {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
-            _ => 0.0,
+            Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
     fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
         match self {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
-            _ => {
+            Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
                 let l = if u1 < a.prob { a } else { b };
@@ -82,7 +100,7 @@ impl Bxdf {
                 if weight == Color::ZERO {
                     return None;
                 }
-                Some(BsdfSample { wi: l.wi, weight, pdf: l.prob, delta: true, eta: l.eta })
+                Some(BsdfSample { wi: l.wi, weight, pdf: l.prob, eta: l.eta, flags: l.flags })
             }
         }
     }
@@ -94,9 +112,6 @@ impl Bxdf {
             Bxdf::ThinDielectric(b) => b.lobes(wo),
         }
     }
-    fn is_delta(&self) -> bool {
-        !matches!(self, Bxdf::Diffuse(_))
-    }
     fn albedo(&self, wo: Vec3) -> Color {
         match self {
             Bxdf::Diffuse(b) => {
@@ -106,7 +121,7 @@ impl Bxdf {
                     Color::ZERO
                 }
             }
-            _ => {
+            Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);
                 a.weight * (a.eta * a.eta) + b.weight * (b.eta * b.eta)
@@ -116,7 +131,8 @@ impl Bxdf {
 }
 
 impl DeltaLobe {
-    pub const NONE: DeltaLobe = DeltaLobe { wi: Vec3::Z, weight: Color::ZERO, prob: 0.0, eta: 1.0 };
+    pub const NONE: DeltaLobe =
+        DeltaLobe { wi: Vec3::Z, weight: Color::ZERO, prob: 0.0, eta: 1.0, flags: BsdfFlags::NONE };
 }
 
 #[inline]
@@ -176,11 +192,11 @@ impl Bsdf {
         }
     }
 
-    /// True when every lobe is a delta: light sampling is pointless there.
-    pub fn is_delta(&self) -> bool {
+    /// The lobes this BSDF has (on either side, for `twosided`).
+    pub fn flags(&self) -> BsdfFlags {
         match self {
-            Bsdf::Single(b) => b.is_delta(),
-            Bsdf::TwoSided { front, back } => front.is_delta() && back.is_delta(),
+            Bsdf::Single(b) => b.flags(),
+            Bsdf::TwoSided { front, back } => front.flags() | back.flags(),
         }
     }
 
@@ -190,6 +206,20 @@ impl Bsdf {
             (b, false) => b.albedo(wo),
             (b, true) => b.albedo(flip(wo)),
         }
+    }
+}
+
+/// What a shape's surface is made of, evaluated at each hit ([`Material::bsdf_at`]): today a
+/// fixed BSDF; textured parameters will be looked up here from the interaction's uv.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub bsdf: Bsdf,
+}
+
+impl Material {
+    #[inline]
+    pub fn bsdf_at(&self, _si: &crate::geometry::SurfaceInteraction) -> Bsdf {
+        self.bsdf
     }
 }
 

@@ -105,7 +105,7 @@ fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
         for _ in 0..n {
             let u1 = s.next_1d();
             let bs = b.sample(wo, u1, s.next_2d()).unwrap();
-            assert!(bs.delta);
+            assert!(bs.is_delta());
             if bs.wi.z * wo.z > 0.0 {
                 refl += 1;
             }

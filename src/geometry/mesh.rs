@@ -12,9 +12,23 @@ pub struct TriangleMesh {
     /// Per-vertex shading normals (world space, unit), or empty for face normals.
     pub normals: Vec<Vec3>,
     pub indices: Vec<[u32; 3]>,
+    /// Per-vertex texture coordinates, or empty (then a hit's uv is its barycentrics (b1, b2),
+    /// as in Mitsuba).
+    pub uvs: Vec<Vec2>,
 }
 
 impl TriangleMesh {
+    /// Texture coordinates at barycentrics (b1, b2) of triangle `i`.
+    #[inline]
+    pub fn uv_at(&self, i: usize, b: Vec2) -> Vec2 {
+        if self.uvs.is_empty() {
+            return b;
+        }
+        let [ia, ib, ic] = self.indices[i];
+        let b0 = 1.0 - b.x - b.y;
+        self.uvs[ia as usize] * b0 + self.uvs[ib as usize] * b.x + self.uvs[ic as usize] * b.y
+    }
+
     pub fn triangle(&self, i: usize) -> [Vec3; 3] {
         let [a, b, c] = self.indices[i];
         [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]

@@ -5,6 +5,7 @@
 //! projected on the geometric normal and the origin is rounded away from the surface.
 
 pub mod mesh;
+pub mod shape;
 pub mod sphere;
 pub mod transform;
 
@@ -30,9 +31,10 @@ impl Ray {
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
     pub t: f32,
-    /// Index of the primitive in the scene's primitive list.
+    /// The shape hit, and the primitive within it (triangle index; 0 for a sphere).
+    pub shape: u32,
     pub prim: u32,
-    /// Barycentrics for triangles; unused for spheres.
+    /// Barycentrics (b1, b2) for triangles; unused for spheres.
     pub uv: Vec2,
 }
 
@@ -44,8 +46,10 @@ pub struct SurfaceInteraction {
     pub p_error: Vec3,
     /// Geometric normal, oriented as the shape defines it (outward, or flipped by flip_normals).
     pub ng: Vec3,
-    /// Shading frame (z = shading normal, same hemisphere as ng).
+    /// Shading frame (z = shading normal, same hemisphere as ng; x, y the tangents).
     pub frame: Frame,
+    /// Surface parametrisation at the hit (texture coordinates).
+    pub uv: Vec2,
     pub t: f32,
     pub shape: u32,
 }

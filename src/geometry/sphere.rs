@@ -3,7 +3,7 @@
 //! re-projected onto the sphere, so the error bound is a few ulps of the coordinates.
 
 use crate::geometry::Ray;
-use crate::math::{gamma, Vec3};
+use crate::math::{gamma, Vec2, Vec3};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Sphere {
@@ -46,6 +46,16 @@ impl Sphere {
         } else {
             None
         }
+    }
+
+    /// Mitsuba's parametrisation at outward normal `n`: u = φ/2π, v = θ/π in the sphere's
+    /// frame (roulette's spheres keep no rotation: the world axes).
+    pub fn uv(n: Vec3) -> Vec2 {
+        let mut phi = n.y.atan2(n.x);
+        if phi < 0.0 {
+            phi += 2.0 * std::f32::consts::PI;
+        }
+        Vec2::new(phi * 0.5 * std::f32::consts::FRAC_1_PI, n.z.clamp(-1.0, 1.0).acos() * std::f32::consts::FRAC_1_PI)
     }
 
     /// Re-projects a point onto the sphere; returns (p, error bound, outward normal).

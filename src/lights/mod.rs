@@ -13,7 +13,8 @@
 
 use crate::geometry::sphere::Sphere;
 use crate::math::{square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI};
-use crate::scene::shape::{Shape, ShapeGeom};
+use crate::geometry::shape::{Shape, ShapeGeom};
+use crate::geometry::Ray;
 use std::f32::consts::PI;
 
 #[derive(Clone, Debug)]
@@ -21,6 +22,18 @@ pub enum Light {
     Area { shape: u32, radiance: Color, triangles: Option<Distribution1D>, area: f32 },
     Constant { radiance: Color },
     Point { position: Vec3, intensity: Color },
+}
+
+/// The point that light is sampled for (pbrt's `LightSampleContext`).
+#[derive(Clone, Copy, Debug)]
+pub struct LightCtx {
+    pub p: Vec3,
+}
+
+impl LightCtx {
+    pub fn at(p: Vec3) -> LightCtx {
+        LightCtx { p }
+    }
 }
 
 /// A sampled light direction as seen from a reference point.
@@ -62,7 +75,18 @@ impl Light {
     }
 
     pub fn is_delta(&self) -> bool {
-        matches!(self, Light::Point { .. })
+        match self {
+            Light::Point { .. } => true,
+            Light::Area { .. } | Light::Constant { .. } => false,
+        }
+    }
+
+    /// Lights at infinity, which rays that leave the scene see ([`Light::le`]).
+    pub fn is_infinite(&self) -> bool {
+        match self {
+            Light::Constant { .. } => true,
+            Light::Area { .. } | Light::Point { .. } => false,
+        }
     }
 
     /// Radiance leaving an area light at a point with shading normal `n` toward `wo`.
@@ -70,11 +94,22 @@ impl Light {
     pub fn emitted(&self, n: Vec3, wo: Vec3) -> Color {
         match self {
             Light::Area { radiance, .. } if n.dot(wo) > 0.0 => *radiance,
-            _ => Color::ZERO,
+            Light::Area { .. } | Light::Constant { .. } | Light::Point { .. } => Color::ZERO,
         }
     }
 
-    pub fn sample(&self, shapes: &[Shape], p_ref: Vec3, u: Vec2) -> Option<LightSample> {
+    /// Radiance an infinite light sends along a ray that escapes the scene (zero for the rest).
+    #[inline]
+    pub fn le(&self, _ray: &Ray) -> Color {
+        match self {
+            Light::Constant { radiance } => *radiance,
+            Light::Area { .. } | Light::Point { .. } => Color::ZERO,
+        }
+    }
+
+    /// Samples a direction toward the light from `ctx` (the pdf excludes the choice of light).
+    pub fn sample_li(&self, shapes: &[Shape], ctx: &LightCtx, u: Vec2) -> Option<LightSample> {
+        let p_ref = ctx.p;
         match self {
             Light::Point { position, intensity } => {
                 let d = *position - p_ref;
@@ -159,13 +194,15 @@ impl Light {
         }
     }
 
-    /// Solid-angle pdf of sampling direction toward light point `p_l` (geometric normal `n_l`)
-    /// from `p_ref`. For the environment, `p_l` and `n_l` are ignored.
-    pub fn pdf(&self, shapes: &[Shape], p_ref: Vec3, p_l: Vec3, n_l: Vec3) -> f32 {
+    /// Solid-angle pdf with which [`Light::sample_li`] picks direction `wi` from `ctx`; for
+    /// an area light, `at` is the point where `wi` meets it and its geometric normal.
+    pub fn pdf_li(&self, shapes: &[Shape], ctx: &LightCtx, _wi: Vec3, at: Option<(Vec3, Vec3)>) -> f32 {
+        let p_ref = ctx.p;
         match self {
             Light::Point { .. } => 0.0,
             Light::Constant { .. } => INV_4PI,
             Light::Area { shape, area, .. } => {
+                let Some((p_l, n_l)) = at else { return 0.0 };
                 let shape = &shapes[*shape as usize];
                 if let ShapeGeom::Sphere(s) = &shape.geom {
                     if sphere_sees_cone(s, p_ref) {

@@ -28,8 +28,8 @@ fn rect_shape() -> Shape {
             Vec3::new(1.5, 1.0, 1.0),
             Vec3::new(-1.0, 1.0, 1.0),
         ],
-        normals: vec![],
         indices: vec![[0, 2, 1], [0, 3, 2]],
+        ..Default::default()
     };
     Shape { geom: ShapeGeom::Mesh(m), bsdf: 0, light: Some(0), flip_normals: false, name: "r".into(), rect: None }
 }
@@ -81,11 +81,11 @@ fn check(shape: Shape, p: Vec3, label: &str) {
         64,
         128,
         32,
-        |_| light.sample(&shapes, p, s.next_2d()).map(|ls| ls.wi),
+        |_| light.sample_li(&shapes, &LightCtx::at(p), s.next_2d()).map(|ls| ls.wi),
         |d| match first_hit(&shapes[0], p, d) {
             // From inside a sphere the first hit is the only one; from outside the cone
             // sampler only reaches the near side.
-            Some((q, n)) => light.pdf(&shapes, p, q, n) as f64,
+            Some((q, n)) => light.pdf_li(&shapes, &LightCtx::at(p), (q - p).normalize(), Some((q, n))) as f64,
             None => 0.0,
         },
     );
@@ -93,8 +93,8 @@ fn check(shape: Shape, p: Vec3, label: &str) {
     assert!((r.pdf_integral - 1.0).abs() < 0.02, "{label}: ∫pdf {}", r.pdf_integral);
     // The pdf reported by sample equals pdf() at the sampled point.
     for _ in 0..1000 {
-        if let Some(ls) = light.sample(&shapes, p, s.next_2d()) {
-            let q = light.pdf(&shapes, p, ls.p, ls.n);
+        if let Some(ls) = light.sample_li(&shapes, &LightCtx::at(p), s.next_2d()) {
+            let q = light.pdf_li(&shapes, &LightCtx::at(p), (ls.p - p).normalize(), Some((ls.p, ls.n)));
             assert!((q - ls.pdf).abs() <= 1e-3 * q.max(1.0), "{label}: sample pdf {} vs pdf {}", ls.pdf, q);
         }
     }
@@ -111,7 +111,7 @@ fn sphere_from_outside_cone() {
     let n = 10_000;
     let mut sum = 0.0f64;
     for _ in 0..n {
-        let ls = light.sample(&shapes, Vec3::ZERO, s.next_2d()).unwrap();
+        let ls = light.sample_li(&shapes, &LightCtx::at(Vec3::ZERO), s.next_2d()).unwrap();
         sum += 1.0 / ls.pdf as f64;
         assert!(ls.wi.z > 0.9999);
     }
@@ -139,8 +139,8 @@ fn sphere_from_its_surface_is_consistent() {
     ));
     let mut s = Sampler::new(2, 0, 0);
     for _ in 0..1000 {
-        if let Some(ls) = light.sample(&shapes, p, s.next_2d()) {
-            let q = light.pdf(&shapes, p, ls.p, ls.n);
+        if let Some(ls) = light.sample_li(&shapes, &LightCtx::at(p), s.next_2d()) {
+            let q = light.pdf_li(&shapes, &LightCtx::at(p), (ls.p - p).normalize(), Some((ls.p, ls.n)));
             assert!((q - ls.pdf).abs() <= 1e-3 * q.max(1.0));
         }
     }
@@ -160,7 +160,7 @@ fn rectangle_by_solid_angle() {
     // E[1/pdf] is the solid angle itself for every sample.
     let shapes = vec![rect_shape_solid_angle()];
     let light = area_light(&shapes[0]);
-    let ls = light.sample(&shapes, Vec3::new(0.1, 0.3, 0.0), Vec2::new(0.3, 0.6)).unwrap();
+    let ls = light.sample_li(&shapes, &LightCtx::at(Vec3::new(0.1), 0.3, 0.0), Vec2::new(0.3, 0.6)).unwrap();
     let q = super::sphquad::SphQuad::new(
         Vec3::new(-1.0, -1.0, 1.0).as_dvec3(),
         Vec3::new(2.5, 0.0, 0.0).as_dvec3(),
@@ -181,7 +181,7 @@ fn environment_uniform() {
         10,
         20,
         8,
-        |_| light.sample(&shapes, Vec3::ZERO, s.next_2d()).map(|l| l.wi),
+        |_| light.sample_li(&shapes, &LightCtx::at(Vec3::ZERO), s.next_2d()).map(|l| l.wi),
         |_| INV_4PI as f64,
     );
     assert!(r.p_value > 1e-3);

@@ -4,17 +4,16 @@
 
 use super::error::{Result, SceneError};
 use super::meshio;
-use super::shape::{Shape, ShapeGeom};
+use crate::geometry::shape::{Shape, ShapeGeom};
 use super::xml::{self, Object};
-use super::{IntegratorSettings, SceneDesc};
-use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, ThinDielectric};
+use super::{IntegratorDesc, SceneDesc};
+use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, ThinDielectric};
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
 use crate::geometry::mesh::TriangleMesh;
 use crate::geometry::sphere::Sphere;
 use crate::geometry::transform::Transform;
-use crate::integrator::termination::Termination;
-use crate::math::{Color, Vec3};
+use crate::math::{Color, Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
 use std::rc::Rc;
@@ -67,10 +66,10 @@ fn unsupported(o: &Object, supported: &str) -> SceneError {
 
 pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut warnings = Vec::new();
-    let mut integrator = IntegratorSettings::default();
+    let mut integrator = IntegratorDesc::default();
     let mut sensor = None;
     let mut shapes = Vec::new();
-    let mut bsdfs = Vec::new();
+    let mut materials = Vec::new();
     let mut area_radiance = Vec::new();
     let mut environment = None;
     let mut point_lights = Vec::new();
@@ -95,8 +94,8 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 let (shape, bsdf, emitter, w) = build_shape(c, shapes.len())?;
                 warnings.extend(w);
                 let mut shape = shape;
-                shape.bsdf = bsdfs.len() as u32;
-                bsdfs.push(bsdf);
+                shape.material = materials.len() as u32;
+                materials.push(Material { bsdf });
                 shapes.push(shape);
                 area_radiance.push(emitter);
             }
@@ -149,7 +148,8 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         seed,
         integrator,
         shapes,
-        bsdfs,
+        materials,
+        rect_solid_angle: false,
         area_radiance,
         environment,
         point_lights,
@@ -165,7 +165,7 @@ fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {
     Ok(c)
 }
 
-fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
+fn build_integrator(o: &Object) -> Result<IntegratorDesc> {
     if o.ty != "path" {
         return Err(unsupported(o, "path"));
     }
@@ -184,18 +184,9 @@ fn build_integrator(o: &Object) -> Result<IntegratorSettings> {
     if rr < 0 || rr > u32::MAX as i64 {
         return Err(SceneError::at(&o.loc_of("rr_depth"), format!("rr_depth must be ≥ 0, found {rr}")));
     }
-    Ok(IntegratorSettings {
-        max_depth,
-        rr_depth: rr as u32,
-        hide_emitters: o.bool("hide_emitters", false)?,
-        sampling: super::Sampling::Mis,
-        termination: match o.string_opt("termination")? {
-            None => Termination::mitsuba(rr as u32),
-            Some((spec, loc)) => Termination::parse(&spec, rr as u32).map_err(|e| SceneError::at(&loc, e))?,
-        },
-        dielectric: super::DielectricMode::Select,
-        rect_solid_angle: false,
-    })
+    // Parsed (and any error reported with this location) by PathSettings::from_desc.
+    let termination = o.string_opt("termination")?;
+    Ok(IntegratorDesc { max_depth, rr_depth: rr as u32, hide_emitters: o.bool("hide_emitters", false)?, termination })
 }
 
 type SensorParts = (Camera, Filter, u32, u64);
@@ -464,7 +455,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     }
     let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) })));
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
-    Ok((Shape { geom, bsdf: 0, light: None, flip_normals, name, rect }, bsdf, emitter, warnings))
+    Ok((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter, warnings))
 }
 
 fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {
@@ -489,6 +480,8 @@ fn rectangle() -> TriangleMesh {
         ],
         normals: vec![],
         indices: vec![[0, 1, 2], [0, 2, 3]],
+        // Mitsuba's rectangle: uv = (local x, local y) mapped from [−1, 1]² to [0, 1]².
+        uvs: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)],
     }
 }
 
@@ -507,6 +500,7 @@ fn cube() -> TriangleMesh {
         let b = m.positions.len() as u32;
         for (su, sv) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
             m.positions.push(n + u * su + v * sv);
+            m.uvs.push(Vec2::new(0.5 * (su + 1.0), 0.5 * (sv + 1.0)));
         }
         m.indices.push([b, b + 1, b + 2]);
         m.indices.push([b, b + 2, b + 3]);
@@ -516,10 +510,12 @@ fn cube() -> TriangleMesh {
 
 /// The unit disk in z = 0 facing +z, as a fan of `n` triangles.
 fn disk(n: u32) -> TriangleMesh {
-    let mut m = TriangleMesh { positions: vec![Vec3::ZERO], normals: vec![], indices: vec![] };
+    // uv = (r, φ/2π) as Mitsuba's disk, interpolated over each triangle of the fan.
+    let mut m = TriangleMesh { positions: vec![Vec3::ZERO], uvs: vec![Vec2::ZERO], ..Default::default() };
     for i in 0..n {
         let a = 2.0 * std::f32::consts::PI * i as f32 / n as f32;
         m.positions.push(Vec3::new(a.cos(), a.sin(), 0.0));
+        m.uvs.push(Vec2::new(1.0, i as f32 / n as f32));
         m.indices.push([0, 1 + i, 1 + (i + 1) % n]);
     }
     m

@@ -13,15 +13,16 @@ pub mod report;
 use crate::film::Film;
 use crate::hash::Fnv64;
 use crate::image::{read_exr_with_variance, to_srgb8, write_exr, write_png_rgb8, ExrMeta};
-use crate::integrator::termination::Termination;
-use crate::integrator::PathStats;
+use crate::integrator::termination::spec::Spec;
+use crate::integrator::{DielectricMode, PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
-use crate::render::{Accumulator, INTERRUPT};
-use crate::scene::{parse_dielectric, DielectricMode, Scene};
+use crate::render::{render, RenderJob};
+use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use metrics::{efficiency, rel_error_map, rel_mse, runs_metrics, RunImage, RunsMetrics};
+use std::fmt;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// How much each run renders.
@@ -38,7 +39,7 @@ pub enum ReferenceSource {
     /// Rendered by roulette with an unbiased strategy, cached in `cache` (None: not cached).
     Render {
         spp: u32,
-        termination: String,
+        termination: Spec,
         cache: Option<PathBuf>,
     },
 }
@@ -58,30 +59,61 @@ pub struct StudyConfig {
 
 /// One strategy: a termination rule and what to do at smooth dielectrics. Written
 /// `TERMINATION` or `TERMINATION/DIELECTRIC`, e.g. `rr:albedo,start=3` or `rr:mitsuba/split:2`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Strategy {
+    /// As the user wrote it (names the files and the rows of the report).
     pub name: String,
-    pub termination: Termination,
+    pub termination: Spec,
     pub dielectric: Option<DielectricMode>,
 }
 
-pub fn parse_strategies(list: &str, rr_depth: u32) -> std::result::Result<Vec<Strategy>, String> {
-    let mut v = Vec::new();
-    for s in list.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+impl Strategy {
+    /// The integrator settings of this strategy over the scene's.
+    pub fn settings(&self, base: &PathSettings) -> PathSettings {
+        PathSettings {
+            termination: self.termination.clone(),
+            dielectric: self.dielectric.unwrap_or(base.dielectric),
+            ..base.clone()
+        }
+    }
+}
+
+impl fmt::Display for Strategy {
+    /// The normal form, which parses back to the same strategy.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.dielectric {
+            Some(d) => write!(f, "{}/{d}", self.termination),
+            None => write!(f, "{}", self.termination),
+        }
+    }
+}
+
+impl std::str::FromStr for Strategy {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Strategy, String> {
+        let s = s.trim();
         let (t, d) = match s.split_once('/') {
-            Some((t, d)) => (t, Some(parse_dielectric(d).map_err(|e| format!("strategy '{s}': {e}"))?)),
+            Some((t, d)) => (t, Some(d.parse::<DielectricMode>().map_err(|e| format!("strategy '{s}': {e}"))?)),
             None => (s, None),
         };
-        let termination = Termination::parse(t, rr_depth).map_err(|e| format!("strategy '{s}': {e}"))?;
-        v.push(Strategy { name: s.to_string(), termination, dielectric: d });
+        let termination = t.parse::<Spec>().map_err(|e| format!("strategy '{s}': {e}"))?;
+        Ok(Strategy { name: s.to_string(), termination, dielectric: d })
+    }
+}
+
+/// Parses strategies separated by ';' (errors name no flag).
+pub fn parse_strategies(list: &str) -> std::result::Result<Vec<Strategy>, String> {
+    let mut v = Vec::new();
+    for s in list.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+        v.push(s.parse::<Strategy>()?);
     }
     if v.is_empty() {
-        return Err("--strategies: give at least one strategy, separated by ';' (e.g. 'cutoff:5;rr:albedo')".into());
+        return Err("give at least one strategy, separated by ';' (e.g. 'cutoff:5;rr:albedo')".into());
     }
     let mut names: Vec<&str> = v.iter().map(|s| s.name.as_str()).collect();
     names.sort();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("--strategies: '{}' is given twice", w[0]));
+        return Err(format!("'{}' is given twice", w[0]));
     }
     Ok(v)
 }
@@ -175,18 +207,20 @@ fn reference_seed(seed: u64) -> u64 {
 
 /// The cache key of a reference render: scene content, the settings that change the image,
 /// the reference's spp, seed and strategy, and the renderer version.
-pub fn reference_key(scene: &Scene, spp: u32, seed: u64, termination: &str) -> u64 {
+pub fn reference_key(scene: &Scene, settings: &PathSettings, spp: u32, seed: u64) -> u64 {
     let mut h = Fnv64::new();
     h.write_str(env!("CARGO_PKG_VERSION"));
     h.write_u64(scene.content_hash);
-    let i = &scene.integrator;
+    let i = settings;
     h.write_str(&format!(
-        "{}x{} spp={spp} seed={seed} t={termination} max_depth={:?} sampling={:?} rect={} hide={} dielectric={:?}",
+        "{}x{} spp={spp} seed={seed} t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={}",
         scene.camera.width,
         scene.camera.height,
-        i.max_depth,
+        i.termination,
+        i.roulette_start(),
+        i.max_depth.map_or(-1, |d| d as i64),
         i.sampling,
-        i.rect_solid_angle,
+        scene.rect_solid_angle,
         i.hide_emitters,
         i.dielectric
     ));
@@ -199,7 +233,12 @@ fn log(cfg: &StudyConfig, msg: String) {
     }
 }
 
-fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option<Vec<Color>>, String)> {
+fn reference(
+    scene: &Scene,
+    settings: &PathSettings,
+    cfg: &StudyConfig,
+    cancel: &AtomicBool,
+) -> Result<(Vec<Color>, Option<Vec<Color>>, String)> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     match &cfg.reference {
         ReferenceSource::File(p) => {
@@ -212,35 +251,30 @@ fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option
             }
             Ok((img, var, format!("{} (given)", p.display())))
         }
-        ReferenceSource::Render { spp, termination, cache } => {
-            let t = Termination::parse(termination, scene.integrator.rr_depth)
-                .map_err(|e| anyhow::anyhow!("--reference-termination: {e}"))?;
+        ReferenceSource::Render { spp, termination: t, cache } => {
             if t.is_biased() {
-                bail!("--reference-termination {termination}: the reference needs an unbiased strategy");
+                bail!("reference strategy {t}: the reference needs an unbiased strategy");
             }
             let seed = reference_seed(cfg.seed);
-            let key = reference_key(scene, *spp, seed, &t.spec);
+            let ref_settings = PathSettings { termination: t.clone(), ..settings.clone() };
+            let key = reference_key(scene, &ref_settings, *spp, seed);
             let file = cache.as_ref().map(|d| d.join(format!("reference-{key:016x}.exr")));
             if let Some(f) = file.as_ref().filter(|f| f.is_file()) {
                 if let Ok((rw, rh, img, var)) = read_exr_with_variance(f) {
                     if (rw, rh) == (w, h) {
                         log(cfg, format!("reference: cached {}", f.display()));
-                        return Ok((img, var, format!("roulette, {spp} spp, {} (cached {})", t.spec, f.display())));
+                        return Ok((img, var, format!("roulette, {spp} spp, {t} (cached {})", f.display())));
                     }
                 }
             }
-            log(cfg, format!("reference: rendering {spp} spp with {}", t.spec));
-            let saved = (scene.integrator.termination.clone(), scene.integrator.dielectric);
-            scene.integrator.termination = t.clone();
+            log(cfg, format!("reference: rendering {spp} spp with {t}"));
+            let integrator = PathIntegrator::new(ref_settings);
             let start = Instant::now();
-            let (ok, img, var) = {
-                let mut acc = Accumulator::new(scene);
-                let ok = acc.add(seed, *spp);
-                (ok, acc.film.mean_image(), acc.film.variance_image())
-            };
+            let mut film = Film::new(w, h);
+            let job = RenderJob { samples: 0..*spp, seed, cancel, progress: &|_| {} };
+            let ok = render(scene, &integrator, &job, &mut film).completed;
+            let (img, var) = (film.mean_image(), film.variance_image());
             let secs = start.elapsed().as_secs_f64();
-            scene.integrator.termination = saved.0;
-            scene.integrator.dielectric = saved.1;
             if !ok {
                 bail!("study interrupted while rendering the reference");
             }
@@ -254,7 +288,7 @@ fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option
                 std::fs::rename(&tmp, f).with_context(|| format!("moving {} to {}", tmp.display(), f.display()))?;
                 log(cfg, format!("reference: {secs:.1} s, cached as {}", f.display()));
             }
-            Ok((img, Some(var), format!("roulette, {spp} spp, {}", t.spec)))
+            Ok((img, Some(var), format!("roulette, {spp} spp, {t}")))
         }
     }
 }
@@ -263,11 +297,13 @@ fn reference(scene: &mut Scene, cfg: &StudyConfig) -> Result<(Vec<Color>, Option
 /// interrupted.
 fn run_once(
     scene: &Scene,
+    integrator: &PathIntegrator,
     seed: u64,
     budget: Budget,
     reference: &[Color],
+    cancel: &AtomicBool,
 ) -> Option<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
-    let mut acc = Accumulator::new(scene);
+    let mut acc = Run { film: Film::new(scene.camera.width, scene.camera.height), stats: PathStats::default(), spp: 0 };
     let mut curve = Vec::new();
     let (mut render_s, mut book_s) = (0.0f64, 0.0f64);
     let mut next = 1u32;
@@ -293,7 +329,11 @@ fn run_once(
             break;
         }
         let t0 = Instant::now();
-        let ok = acc.add(seed, n);
+        let job = RenderJob { samples: acc.spp..acc.spp + n, seed, cancel, progress: &|_| {} };
+        let out = render(scene, integrator, &job, &mut acc.film);
+        acc.stats.merge(&out.stats);
+        acc.spp += n;
+        let ok = out.completed;
         render_s += t0.elapsed().as_secs_f64();
         if !ok {
             return None;
@@ -318,6 +358,14 @@ fn run_once(
         }
     }
     Some((acc.film, acc.stats, curve, render_s, book_s))
+}
+
+/// A run's film being filled pass by pass (sample indices continue across passes, so the
+/// passes together equal one render of the total).
+struct Run {
+    film: Film,
+    stats: PathStats,
+    spp: u32,
 }
 
 /// Averages the runs' curves at the sample counts every run reached on the power-of-two
@@ -350,40 +398,44 @@ fn mean_curve(curves: &[Vec<CurvePoint>]) -> Vec<CurvePoint> {
     out
 }
 
-/// Runs the study. The scene's termination and dielectric settings are changed per strategy
-/// and restored at the end.
-pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Result<(StudyResult, StudyImages)> {
+/// Runs the study: one integrator per strategy over the one scene, whose other settings are
+/// `settings`. Stops (keeping the strategies done) when `cancel` is set.
+pub fn run(
+    scene: &Scene,
+    settings: &PathSettings,
+    cfg: &StudyConfig,
+    strategies: &[Strategy],
+    cancel: &AtomicBool,
+) -> Result<(StudyResult, StudyImages)> {
     if cfg.runs == 0 {
-        bail!("--runs must be at least 1");
+        bail!("a study needs at least one run");
     }
     let (w, h) = (scene.camera.width, scene.camera.height);
-    let (reference, reference_var, ref_desc) = reference(scene, cfg)?;
-    let saved = (scene.integrator.termination.clone(), scene.integrator.dielectric);
+    let (reference, reference_var, ref_desc) = reference(scene, settings, cfg, cancel)?;
     let mut results = Vec::new();
     let mut images = Vec::new();
     let mut notes = Vec::new();
-    if scene.integrator.max_depth.is_some() {
+    if let Some(d) = settings.max_depth {
         notes.push(format!(
-            "the scene's max_depth cuts every path (and the reference) after {} vertices: \
-             the study measures error against that cut-off image",
-            scene.integrator.max_depth.unwrap_or(0)
+            "the scene's max_depth cuts every path (and the reference) after {d} vertices: \
+             the study measures error against that cut-off image"
         ));
     }
     let mut interrupted = false;
     'strategies: for st in strategies {
-        if INTERRUPT.load(Ordering::Relaxed) {
+        if cancel.load(Ordering::Relaxed) {
             interrupted = true;
             break;
         }
-        scene.integrator.termination = st.termination.clone();
-        scene.integrator.dielectric = st.dielectric.unwrap_or(saved.1);
+        let st_settings = st.settings(settings);
+        let integrator = PathIntegrator::new(st_settings.clone());
         let mut runs = Vec::new();
         let mut curves = Vec::new();
         let mut stats = PathStats::default();
         let (mut render_s, mut book_s) = (0.0, 0.0);
         for k in 0..cfg.runs {
             let seed = cfg.seed.wrapping_add(k as u64);
-            let Some((film, s, curve, rs, bs)) = run_once(scene, seed, cfg.budget, &reference) else {
+            let Some((film, s, curve, rs, bs)) = run_once(scene, &integrator, seed, cfg.budget, &reference, cancel) else {
                 interrupted = true;
                 break 'strategies;
             };
@@ -417,9 +469,9 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
         let paths = stats.paths().max(1) as f64;
         results.push(StrategyResult {
             name: st.name.clone(),
-            termination: st.termination.spec.clone(),
-            dielectric: format!("{:?}", scene.integrator.dielectric),
-            biased_by_construction: st.termination.is_biased() || scene.integrator.max_depth.is_some(),
+            termination: st.termination.to_string(),
+            dielectric: st_settings.dielectric.to_string(),
+            biased_by_construction: st_settings.is_biased(),
             spp: runs.iter().map(|r| r.spp as f64).sum::<f64>() / kf,
             spp_per_run: runs.iter().map(|r| r.spp).collect(),
             seconds: secs,
@@ -444,8 +496,6 @@ pub fn run(scene: &mut Scene, cfg: &StudyConfig, strategies: &[Strategy]) -> Res
         });
         images.push(runs);
     }
-    scene.integrator.termination = saved.0;
-    scene.integrator.dielectric = saved.1;
     if interrupted {
         if results.is_empty() {
             bail!("study interrupted before its first strategy was done; nothing written");
@@ -658,14 +708,21 @@ mod tests {
 
     #[test]
     fn strategies_parse_with_dielectric_modes() {
-        let v = parse_strategies("cutoff:5; rr:albedo ;rr:mitsuba/split:3", 5).unwrap();
+        let v = parse_strategies("cutoff:5; rr:albedo ;rr:mitsuba/split:3").unwrap();
         assert_eq!(v.len(), 3);
         assert!(v[0].termination.is_biased());
         assert_eq!(v[2].dielectric, Some(DielectricMode::Split(3)));
-        assert!(parse_strategies("", 5).is_err());
-        assert!(parse_strategies("rr:nope", 5).unwrap_err().contains("rr:nope"));
-        assert!(parse_strategies("rr:albedo;rr:albedo", 5).unwrap_err().contains("twice"));
-        assert!(parse_strategies("rr:albedo/mirror", 5).is_err());
+        assert!(parse_strategies("").is_err());
+        assert!(parse_strategies("rr:nope").unwrap_err().contains("rr:nope"));
+        assert!(parse_strategies("rr:albedo;rr:albedo").unwrap_err().contains("twice"));
+        assert!(parse_strategies("rr:albedo/mirror").is_err());
+        // Display is a normal form that parses back to the same strategy.
+        for s in ["rr:mitsuba/split:2", "split:4+rr:albedo,start=3,min=0.05/select", "cutoff:3"] {
+            let a: Strategy = s.parse().unwrap();
+            let b: Strategy = a.to_string().parse().unwrap();
+            assert_eq!((a.termination, a.dielectric), (b.termination, b.dielectric), "{s}");
+        }
+        assert_eq!(v[2].to_string(), "rr:mitsuba/split:3");
     }
 
     #[test]

@@ -14,8 +14,8 @@ pub enum ShapeGeom {
 #[derive(Clone, Debug)]
 pub struct Shape {
     pub geom: ShapeGeom,
-    /// Index into the scene's BSDFs.
-    pub bsdf: u32,
+    /// Index into the scene's materials.
+    pub material: u32,
     /// Index into the scene's lights when the shape carries an area emitter.
     pub light: Option<u32>,
     /// Mitsuba's flip_normals: inverts the side that is "front" (for BSDFs and emitters).
@@ -40,12 +40,13 @@ impl Shape {
         match &self.geom {
             ShapeGeom::Mesh(m) => {
                 let (p, p_error, ng, frame) = m.surface(sub as usize, uv, self.flip_normals);
-                SurfaceInteraction { p, p_error, ng, frame, t, shape: shape_index }
+                SurfaceInteraction { p, p_error, ng, frame, uv: m.uv_at(sub as usize, uv), t, shape: shape_index }
             }
             ShapeGeom::Sphere(s) => {
                 let (p, p_error, n) = s.surface(p_ray);
+                let uv = Sphere::uv(n);
                 let n = if self.flip_normals { -n } else { n };
-                SurfaceInteraction { p, p_error, ng: n, frame: Frame::from_normal(n), t, shape: shape_index }
+                SurfaceInteraction { p, p_error, ng: n, frame: Frame::from_normal(n), uv, t, shape: shape_index }
             }
         }
     }

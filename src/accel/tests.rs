@@ -1,0 +1,107 @@
+//! Every backend equals brute force: on random and degenerate triangles and spheres, the
+//! nearest hit has the same t, its (shape, primitive) really is hit at that t, and occlusion
+//! agrees. Add a backend to `BACKENDS` and it is checked the same way.
+
+use super::*;
+use crate::geometry::mesh::TriangleMesh;
+use crate::math::Vec3;
+use crate::sampler::Sampler;
+
+const BACKENDS: &[AccelKind] = &[AccelKind::Bvh];
+
+/// One mesh of (possibly degenerate) triangles and one shape per sphere.
+fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
+    let mut s = Sampler::new(seed, 0, 0);
+    let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
+    let mut mesh = TriangleMesh::default();
+    let mut shapes = Vec::new();
+    let shape = |geom| Shape { geom, material: 0, light: None, flip_normals: false, name: String::new(), rect: None };
+    let mut tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
+        let b = m.positions.len() as u32;
+        m.positions.extend(t);
+        m.indices.push([b, b + 1, b + 2]);
+    };
+    for i in 0..n {
+        let a = v(&mut s);
+        if i % 17 == 0 {
+            let sp = Sphere { center: a, radius: 0.05 + 0.2 * s.next_1d() };
+            shapes.push(shape(ShapeGeom::Sphere(sp)));
+        } else if degenerate && i % 5 == 0 {
+            // Zero-area triangles: a repeated vertex or collinear points.
+            let b = v(&mut s);
+            if i % 2 == 0 {
+                tri(&mut mesh, [a, a, b]);
+            } else {
+                tri(&mut mesh, [a, (a + b) * 0.5, b]);
+            }
+        } else if degenerate && i % 7 == 0 {
+            // Many triangles sharing one centroid.
+            tri(&mut mesh, [Vec3::ZERO, Vec3::X, Vec3::Y]);
+        } else {
+            let b = a + (v(&mut s) * 0.2);
+            let c = a + (v(&mut s) * 0.2);
+            tri(&mut mesh, [a, b, c]);
+        }
+    }
+    if !mesh.indices.is_empty() {
+        shapes.insert(0, shape(ShapeGeom::Mesh(mesh)));
+    }
+    shapes
+}
+
+fn prim_t(shapes: &[Shape], h: &Hit, ray: &Ray) -> Option<f32> {
+    let sh = RayShear::new(ray.d);
+    let g = match &shapes[h.shape as usize].geom {
+        ShapeGeom::Mesh(m) => PrimGeom::Triangle(m.triangle(h.prim as usize)),
+        ShapeGeom::Sphere(s) => PrimGeom::Sphere(*s),
+    };
+    g.intersect(ray, &sh, f32::INFINITY).map(|(t, _)| t)
+}
+
+fn check(shapes: Vec<Shape>, seed: u64) {
+    let brute = build(AccelKind::BruteForce, &shapes);
+    for &kind in BACKENDS {
+        let accel = build(kind, &shapes);
+        let mut s = Sampler::new(seed, 1, 0);
+        for i in 0..4000 {
+            let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 6.0 - 3.0;
+            let mut d = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - 1.0;
+            if i % 10 == 0 {
+                d = Vec3::new(0.0, 0.0, d.z.signum()); // axis-aligned rays: infinite inverse components
+            }
+            let ray = Ray::new(o, d);
+            let tmax = if i % 3 == 0 { 2.0 } else { f32::INFINITY };
+            let a = accel.intersect(&ray, tmax);
+            let b = brute.intersect(&ray, tmax);
+            match (a, b) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    assert_eq!(a.t, b.t, "{kind:?} ray {i}: different nearest t");
+                    assert_eq!(prim_t(&shapes, &a, &ray), Some(a.t), "{kind:?} ray {i}: wrong primitive reported");
+                }
+                _ => panic!("{kind:?} ray {i}: {:?} vs brute force {:?}", a, b),
+            }
+            assert_eq!(accel.occluded(&ray, tmax), brute.occluded(&ray, tmax), "{kind:?} ray {i}");
+        }
+    }
+}
+
+#[test]
+fn equals_brute_force_random() {
+    check(random_scene(1, 3000, false), 2);
+}
+
+#[test]
+fn equals_brute_force_degenerate() {
+    check(random_scene(3, 3000, true), 4);
+}
+
+#[test]
+fn small_and_empty() {
+    check(random_scene(5, 1, false), 6);
+    check(random_scene(7, 3, true), 8);
+    for &kind in BACKENDS {
+        let empty = build(kind, &[]);
+        assert!(empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY).is_none());
+    }
+}

@@ -1,0 +1,473 @@
+//! The path tracer: next-event estimation and BSDF sampling combined by multiple importance
+//! sampling (power heuristic), structured like Mitsuba 3's `path` integrator so that images
+//! agree in expectation: at each vertex, emission, then (if another bounce is allowed) light
+//! sampling and BSDF sampling; before every ray leaves, the termination policy's factor q
+//! (roulette below 1, splitting above; see [`super::termination`]).
+//!
+//! Depth follows Mitsuba: vertex 0 is the first surface the camera sees; `max_depth = 1`
+//! shows emitters only, `max_depth = 2` adds direct light, −1 is unbounded.
+//!
+//! Branches created by splitting wait on a stack and each draws from its own random stream,
+//! so a branch's numbers do not depend on how many branches came before it.
+
+use super::settings::{PathSettings, Sampling};
+use super::stats::{End, PathStats, PATH_STATS};
+use super::termination::{branch_count, Classic, Policy, Scatter, Termination, Vertex, VertexRecord};
+use super::{Integrator, SampleCtx};
+use crate::bsdf::{Bsdf, BsdfFlags};
+use crate::geometry::{spawn_ray_to, Ray, SurfaceInteraction};
+use crate::lights::LightCtx;
+use crate::math::{is_finite3, max_comp, power_heuristic, Color, Vec3};
+use crate::sampler::Sampler;
+use crate::scene::Scene;
+use std::sync::Arc;
+
+/// Where the previous vertex was, for MIS when a BSDF-sampled ray finds an emitter.
+#[derive(Clone, Copy)]
+struct Prev {
+    p: Vec3,
+    bsdf_pdf: f32,
+    delta: bool,
+}
+
+/// The intersection of a branch's ray: still to be traced, or traced already (copies made by
+/// splitting share it).
+#[derive(Clone, Copy)]
+enum Arrival {
+    Pending,
+    Hit(SurfaceInteraction),
+    Miss,
+}
+
+const NO_RECORD: u32 = u32::MAX;
+
+/// Stream indices of lobe branches (continuation copies use 1, 2, …).
+const LOBE_BRANCH: u32 = 1 << 31;
+
+/// One path (or one branch of a split path) in flight.
+#[derive(Clone)]
+struct Branch {
+    ray: Ray,
+    tmax: f32,
+    throughput: Color,
+    eta2: f32,
+    /// The vertex this branch's ray reaches.
+    depth: u32,
+    prev: Option<Prev>,
+    /// Vertices of this path where delta lobes were split.
+    lobe_splits: u32,
+    sampler: Sampler,
+    arrival: Arrival,
+    /// The decision record this branch contributes to (learning only).
+    record: u32,
+}
+
+/// A decision record while its sample is in flight.
+#[derive(Clone, Copy)]
+struct OpenRecord {
+    rec: VertexRecord,
+    parent: u32,
+    /// Absolute radiance gathered by the branches of this record itself, then (after the
+    /// sample) by its whole subtree.
+    gathered: Color,
+}
+
+/// Scratch space reused across samples: the stack of pending branches and open records.
+#[derive(Default)]
+pub struct Scratch {
+    stack: Vec<Branch>,
+    records: Vec<OpenRecord>,
+}
+
+pub struct PathIntegrator {
+    pub settings: PathSettings,
+    /// Vertex index at which paths stop (Mitsuba's max_depth, combined with any cutoff).
+    max_depth: u32,
+    termination: Termination,
+}
+
+impl PathIntegrator {
+    /// The path tracer with the classic rule of `settings.termination`.
+    pub fn new(settings: PathSettings) -> Self {
+        let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
+        Self::with_termination(settings, Termination::Classic(classic))
+    }
+
+    /// The path tracer with any policy (`settings.termination` and `dielectric` are then unused).
+    pub fn with_policy(settings: PathSettings, policy: Arc<dyn Policy>) -> Self {
+        Self::with_termination(settings, Termination::Custom(policy))
+    }
+
+    fn with_termination(settings: PathSettings, termination: Termination) -> Self {
+        let mitsuba = settings.max_depth.unwrap_or(u32::MAX);
+        // N scattering events allowed = vertices 0..N reachable = Mitsuba max_depth N + 1.
+        let cut = termination.max_bounces().map_or(u32::MAX, |n| n.saturating_add(1));
+        PathIntegrator { settings, max_depth: mitsuba.min(cut), termination }
+    }
+
+    pub fn termination(&self) -> &Termination {
+        &self.termination
+    }
+
+    /// MIS weight of emission found by a BSDF-sampled (non-delta) ray.
+    #[inline]
+    fn bsdf_hit_weight(&self, bsdf_pdf: f32, light_pdf: f32) -> f32 {
+        match self.settings.sampling {
+            Sampling::Mis => power_heuristic(bsdf_pdf, light_pdf),
+            Sampling::Bsdf => 1.0,
+            // Light sampling already counted it, unless the light can't be sampled at all.
+            Sampling::Light => {
+                if light_pdf > 0.0 {
+                    0.0
+                } else {
+                    1.0
+                }
+            }
+        }
+    }
+
+    /// Applies the policy to the ray `b` is about to trace from `from`: returns the branch to
+    /// follow (after pushing any further copies onto the stack), or None when the path ends.
+    #[inline]
+    fn decide(&self, scene: &Scene, mut b: Branch, from: Option<Scatter>, cx: &mut SampleCtx) -> Option<Branch> {
+        let v = Vertex {
+            depth: b.depth,
+            throughput: b.throughput,
+            eta2: b.eta2,
+            pixel: cx.pixel,
+            direction: b.ray.d,
+            from,
+        };
+        let q = self.termination.factor(&v);
+        let n = branch_count(q, &mut b.sampler);
+        if n == 0 {
+            cx.stats.end(End::Roulette, b.depth);
+            return None;
+        }
+        if q != 1.0 {
+            b.throughput /= q;
+            if PATH_STATS && q < 1.0 {
+                let w = 1.0 / q as f64;
+                cx.stats.roulette_survivals += 1;
+                cx.stats.roulette_weight_sum += w;
+                cx.stats.roulette_weight_max = cx.stats.roulette_weight_max.max(w);
+            }
+        }
+        if max_comp(b.throughput) <= 0.0 {
+            cx.stats.end(End::Absorb, b.depth);
+            return None;
+        }
+        if cx.records.is_some() {
+            let (position, normal) = match &from {
+                Some(f) => (f.si.p, f.si.frame.n),
+                None => (b.ray.o, Vec3::ZERO),
+            };
+            let rec = VertexRecord {
+                pixel: cx.pixel,
+                depth: b.depth,
+                position,
+                normal,
+                direction: b.ray.d,
+                throughput: v.throughput,
+                q,
+                n,
+                radiance: Color::ZERO,
+                rays: 0,
+            };
+            cx.scratch.records.push(OpenRecord { rec, parent: b.record, gathered: Color::ZERO });
+            b.record = (cx.scratch.records.len() - 1) as u32;
+        }
+        if n > 1 {
+            // The copies share the ray's intersection, traced once.
+            self.count_ray(&b, cx);
+            b.arrival = match scene.intersect(&b.ray, b.tmax) {
+                Some(si) => Arrival::Hit(si),
+                None => Arrival::Miss,
+            };
+            for j in 1..n {
+                let sampler = b.sampler.branch(b.depth, j);
+                cx.scratch.stack.push(Branch { sampler, ..b.clone() });
+            }
+            if PATH_STATS {
+                cx.stats.splits += (n - 1) as u64;
+            }
+        }
+        Some(b)
+    }
+
+    #[inline]
+    fn count_ray(&self, b: &Branch, cx: &mut SampleCtx) {
+        cx.stats.rays += 1;
+        if b.record != NO_RECORD {
+            cx.scratch.records[b.record as usize].rec.rays += 1;
+        }
+    }
+
+    #[inline]
+    fn gather(&self, result: &mut Color, c: Color, b: &Branch, cx: &mut SampleCtx) {
+        *result += c;
+        if b.record != NO_RECORD {
+            cx.scratch.records[b.record as usize].gathered += c;
+        }
+    }
+
+    /// Follows one branch to its end; new branches from splitting go onto the stack.
+    fn trace(&self, scene: &Scene, mut b: Branch, cx: &mut SampleCtx) -> Color {
+        let mut result = Color::ZERO;
+        loop {
+            let hit = match std::mem::replace(&mut b.arrival, Arrival::Pending) {
+                Arrival::Pending => {
+                    self.count_ray(&b, cx);
+                    scene.intersect(&b.ray, b.tmax)
+                }
+                Arrival::Hit(si) => Some(si),
+                Arrival::Miss => None,
+            };
+            let Some(si) = hit else {
+                let c = b.throughput * self.environment(scene, &b);
+                self.gather(&mut result, c, &b, cx);
+                cx.stats.end(End::Escape, b.depth);
+                return result;
+            };
+            let wo = -b.ray.d;
+            let c = b.throughput * self.emission(scene, &b, &si, wo);
+            self.gather(&mut result, c, &b, cx);
+            if b.depth + 1 >= self.max_depth {
+                cx.stats.end(End::Cutoff, b.depth);
+                return result;
+            }
+
+            let bsdf = scene.bsdf_at(&si);
+            let flags = bsdf.flags();
+            let wo_local = si.frame.to_local(wo);
+            if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {
+                let rays = cx.stats.rays;
+                let c = b.throughput * self.direct(scene, &si, &bsdf, wo_local, &mut b.sampler, cx.stats);
+                if b.record != NO_RECORD {
+                    cx.scratch.records[b.record as usize].rec.rays += (cx.stats.rays - rays) as u32;
+                }
+                self.gather(&mut result, c, &b, cx);
+            }
+
+            // Delta lobes traced by count instead of chosen at random (`--dielectric split`).
+            if flags.is_delta_only() {
+                let lobes = bsdf.delta_lobes(wo_local);
+                let at = Scatter { si: &si, wo, flags, sampled: BsdfFlags::NONE, bsdf: &bsdf, wo_local };
+                if let Some(counts) = self.termination.lobe_counts(&at, b.depth, b.lobe_splits, &lobes) {
+                    let mut children = 0u32;
+                    for (l, &c) in lobes.iter().zip(&counts) {
+                        if !(c > 0.0) || l.prob <= 0.0 || l.weight == Color::ZERO {
+                            continue;
+                        }
+                        for _ in 0..branch_count(c, &mut b.sampler) {
+                            let sampler = match children {
+                                0 => b.sampler.clone(),
+                                k => b.sampler.branch(b.depth, LOBE_BRANCH + k),
+                            };
+                            if children > 0 && PATH_STATS {
+                                cx.stats.splits += 1;
+                            }
+                            children += 1;
+                            let child = Branch {
+                                ray: si.spawn_ray(si.frame.to_world(l.wi)),
+                                tmax: f32::INFINITY,
+                                throughput: b.throughput * l.weight / c,
+                                eta2: b.eta2 * l.eta * l.eta,
+                                depth: b.depth + 1,
+                                prev: Some(Prev { p: si.p, bsdf_pdf: l.prob, delta: true }),
+                                lobe_splits: b.lobe_splits + 1,
+                                sampler,
+                                arrival: Arrival::Pending,
+                                record: b.record,
+                            };
+                            let from = Scatter { sampled: l.flags, ..at };
+                            if let Some(child) = self.decide(scene, child, Some(from), cx) {
+                                cx.scratch.stack.push(child);
+                            }
+                        }
+                    }
+                    if children == 0 {
+                        cx.stats.end(End::Absorb, b.depth);
+                    }
+                    return result;
+                }
+            }
+
+            // BSDF sampling.
+            let u1 = b.sampler.next_1d();
+            let u2 = b.sampler.next_2d();
+            let Some(bs) = bsdf.sample(wo_local, u1, u2) else {
+                cx.stats.end(End::Absorb, b.depth);
+                return result;
+            };
+            let wi = si.frame.to_world(bs.wi);
+            b.throughput *= bs.weight;
+            b.eta2 *= bs.eta * bs.eta;
+            b.prev = Some(Prev { p: si.p, bsdf_pdf: bs.pdf, delta: bs.is_delta() });
+            b.ray = si.spawn_ray(wi);
+            b.tmax = f32::INFINITY;
+            b.depth += 1;
+            let from = Scatter { si: &si, wo, flags, sampled: bs.flags, bsdf: &bsdf, wo_local };
+            match self.decide(scene, b, Some(from), cx) {
+                Some(next) => b = next,
+                None => return result,
+            }
+        }
+    }
+
+    /// Radiance of the infinite lights along an escaped ray, MIS-weighted against light sampling.
+    fn environment(&self, scene: &Scene, b: &Branch) -> Color {
+        if scene.infinite_lights.is_empty() || (self.settings.hide_emitters && b.depth == 0) {
+            return Color::ZERO;
+        }
+        let mut total = Color::ZERO;
+        for &l in &scene.infinite_lights {
+            let light = &scene.lights[l as usize];
+            let le = light.le(&b.ray);
+            if le == Color::ZERO {
+                continue;
+            }
+            let w = match b.prev {
+                Some(p) if !p.delta => {
+                    let pdf = light.pdf_li(&scene.shapes, &LightCtx::at(p.p), b.ray.d, None);
+                    self.bsdf_hit_weight(p.bsdf_pdf, scene.light_pmf(l) * pdf)
+                }
+                _ => 1.0,
+            };
+            total += le * w;
+        }
+        total
+    }
+
+    /// Emission of an area light hit at `si`, MIS-weighted against light sampling.
+    fn emission(&self, scene: &Scene, b: &Branch, si: &SurfaceInteraction, wo: Vec3) -> Color {
+        let Some(l) = scene.shapes[si.shape as usize].light else { return Color::ZERO };
+        if self.settings.hide_emitters && b.depth == 0 {
+            return Color::ZERO;
+        }
+        let light = &scene.lights[l as usize];
+        let le = light.emitted(si.frame.n, wo);
+        if le == Color::ZERO {
+            return le;
+        }
+        let w = match b.prev {
+            Some(p) if !p.delta => {
+                let em = scene.light_pmf(l) * light.pdf_li(&scene.shapes, &LightCtx::at(p.p), -wo, Some((si.p, si.ng)));
+                self.bsdf_hit_weight(p.bsdf_pdf, em)
+            }
+            _ => 1.0,
+        };
+        le * w
+    }
+
+    /// Next-event estimation at a vertex with smooth lobes (not yet multiplied by throughput).
+    fn direct(
+        &self,
+        scene: &Scene,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo_local: Vec3,
+        sampler: &mut Sampler,
+        stats: &mut PathStats,
+    ) -> Color {
+        let Some(distr) = &scene.light_distr else { return Color::ZERO };
+        let (l, _) = distr.sample(sampler.next_1d());
+        let u = sampler.next_2d();
+        let light = &scene.lights[l];
+        let Some(ls) = light.sample_li(&scene.shapes, &LightCtx::at(si.p), u) else { return Color::ZERO };
+        if ls.li == Color::ZERO || ls.pdf <= 0.0 {
+            return Color::ZERO;
+        }
+        let wi_local = si.frame.to_local(ls.wi);
+        let f = bsdf.eval(wo_local, wi_local);
+        if f == Color::ZERO {
+            return Color::ZERO;
+        }
+        let (sray, stmax) = if ls.infinite {
+            (si.spawn_ray(ls.wi), f32::INFINITY)
+        } else {
+            spawn_ray_to(si.p, si.p_error, si.ng, ls.p, ls.p_error, ls.n)
+        };
+        stats.shadow_rays += 1;
+        stats.rays += 1;
+        if scene.occluded(&sray, stmax) {
+            return Color::ZERO;
+        }
+        let light_pdf = ls.pdf * distr.pmf(l);
+        let w = if ls.delta || self.settings.sampling == Sampling::Light {
+            1.0
+        } else {
+            power_heuristic(light_pdf, bsdf.pdf(wo_local, wi_local))
+        };
+        f * ls.li * (w / light_pdf)
+    }
+
+    /// Closes the sample's decision records: each gets its subtree's radiance, relative to
+    /// its branches' throughput, and its subtree's ray count.
+    fn close_records(&self, cx: &mut SampleCtx) {
+        let recs = &mut cx.scratch.records;
+        for i in (0..recs.len()).rev() {
+            let r = recs[i];
+            if r.parent != NO_RECORD {
+                let p = &mut recs[r.parent as usize];
+                p.gathered += r.gathered;
+                p.rec.rays += r.rec.rays;
+            }
+        }
+        if let Some(out) = cx.records.as_deref_mut() {
+            for r in recs.iter() {
+                let mut rec = r.rec;
+                // Each branch carried throughput T/q: Σ L_j = gathered · q / T, per channel.
+                for c in 0..3 {
+                    let t = rec.throughput[c];
+                    rec.radiance[c] = if t > 0.0 { r.gathered[c] * rec.q / t } else { 0.0 };
+                }
+                out.push(rec);
+            }
+        }
+        recs.clear();
+    }
+}
+
+impl Integrator for PathIntegrator {
+    fn li(&self, scene: &Scene, ray: Ray, tmax: f32, sampler: &mut Sampler, cx: &mut SampleCtx) -> Color {
+        let mut result = Color::ZERO;
+        cx.scratch.stack.clear();
+        cx.scratch.records.clear();
+        let root = Branch {
+            ray,
+            tmax,
+            throughput: Color::ONE,
+            eta2: 1.0,
+            depth: 0,
+            prev: None,
+            lobe_splits: 0,
+            sampler: sampler.clone(),
+            arrival: Arrival::Pending,
+            record: NO_RECORD,
+        };
+        if let Some(b) = self.decide(scene, root, None, cx) {
+            cx.scratch.stack.push(b);
+        }
+        while let Some(b) = cx.scratch.stack.pop() {
+            result += self.trace(scene, b, cx);
+        }
+        if cx.records.is_some() {
+            self.close_records(cx);
+        }
+        if !is_finite3(result) {
+            cx.stats.nonfinite += 1;
+        }
+        result
+    }
+
+    fn learns(&self) -> bool {
+        self.termination.learner().is_some()
+    }
+
+    fn end_pass(&self, records: &[VertexRecord]) {
+        if let Some(l) = self.termination.learner() {
+            l.end_pass(records);
+        }
+    }
+}

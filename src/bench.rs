@@ -6,11 +6,11 @@
 use anyhow::{Context, Result};
 use roulette::integrator::{PathIntegrator, PathSettings};
 use roulette::render::render_image;
-use std::sync::atomic::AtomicBool;
 use roulette::scene::{build, Scene};
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {

@@ -238,7 +238,9 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let scene = Scene::new(desc);
     let load_secs = load_start.elapsed().as_secs_f64();
     let integrator = PathIntegrator::new(settings);
-    install_interrupt("\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)");
+    install_interrupt(
+        "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",
+    );
     let total = scene.camera.width as u64 * scene.camera.height as u64 * spp as u64;
     let bar = progress::Progress::new(total, !a.quiet);
     let done = AtomicU64::new(0);

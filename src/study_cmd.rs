@@ -88,10 +88,8 @@ pub fn study(a: StudyArgs) -> Result<()> {
             ReferenceSource::File(p.clone())
         }
         None => {
-            let termination: roulette::integrator::termination::spec::Spec = a
-                .reference_termination
-                .parse()
-                .map_err(|e| user(format!("--reference-termination {e}")))?;
+            let termination: roulette::integrator::termination::spec::Spec =
+                a.reference_termination.parse().map_err(|e| user(format!("--reference-termination {e}")))?;
             if termination.is_biased() {
                 return Err(user(format!(
                     "--reference-termination {}: the reference needs an unbiased strategy",
@@ -117,7 +115,9 @@ pub fn study(a: StudyArgs) -> Result<()> {
     };
     install_interrupt("\ninterrupted: stopping the study");
     let scene = Scene::new(desc);
-    let (mut result, images) = in_pool(a.common.threads, || study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT))
+    let (mut result, images) = in_pool(a.common.threads, || {
+        study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT)
+    })
     .map_err(|e| {
         // A bad --reference is the user's error.
         if matches!(cfg.reference, ReferenceSource::File(_)) && !INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {

@@ -26,10 +26,11 @@ const SPHERE_FURNACE: &str = r#"<scene version="3.0.0">
   </shape>
 </scene>"#;
 
-use roulette::scene::Sampling;
+use roulette::integrator::{PathIntegrator, Sampling};
+use roulette::scene::Scene;
 
 fn furnace_a(rho: f64, le: f64, sampling: Sampling, max_depth: i64, rr_depth: i64, spp: u32) -> (f64, f64) {
-    let mut desc = desc_from_xml(
+    let desc = desc_from_xml(
         SPHERE_FURNACE,
         &[
             ("rho", rho.to_string()),
@@ -40,8 +41,9 @@ fn furnace_a(rho: f64, le: f64, sampling: Sampling, max_depth: i64, rr_depth: i6
             ("seed", "7".into()),
         ],
     );
-    desc.integrator.sampling = sampling;
-    let (_, out) = run(desc, None);
+    let mut settings = settings_of(&desc);
+    settings.sampling = sampling;
+    let (_, out) = run_with(desc, settings, None);
     assert_eq!(out.stats.nonfinite, 0);
     image_mean(&out, 0)
 }
@@ -87,7 +89,7 @@ fn furnace_a_cutoff_is_biased_by_the_formula() {
 fn hide_emitters_removes_only_directly_seen_emission() {
     // Furnace A without the first vertex's own emission: Le/(1 − ρ) − Le = ρ Le/(1 − ρ).
     let (rho, le) = (0.8f64, 1.0f64);
-    let mut desc = desc_from_xml(
+    let desc = desc_from_xml(
         SPHERE_FURNACE,
         &[
             ("rho", rho.to_string()),
@@ -98,8 +100,9 @@ fn hide_emitters_removes_only_directly_seen_emission() {
             ("seed", "2".into()),
         ],
     );
-    desc.integrator.hide_emitters = true;
-    let (_, out) = run(desc, None);
+    let mut settings = settings_of(&desc);
+    settings.hide_emitters = true;
+    let (_, out) = run_with(desc, settings, None);
     let (m, se) = image_mean(&out, 0);
     let exact = rho * le / (1.0 - rho);
     assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
@@ -117,7 +120,7 @@ fn furnace_c_point_light_at_the_centre() {
     for &rho in &[0.3, 0.8, 0.95] {
         let exact = rho * i / (std::f64::consts::PI * r * r * (1.0 - rho));
         for sampling in [Sampling::Mis, Sampling::Light] {
-            let mut desc = desc_from_xml(
+            let desc = desc_from_xml(
                 &text,
                 &[
                     ("rho", rho.to_string()),
@@ -128,8 +131,9 @@ fn furnace_c_point_light_at_the_centre() {
                     ("seed", "3".into()),
                 ],
             );
-            desc.integrator.sampling = sampling;
-            let (_, out) = run(desc, None);
+            let mut settings = settings_of(&desc);
+            settings.sampling = sampling;
+            let (_, out) = run_with(desc, settings, None);
             let (m, se) = image_mean(&out, 0);
             assert!((m - exact).abs() < 4.0 * se, "rho {rho} {sampling:?}: {m} vs {exact} (se {se})");
         }
@@ -237,13 +241,17 @@ fn furnace_b_partial_emission() {
         )
         .collect();
     for &rho in &[0.5, 0.9] {
-        for &(sampling, spec) in &cases {
-            // Looking down (away from the cap) and up (into it).
-            for (target, up, direct) in [("0, 0, -1", "1, 0, 0", 0.0), ("0, 0, 1", "1, 0, 0", le)] {
-                let mut desc = desc_from_xml_in(&scene(target, up), &dir, &[("rho", rho.to_string())]);
-                desc.integrator.sampling = sampling;
-                desc.integrator.termination = roulette::integrator::termination::Termination::parse(spec, 5).unwrap();
-                let (_, out) = run(desc, None);
+        // Looking down (away from the cap) and up (into it): each scene (and its 262k-triangle
+        // BVH) is built once and rendered by one integrator per case.
+        for (target, up, direct) in [("0, 0, -1", "1, 0, 0", 0.0), ("0, 0, 1", "1, 0, 0", le)] {
+            let desc = desc_from_xml_in(&scene(target, up), &dir, &[("rho", rho.to_string())]);
+            let (spp, seed, base) = (desc.spp, desc.seed, settings_of(&desc));
+            let built = Scene::new(desc);
+            for &(sampling, spec) in &cases {
+                let mut settings = base.clone();
+                settings.sampling = sampling;
+                settings.termination = spec.parse().unwrap();
+                let out = render_scene(&built, &PathIntegrator::new(settings), spp, seed, None);
                 let (m, se) = image_mean(&out, 0);
                 let exact = direct + rho * le_bar / (1.0 - rho);
                 assert!(

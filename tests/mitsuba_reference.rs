@@ -38,7 +38,7 @@ fn compare(rect_solid_angle: bool) {
         [("spp", "64"), ("res", "256")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
     let mut desc = build::load("builtin:cornell-box", &params).unwrap();
     desc.seed = 12345;
-    desc.integrator.rect_solid_angle = rect_solid_angle;
+    desc.rect_solid_angle = rect_solid_angle;
     let (_, out) = run(desc, None);
     assert_eq!(out.stats.nonfinite, 0);
     let (w, b) = (256usize, 4usize);

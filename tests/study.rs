@@ -9,11 +9,13 @@
 //! fixed, so the outcome is the same on every run.
 
 use roulette::image::{write_exr, ExrMeta};
+use roulette::integrator::PathSettings;
 use roulette::math::Color;
 use roulette::scene::{build, Scene};
 use roulette::study::{self, Budget, ReferenceSource, StudyConfig};
 use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 
 const RHO: f64 = 0.8;
 const LE: f64 = 1.0;
@@ -25,12 +27,14 @@ fn tmpdir(name: &str) -> PathBuf {
     d
 }
 
-fn load(params: &[(&str, String)]) -> Scene {
+fn load(params: &[(&str, String)]) -> (Scene, PathSettings) {
     let params: HashMap<String, String> = params.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    Scene::new(build::load("builtin:furnace", &params).expect("builtin furnace loads"))
+    let desc = build::load("builtin:furnace", &params).expect("builtin furnace loads");
+    let settings = PathSettings::from_desc(&desc.integrator).unwrap();
+    (Scene::new(desc), settings)
 }
 
-fn furnace(res: u32) -> Scene {
+fn furnace(res: u32) -> (Scene, PathSettings) {
     load(&[("res", res.to_string()), ("rho", RHO.to_string()), ("le", LE.to_string())])
 }
 
@@ -57,7 +61,7 @@ fn exact(cutoff: Option<u32>) -> f64 {
 #[test]
 fn furnace_bias_is_the_cutoff_formula_and_zero_for_every_roulette_rule() {
     let dir = tmpdir("exact");
-    let mut scene = furnace(16);
+    let (scene, settings) = furnace(16);
     let (w, h) = (scene.camera.width, scene.camera.height);
     // The exact answer as the reference (no noise of its own).
     let r = vec![Color::splat(exact(None) as f32); (w * h) as usize];
@@ -66,8 +70,8 @@ fn furnace_bias_is_the_cutoff_formula_and_zero_for_every_roulette_rule() {
     let list = "cutoff:1;cutoff:3;cutoff:6;rr:constant:0.7;rr:albedo;rr:albedo,start=1,min=0.05;rr:throughput;\
                 rr:mitsuba;rr:cycles;split:2+rr:albedo";
     let cfg = config(ReferenceSource::File(refp));
-    let strategies = study::parse_strategies(list, scene.integrator.rr_depth).unwrap();
-    let (res, _) = study::run(&mut scene, &cfg, &strategies).unwrap();
+    let strategies = study::parse_strategies(list).unwrap();
+    let (res, _) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
     assert_eq!(res.strategies.len(), strategies.len());
     for s in &res.strategies {
         let m = &s.metrics;
@@ -110,15 +114,15 @@ fn furnace_bias_is_the_cutoff_formula_and_zero_for_every_roulette_rule() {
 #[test]
 fn rendered_reference_is_cached_and_reused() {
     let dir = tmpdir("cache");
-    let mut scene = furnace(8);
+    let (scene, settings) = furnace(8);
     let reference =
-        ReferenceSource::Render { spp: 256, termination: "rr:albedo".into(), cache: Some(dir.join("cache")) };
+        ReferenceSource::Render { spp: 256, termination: "rr:albedo".parse().unwrap(), cache: Some(dir.join("cache")) };
     let cfg = config(reference);
-    let strategies = study::parse_strategies("cutoff:2;rr:mitsuba", 5).unwrap();
-    let (a, ia) = study::run(&mut scene, &cfg, &strategies).unwrap();
+    let strategies = study::parse_strategies("cutoff:2;rr:mitsuba").unwrap();
+    let (a, ia) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
     let files: Vec<_> = std::fs::read_dir(dir.join("cache")).unwrap().collect();
     assert_eq!(files.len(), 1, "one cached reference");
-    let (b, ib) = study::run(&mut scene, &cfg, &strategies).unwrap();
+    let (b, ib) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
     assert!(b.reference.contains("cached"), "{}", b.reference);
     assert_eq!(ia.reference, ib.reference);
     assert_eq!(ia.reference_var, ib.reference_var);
@@ -131,19 +135,24 @@ fn rendered_reference_is_cached_and_reused() {
     assert!((m.bias[0] - want).abs() < 4.0 * m.bias_se[0], "bias {} vs {want} ± {}", m.bias[0], m.bias_se[0]);
     assert!(a.reference_rel_variance > 0.0);
     // A different scene content (rho) gets a different key.
-    let other = load(&[("res", "8".to_string()), ("rho", "0.5".to_string())]);
-    assert_ne!(study::reference_key(&scene, 256, 1, "rr:albedo"), study::reference_key(&other, 256, 1, "rr:albedo"));
-    assert_ne!(study::reference_key(&scene, 256, 1, "rr:albedo"), study::reference_key(&scene, 512, 1, "rr:albedo"));
+    let (other, _) = load(&[("res", "8".to_string()), ("rho", "0.5".to_string())]);
+    let key = |s: &Scene, set: &PathSettings, spp| study::reference_key(s, set, spp, 1);
+    assert_ne!(key(&scene, &settings, 256), key(&other, &settings, 256));
+    assert_ne!(key(&scene, &settings, 256), key(&scene, &settings, 512));
+    // The settings that change the image change the key; the start of a rule too.
+    let mut deeper = settings.clone();
+    deeper.rr_depth = 3;
+    assert_ne!(key(&scene, &settings, 256), key(&scene, &deeper, 256));
 }
 
 #[test]
 fn equal_time_runs_spend_their_time() {
-    let mut scene = furnace(16);
-    let mut cfg = config(ReferenceSource::Render { spp: 64, termination: "rr:mitsuba".into(), cache: None });
+    let (scene, settings) = furnace(16);
+    let mut cfg = config(ReferenceSource::Render { spp: 64, termination: "rr:mitsuba".parse().unwrap(), cache: None });
     cfg.budget = Budget::Seconds(0.3);
     cfg.runs = 2;
-    let strategies = study::parse_strategies("rr:albedo", 5).unwrap();
-    let (res, images) = study::run(&mut scene, &cfg, &strategies).unwrap();
+    let strategies = study::parse_strategies("rr:albedo").unwrap();
+    let (res, images) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
     let s = &res.strategies[0];
     for (k, r) in images.runs[0].iter().enumerate() {
         // Each run renders until its 0.3 s are spent; the last pass is shortened to fit, so

@@ -110,8 +110,8 @@ fn study_bad_input() {
     expect_exit(
         &d,
         &with(&["--strategies", "rr:albedo", "--spp", "4", "--reference-termination", "cutoff:3"]),
-        1,
-        &["unbiased"],
+        2,
+        &["--reference-termination", "unbiased"],
     );
     // A reference of the wrong size.
     furnace_exr(&d, 6, 1, "six.exr");

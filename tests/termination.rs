@@ -4,8 +4,8 @@
 
 mod common;
 use common::*;
-use roulette::integrator::termination::Termination;
-use roulette::scene::{DielectricMode, Sampling, SceneDesc};
+use roulette::integrator::{DielectricMode, PathSettings, Sampling};
+use roulette::scene::SceneDesc;
 
 const FURNACE: &str = r#"<scene version="3.0.0">
   <integrator type="path"/>
@@ -36,12 +36,20 @@ const STRATEGIES: &[&str] = &[
     "split:4+rr:throughput",
 ];
 
-fn furnace(rho: f64, emitter: &str, extra: &str, spec: &str, sampling: Sampling, spp: u32) -> SceneDesc {
+fn furnace(
+    rho: f64,
+    emitter: &str,
+    extra: &str,
+    spec: &str,
+    sampling: Sampling,
+    spp: u32,
+) -> (SceneDesc, PathSettings) {
     let text = FURNACE.replace("EMITTER", emitter).replace("EXTRA", extra);
-    let mut d = desc_from_xml(&text, &[("rho", rho.to_string()), ("spp", spp.to_string())]);
-    d.integrator.termination = Termination::parse(spec, 5).unwrap();
-    d.integrator.sampling = sampling;
-    d
+    let d = desc_from_xml(&text, &[("rho", rho.to_string()), ("spp", spp.to_string())]);
+    let mut s = settings_of(&d);
+    s.termination = spec.parse().unwrap();
+    s.sampling = sampling;
+    (d, s)
 }
 
 const AREA: &str = r#"<emitter type="area"><rgb name="radiance" value="0.5"/></emitter>"#;
@@ -67,7 +75,7 @@ fn furnace_a_every_strategy_unbiased() {
                 continue;
             }
             for sampling in [Sampling::Mis, Sampling::Bsdf] {
-                let (_, out) = run(furnace(rho, AREA, "", spec, sampling, 256), None);
+                let (_, out) = run_case(furnace(rho, AREA, "", spec, sampling, 256), None);
                 assert_eq!(out.stats.nonfinite, 0, "{spec}");
                 let (m, se) = image_mean(&out, 0);
                 let exact = 0.5 / (1.0 - rho);
@@ -82,7 +90,7 @@ fn cutoff_matches_its_biased_formula() {
     for &rho in &[0.3, 0.8, 0.95] {
         for n in [1u32, 2, 5, 10] {
             for sampling in [Sampling::Mis, Sampling::Bsdf] {
-                let (_, out) = run(furnace(rho, AREA, "", &format!("cutoff:{n}"), sampling, 64), None);
+                let (_, out) = run_case(furnace(rho, AREA, "", &format!("cutoff:{n}"), sampling, 64), None);
                 let (m, se) = image_mean(&out, 0);
                 let cut = 0.5 * (1.0 - rho.powi(n as i32 + 1)) / (1.0 - rho);
                 let truth = 0.5 / (1.0 - rho);
@@ -97,7 +105,7 @@ fn cutoff_matches_its_biased_formula() {
         }
     }
     // The depth= modifier is a cutoff too.
-    let (_, out) = run(furnace(0.8, AREA, "", "rr:albedo,depth=3", Sampling::Bsdf, 64), None);
+    let (_, out) = run_case(furnace(0.8, AREA, "", "rr:albedo,depth=3", Sampling::Bsdf, 64), None);
     let (m, _) = image_mean(&out, 0);
     assert!(m < 0.5 * (1.0 - 0.8f64.powi(4)) / 0.2 + 0.05 && m > 1.0);
 }
@@ -110,7 +118,7 @@ fn furnace_c_every_strategy() {
     let point = r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;
     for &spec in STRATEGIES {
         for &rho in &[0.3, 0.8, 0.95] {
-            let (_, out) = run(furnace(rho, "", point, spec, Sampling::Mis, 256), None);
+            let (_, out) = run_case(furnace(rho, "", point, spec, Sampling::Mis, 256), None);
             let (m, se) = image_mean(&out, 0);
             let exact = rho * 2.0 / (std::f64::consts::PI * 1.3 * 1.3 * (1.0 - rho));
             assert!((m - exact).abs() < 4.0 * se, "C {spec} rho {rho}: {m} vs {exact} (se {se})");
@@ -124,7 +132,7 @@ fn path_length_law_for_throughput_roulette() {
     // so scattering events − 1 is geometric with mean ρ/(1 − ρ) and variance ρ/(1 − ρ)².
     for &rho in &[0.5, 0.8, 0.95] {
         for sampling in [Sampling::Mis, Sampling::Bsdf] {
-            let (_, out) = run(furnace(rho, AREA, "", "rr:throughput,start=0", sampling, 256), None);
+            let (_, out) = run_case(furnace(rho, AREA, "", "rr:throughput,start=0", sampling, 256), None);
             let n = out.stats.paths() as f64;
             let mean_extra = out.stats.mean_path_length() - 1.0;
             let exact = rho / (1.0 - rho);
@@ -147,7 +155,7 @@ fn no_nan_or_inf_with_extreme_rules() {
         "rr:constant:0.01,start=0",
         "rr:cycles,min=0.0001",
     ] {
-        let (_, out) = run(furnace(0.99, AREA, "", spec, Sampling::Mis, 64), None);
+        let (_, out) = run_case(furnace(0.99, AREA, "", spec, Sampling::Mis, 64), None);
         assert_eq!(out.stats.nonfinite, 0, "{spec}");
         assert!(out.film.mean_image().iter().all(|c| c.is_finite()), "{spec}");
         assert!(out.stats.roulette_weight_max.is_finite(), "{spec}");
@@ -167,10 +175,11 @@ const GLASS: &str = r#"<scene version="3.0.0">
 </scene>"#;
 
 fn glass(bsdf: &str, spec: &str, mode: DielectricMode, spp: u32) -> roulette::render::RenderOutput {
-    let mut d = desc_from_xml(&GLASS.replace("BSDF", bsdf), &[("spp", spp.to_string())]);
-    d.integrator.termination = Termination::parse(spec, 5).unwrap();
-    d.integrator.dielectric = mode;
-    run(d, None).1
+    let d = desc_from_xml(&GLASS.replace("BSDF", bsdf), &[("spp", spp.to_string())]);
+    let mut s = settings_of(&d);
+    s.termination = spec.parse().unwrap();
+    s.dielectric = mode;
+    run_with(d, s, None).1
 }
 
 const DIELECTRIC: &str = r#"<bsdf type="dielectric"/>"#;
@@ -218,22 +227,23 @@ fn glass_select_and_split_agree_and_a_cutoff_loses_energy() {
 fn splitting_is_bit_identical_across_threads() {
     let mk = || {
         let mut d = furnace(0.8, AREA, "", "split:3.5+rr:albedo,start=1", Sampling::Mis, 16);
-        d.integrator.dielectric = DielectricMode::Split(3);
+        d.1.dielectric = DielectricMode::Split(3);
         d
     };
-    let (_, a) = run(mk(), Some(1));
-    let (_, b) = run(mk(), Some(2));
+    let (_, a) = run_case(mk(), Some(1));
+    let (_, b) = run_case(mk(), Some(2));
     let bits = |o: &roulette::render::RenderOutput| -> Vec<u32> {
         o.film.mean_image().iter().flat_map(|c| [c.x.to_bits(), c.y.to_bits(), c.z.to_bits()]).collect()
     };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(a.stats.splits, b.stats.splits);
     assert!(a.stats.splits > 0);
-    let mut g1 = desc_from_xml(&GLASS.replace("BSDF", DIELECTRIC), &[("spp", "8".into())]);
-    g1.integrator.dielectric = DielectricMode::Split(4);
+    let g1 = desc_from_xml(&GLASS.replace("BSDF", DIELECTRIC), &[("spp", "8".into())]);
+    let mut s = settings_of(&g1);
+    s.dielectric = DielectricMode::Split(4);
     let g2 = g1.clone();
-    let (_, x) = run(g1, Some(1));
-    let (_, y) = run(g2, Some(2));
+    let (_, x) = run_with(g1, s.clone(), Some(1));
+    let (_, y) = run_with(g2, s, Some(2));
     assert_eq!(bits(&x), bits(&y));
     assert!(x.stats.splits > 0);
 }

@@ -5,8 +5,8 @@
 //! the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
 use super::{primitives, Aabb, Accel, PrimGeom};
-use crate::geometry::shape::Shape;
 use crate::geometry::mesh::RayShear;
+use crate::geometry::shape::Shape;
 use crate::geometry::{Hit, Ray};
 use crate::math::{gamma, Vec3};
 
@@ -360,4 +360,3 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
     }));
     nodes
 }
-

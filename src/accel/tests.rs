@@ -16,7 +16,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
     let mut mesh = TriangleMesh::default();
     let mut shapes = Vec::new();
     let shape = |geom| Shape { geom, material: 0, light: None, flip_normals: false, name: String::new(), rect: None };
-    let mut tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
+    let tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
         let b = m.positions.len() as u32;
         m.positions.extend(t);
         m.indices.push([b, b + 1, b + 2]);

@@ -20,6 +20,12 @@ impl Conductor {
             None => Color::ONE,
             Some((eta, k)) => fresnel_conductor(wo.z, eta, k),
         };
-        DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: 1.0, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION }
+        DeltaLobe {
+            wi: Vec3::new(-wo.x, -wo.y, wo.z),
+            weight: self.specular_reflectance * f,
+            prob: 1.0,
+            eta: 1.0,
+            flags: BsdfFlags::DELTA_REFLECTION,
+        }
     }
 }

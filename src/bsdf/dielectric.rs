@@ -23,8 +23,13 @@ impl Dielectric {
     /// [reflection, refraction], each with its selection probability (F, 1 − F).
     pub fn lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         let (f, cos_t, eta_it, eta_ti) = fresnel_dielectric(wo.z, self.eta);
-        let refl =
-            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * f, prob: f, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION };
+        let refl = DeltaLobe {
+            wi: Vec3::new(-wo.x, -wo.y, wo.z),
+            weight: self.specular_reflectance * f,
+            prob: f,
+            eta: 1.0,
+            flags: BsdfFlags::DELTA_REFLECTION,
+        };
         let t = 1.0 - f;
         let refr = if t > 0.0 {
             DeltaLobe {
@@ -56,8 +61,20 @@ impl ThinDielectric {
         }
         let t = 1.0 - r;
         [
-            DeltaLobe { wi: Vec3::new(-wo.x, -wo.y, wo.z), weight: self.specular_reflectance * r, prob: r, eta: 1.0, flags: BsdfFlags::DELTA_REFLECTION },
-            DeltaLobe { wi: -wo, weight: self.specular_transmittance * t, prob: t, eta: 1.0, flags: BsdfFlags::DELTA_TRANSMISSION },
+            DeltaLobe {
+                wi: Vec3::new(-wo.x, -wo.y, wo.z),
+                weight: self.specular_reflectance * r,
+                prob: r,
+                eta: 1.0,
+                flags: BsdfFlags::DELTA_REFLECTION,
+            },
+            DeltaLobe {
+                wi: -wo,
+                weight: self.specular_transmittance * t,
+                prob: t,
+                eta: 1.0,
+                flags: BsdfFlags::DELTA_TRANSMISSION,
+            },
         ]
     }
 }

@@ -75,7 +75,8 @@ impl fmt::Debug for BsdfFlags {
             "diffuse-reflection",
             "diffuse-transmission",
         ];
-        let set: Vec<&str> = names.iter().enumerate().filter(|(i, _)| self.0 & (1 << i) != 0).map(|(_, n)| *n).collect();
+        let set: Vec<&str> =
+            names.iter().enumerate().filter(|(i, _)| self.0 & (1 << i) != 0).map(|(_, n)| *n).collect();
         write!(f, "BsdfFlags({})", set.join("|"))
     }
 }

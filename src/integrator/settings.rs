@@ -93,7 +93,9 @@ impl FromStr for DielectricMode {
             None if s.trim() == "split" => Ok(DielectricMode::Split(2)),
             Some(("split", k)) => match k.parse::<u32>() {
                 Ok(k) if k <= 64 => Ok(DielectricMode::Split(k)),
-                _ => Err(err(format!("split:{k}: K must be an integer in 0..=64; valid forms are select, split, split:K"))),
+                _ => Err(err(format!(
+                    "split:{k}: K must be an integer in 0..=64; valid forms are select, split, split:K"
+                ))),
             },
             _ => Err(err("valid forms are select, split, split:K".into())),
         }

@@ -91,4 +91,3 @@ impl PathStats {
         self.length_sum as f64 / self.paths().max(1) as f64
     }
 }
-

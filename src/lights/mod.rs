@@ -11,10 +11,10 @@
 //! Rectangles are sampled uniformly in the solid angle they subtend (spherical rectangles,
 //! [`sphquad`]); other triangle meshes by area (triangle chosen ∝ area, then uniformly on it).
 
-use crate::geometry::sphere::Sphere;
-use crate::math::{square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI};
 use crate::geometry::shape::{Shape, ShapeGeom};
+use crate::geometry::sphere::Sphere;
 use crate::geometry::Ray;
+use crate::math::{square_to_triangle, square_to_uniform_sphere, Color, Distribution1D, Frame, Vec2, Vec3, INV_4PI};
 use std::f32::consts::PI;
 
 #[derive(Clone, Debug)]

@@ -11,7 +11,7 @@ use crate::sampler::Sampler;
 fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
     Shape {
         geom: ShapeGeom::Sphere(Sphere { center: c, radius: r }),
-        bsdf: 0,
+        material: 0,
         light: Some(0),
         flip_normals: flip,
         name: "s".into(),
@@ -31,7 +31,7 @@ fn rect_shape() -> Shape {
         indices: vec![[0, 2, 1], [0, 3, 2]],
         ..Default::default()
     };
-    Shape { geom: ShapeGeom::Mesh(m), bsdf: 0, light: Some(0), flip_normals: false, name: "r".into(), rect: None }
+    Shape { geom: ShapeGeom::Mesh(m), material: 0, light: Some(0), flip_normals: false, name: "r".into(), rect: None }
 }
 
 /// The same rectangle, known as one: sampled by solid angle.
@@ -160,7 +160,7 @@ fn rectangle_by_solid_angle() {
     // E[1/pdf] is the solid angle itself for every sample.
     let shapes = vec![rect_shape_solid_angle()];
     let light = area_light(&shapes[0]);
-    let ls = light.sample_li(&shapes, &LightCtx::at(Vec3::new(0.1), 0.3, 0.0), Vec2::new(0.3, 0.6)).unwrap();
+    let ls = light.sample_li(&shapes, &LightCtx::at(Vec3::new(0.1, 0.3, 0.0)), Vec2::new(0.3, 0.6)).unwrap();
     let q = super::sphquad::SphQuad::new(
         Vec3::new(-1.0, -1.0, 1.0).as_dvec3(),
         Vec3::new(2.5, 0.0, 0.0).as_dvec3(),

@@ -207,10 +207,7 @@ mod tests {
             assert!(p.iter().all(|r| r.end > r.start && r.end - r.start <= chunk.max(1)));
             assert!(p.len() <= 8 + 1 + chunk.max(1).ilog2() as usize, "{spp}: {} passes", p.len());
         }
-        assert_eq!(super::passes(5..9), vec![5..6, 6..7]
-            .into_iter()
-            .chain([7..8, 8..9])
-            .collect::<Vec<_>>());
+        assert_eq!(super::passes(5..9), vec![5..6, 6..7].into_iter().chain([7..8, 8..9]).collect::<Vec<_>>());
         assert!(super::passes(3..3).is_empty());
     }
 }

@@ -4,13 +4,13 @@
 
 use super::error::{Result, SceneError};
 use super::meshio;
-use crate::geometry::shape::{Shape, ShapeGeom};
 use super::xml::{self, Object};
 use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, ThinDielectric};
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
 use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::transform::Transform;
 use crate::math::{Color, Vec2, Vec3};

@@ -435,7 +435,8 @@ pub fn run(
         let (mut render_s, mut book_s) = (0.0, 0.0);
         for k in 0..cfg.runs {
             let seed = cfg.seed.wrapping_add(k as u64);
-            let Some((film, s, curve, rs, bs)) = run_once(scene, &integrator, seed, cfg.budget, &reference, cancel) else {
+            let Some((film, s, curve, rs, bs)) = run_once(scene, &integrator, seed, cfg.budget, &reference, cancel)
+            else {
                 interrupted = true;
                 break 'strategies;
             };

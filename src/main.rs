@@ -205,7 +205,7 @@ pub fn stem_of(source: &str) -> String {
 fn cmd_render(a: RenderArgs) -> Result<()> {
     let (mut desc, mut settings) = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
     if let Some(spp) = a.spp {
-        desc.spp = build::check_spp(spp).map_err(user)?;
+        desc.spp = build::check_spp(spp).map_err(|e| user(format!("--spp {spp}: {e}")))?;
     }
     if let Some(seed) = a.seed {
         desc.seed = seed;

@@ -67,7 +67,7 @@ fn default_cache() -> Option<PathBuf> {
 
 pub fn study(a: StudyArgs) -> Result<()> {
     let budget = match (a.spp, a.time) {
-        (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(user)?),
+        (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(|e| user(format!("--spp {n}: {e}")))?),
         (None, Some(t)) if t.is_finite() && t > 0.0 && t <= 1e6 => Budget::Seconds(t),
         (None, Some(t)) => return Err(user(format!("--time {t}: must be a number of seconds in (0, 1e6]"))),
         (None, None) => return Err(user("give --spp N or --time SECONDS")),
@@ -97,7 +97,8 @@ pub fn study(a: StudyArgs) -> Result<()> {
                 )));
             }
             ReferenceSource::Render {
-                spp: build::check_spp(a.reference_spp).map_err(user)?,
+                spp: build::check_spp(a.reference_spp)
+                    .map_err(|e| user(format!("--reference-spp {}: {e}", a.reference_spp)))?,
                 termination,
                 cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
             }

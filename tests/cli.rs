@@ -105,7 +105,7 @@ fn undefined_parameter() {
 #[test]
 fn zero_spp_and_bad_resolution() {
     let d = tmpdir("spp");
-    expect_error(&d, &["--spp", "0"], &["--spp must be at least 1"]);
+    expect_error(&d, &["--spp", "0"], &["--spp 0: samples per pixel must be at least 1"]);
     expect_error(&d, &["-D", "spp=0"], &["sample_count"]);
     expect_error(&d, &["-D", "res=0"], &["cornell-box", "at least 1"]);
     expect_error(&d, &["-D", "res=200000"], &["GiB", "refusing"]);

@@ -5,6 +5,9 @@
 //! `sample` returns the weight f·|cos θi| / pdf. Delta lobes have eval = pdf = 0 and are only
 //! reached by sampling. One-sided models are black when wo is below the surface, as in Mitsuba.
 
+// A new variant must be handled everywhere: no catch-all arms over enums here.
+#![deny(clippy::wildcard_enum_match_arm)]
+
 mod conductor;
 mod dielectric;
 mod diffuse;

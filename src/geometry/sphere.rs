@@ -75,6 +75,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn mitsuba_parametrisation() {
+        let close = |a: Vec2, b: Vec2| (a - b).length() < 1e-6;
+        assert!(close(Sphere::uv(Vec3::X), Vec2::new(0.0, 0.5)));
+        assert!(close(Sphere::uv(Vec3::Y), Vec2::new(0.25, 0.5)));
+        assert!(close(Sphere::uv(-Vec3::Y), Vec2::new(0.75, 0.5)));
+        assert!(close(Sphere::uv(Vec3::Z), Vec2::new(0.0, 0.0)));
+        assert!((Sphere::uv(-Vec3::Z).y - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
     fn inside_and_outside() {
         let s = Sphere { center: Vec3::new(1.0, 2.0, 3.0), radius: 2.0 };
         let r = Ray::new(Vec3::new(1.0, 2.0, -5.0), Vec3::Z);

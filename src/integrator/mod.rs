@@ -3,6 +3,9 @@
 //! split, [`stats`] counts what paths did. The [`Integrator`] trait is what the renderer
 //! calls; an integrator is built apart from the scene, so one scene serves many.
 
+// A new variant must be handled everywhere: no catch-all arms over enums here.
+#![deny(clippy::wildcard_enum_match_arm)]
+
 pub mod path;
 pub mod settings;
 pub mod stats;

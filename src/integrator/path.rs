@@ -256,7 +256,7 @@ impl PathIntegrator {
                 if let Some(counts) = self.termination.lobe_counts(&at, b.depth, b.lobe_splits, &lobes) {
                     let mut children = 0u32;
                     for (l, &c) in lobes.iter().zip(&counts) {
-                        if !(c > 0.0) || l.prob <= 0.0 || l.weight == Color::ZERO {
+                        if c.is_nan() || c <= 0.0 || l.prob <= 0.0 || l.weight == Color::ZERO {
                             continue;
                         }
                         for _ in 0..branch_count(c, &mut b.sampler) {

@@ -11,6 +11,9 @@
 //! Rectangles are sampled uniformly in the solid angle they subtend (spherical rectangles,
 //! [`sphquad`]); other triangle meshes by area (triangle chosen ∝ area, then uniformly on it).
 
+// A new variant must be handled everywhere: no catch-all arms over enums here.
+#![deny(clippy::wildcard_enum_match_arm)]
+
 use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::Ray;

@@ -398,8 +398,12 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             if !path.is_file() {
                 return Err(SceneError::at(&loc, format!("mesh file '{}' does not exist", path.display())));
             }
-            let mut mesh = if o.ty == "obj" { meshio::load_obj(&path) } else { meshio::load_ply(&path) }
-                .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
+            let mut mesh = if o.ty == "obj" {
+                meshio::load_obj(&path, o.bool("flip_tex_coords", true)?)
+            } else {
+                meshio::load_ply(&path)
+            }
+            .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
             let face_normals = o.bool("face_normals", false)?;
             let dropped = meshio::validate(&mut mesh)
                 .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
@@ -604,17 +608,17 @@ fn build_bsdf(o: &Object) -> Result<Bsdf> {
     match nested.as_slice() {
         [one] => {
             let b = make(one)?;
-            Ok(Bsdf::TwoSided { front: b.clone(), back: b })
+            Ok(Bsdf::TwoSided { front: b, back: b })
         }
         [front, back] => Ok(Bsdf::TwoSided { front: make(front)?, back: make(back)? }),
         _ => Err(SceneError::at(&o.loc, "twosided needs one or two nested bsdfs")),
     }
 }
 
-/// Scene-independent check used by the CLI for `--spp` and friends.
+/// Checks a samples-per-pixel count given from outside a scene file.
 pub fn check_spp(spp: u64) -> std::result::Result<u32, String> {
     if spp == 0 {
-        return Err("--spp must be at least 1".into());
+        return Err("samples per pixel must be at least 1".into());
     }
-    u32::try_from(spp).map_err(|_| format!("--spp {spp} is too large (at most {})", u32::MAX))
+    u32::try_from(spp).map_err(|_| format!("{spp} samples per pixel is too many (at most {})", u32::MAX))
 }

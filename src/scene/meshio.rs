@@ -3,15 +3,17 @@
 //! (NaN vertices, bad indices, degenerate triangles) happens in [`validate`].
 
 use crate::geometry::mesh::TriangleMesh;
-use crate::math::Vec3;
+use crate::math::{Vec2, Vec3};
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-pub fn load_obj(path: &Path) -> Result<TriangleMesh, String> {
+/// `flip_tex_coords` (Mitsuba's default: true) stores v as 1 − v, the convention of most OBJ files.
+pub fn load_obj(path: &Path, flip_tex_coords: bool) -> Result<TriangleMesh, String> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let (models, _materials) = tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ: {e}"))?;
     let mut mesh = TriangleMesh::default();
     let mut all_have_normals = true;
+    let mut all_have_uvs = true;
     for m in &models {
         let base = mesh.positions.len() as u32;
         let mm = &m.mesh;
@@ -25,12 +27,22 @@ pub fn load_obj(path: &Path) -> Result<TriangleMesh, String> {
         } else {
             all_have_normals = false;
         }
+        if 3 * mm.texcoords.len() == 2 * mm.positions.len() && !mm.texcoords.is_empty() {
+            for t in mm.texcoords.chunks_exact(2) {
+                mesh.uvs.push(Vec2::new(t[0], if flip_tex_coords { 1.0 - t[1] } else { t[1] }));
+            }
+        } else {
+            all_have_uvs = false;
+        }
         for t in mm.indices.chunks_exact(3) {
             mesh.indices.push([base + t[0], base + t[1], base + t[2]]);
         }
     }
     if !all_have_normals {
         mesh.normals.clear();
+    }
+    if !all_have_uvs {
+        mesh.uvs.clear();
     }
     Ok(mesh)
 }
@@ -188,15 +200,20 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
         }
     };
     let mut has_normals = false;
+    let mut has_uvs = false;
     for el in &elements {
         let idx = |n: &str| el.props.iter().position(|p| p.name == n);
         let (ix, iy, iz) = (idx("x"), idx("y"), idx("z"));
         let (inx, iny, inz) = (idx("nx"), idx("ny"), idx("nz"));
+        // Texture coordinates under any of the names Mitsuba's PLY reader accepts.
+        let iu = ["u", "s", "texture_u", "texture_s"].iter().find_map(|n| idx(n));
+        let iv = ["v", "t", "texture_v", "texture_t"].iter().find_map(|n| idx(n));
         let iface = idx("vertex_indices").or(idx("vertex_index"));
         if el.name == "vertex" && (ix.is_none() || iy.is_none() || iz.is_none()) {
             return Err("PLY vertex element lacks x, y or z".into());
         }
         has_normals |= el.name == "vertex" && inx.is_some() && iny.is_some() && inz.is_some();
+        has_uvs |= el.name == "vertex" && iu.is_some() && iv.is_some();
         let mut vals = vec![0f64; el.props.len()];
         let mut list = Vec::new();
         for _ in 0..el.count {
@@ -224,6 +241,9 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
                 if let (Some(a), Some(b), Some(c)) = (inx, iny, inz) {
                     mesh.normals.push(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32));
                 }
+                if let (Some(a), Some(b)) = (iu, iv) {
+                    mesh.uvs.push(Vec2::new(vals[a] as f32, vals[b] as f32));
+                }
             } else if el.name == "face" {
                 if list.len() < 3 {
                     return Err(format!("PLY face with {} vertices", list.len()));
@@ -237,6 +257,9 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
     if !has_normals {
         mesh.normals.clear();
     }
+    if !has_uvs {
+        mesh.uvs.clear();
+    }
     Ok(mesh)
 }
 
@@ -248,6 +271,12 @@ pub fn validate(mesh: &mut TriangleMesh) -> Result<usize, String> {
     }
     if !mesh.normals.is_empty() && mesh.normals.len() != mesh.positions.len() {
         return Err("normal count differs from vertex count".into());
+    }
+    if !mesh.uvs.is_empty() && mesh.uvs.len() != mesh.positions.len() {
+        return Err("texture coordinate count differs from vertex count".into());
+    }
+    if let Some((i, uv)) = mesh.uvs.iter().enumerate().find(|(_, uv)| !uv.is_finite()) {
+        return Err(format!("vertex {i} has non-finite texture coordinates {uv}"));
     }
     let nv = mesh.positions.len() as u32;
     if let Some((i, t)) = mesh.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v >= nv)) {
@@ -266,4 +295,37 @@ pub fn validate(mesh: &mut TriangleMesh) -> Result<usize, String> {
         }
     }
     Ok(before - mesh.indices.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str, text: &str) -> std::path::PathBuf {
+        let p = std::env::temp_dir().join(format!("roulette-meshio-{}-{name}", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn obj_and_ply_texture_coordinates() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+        let p = tmp("a.obj", obj);
+        let m = load_obj(&p, true).unwrap();
+        assert_eq!(m.uvs, vec![Vec2::new(0.25, 0.5), Vec2::new(1.0, 1.0), Vec2::new(0.0, 0.0)]);
+        let m = load_obj(&p, false).unwrap();
+        assert_eq!(m.uvs[1], Vec2::new(1.0, 0.0));
+        // Barycentrics (b1, b2) = (0.5, 0.25): uv = 0.25·uv0 + 0.5·uv1 + 0.25·uv2.
+        let uv = m.uv_at(0, Vec2::new(0.5, 0.25));
+        assert!((uv - Vec2::new(0.5625, 0.375)).length() < 1e-6, "{uv}");
+        let ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+                   property float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+                   0 0 0 0.1 0.2\n1 0 0 0.3 0.4\n0 1 0 0.5 0.6\n3 0 1 2\n";
+        let m = load_ply(&tmp("a.ply", ply)).unwrap();
+        assert_eq!(m.uvs, vec![Vec2::new(0.1, 0.2), Vec2::new(0.3, 0.4), Vec2::new(0.5, 0.6)]);
+        // Without texture coordinates a hit's uv is its barycentrics, as in Mitsuba.
+        let m = load_obj(&tmp("b.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"), true).unwrap();
+        assert!(m.uvs.is_empty());
+        assert_eq!(m.uv_at(0, Vec2::new(0.3, 0.6)), Vec2::new(0.3, 0.6));
+    }
 }

@@ -57,6 +57,9 @@ pub struct Object {
     pub loc: Loc,
     pub props: Vec<Prop>,
     pub children: Vec<Rc<Object>>,
+    /// The name each child is bound to, in the same order as `children`: a nested object's
+    /// `name` attribute, or a `<ref name="…" id="…"/>`'s (the referenced object keeps its own).
+    pub child_names: Vec<Option<String>>,
     /// Directory of the file it came from, for relative mesh paths.
     pub dir: PathBuf,
 }
@@ -208,7 +211,8 @@ impl Object {
             }
         }
         h.write_u64(self.children.len() as u64);
-        for c in &self.children {
+        for (c, name) in self.children.iter().zip(&self.child_names) {
+            h.write_str(name.as_deref().unwrap_or(""));
             c.hash_into(h);
         }
     }
@@ -298,6 +302,7 @@ impl Parser<'_> {
             loc,
             props: Vec::new(),
             children: Vec::new(),
+            child_names: Vec::new(),
             dir: dir.to_path_buf(),
         };
         self.parse_children(&doc, root, &file, dir, &mut scene)?;
@@ -411,6 +416,7 @@ impl Parser<'_> {
                         SceneError::at(&loc, format!("<ref id=\"{id}\"> refers to no object declared before it"))
                     })?;
                     obj.children.push(target);
+                    obj.child_names.push(self.attr(doc, &child, file, "name")?);
                 }
                 t if PROPERTY_TAGS.contains(&t) => {
                     let name = self.req_attr(doc, &child, file, "name")?;
@@ -429,6 +435,7 @@ impl Parser<'_> {
                         loc,
                         props: Vec::new(),
                         children: Vec::new(),
+                        child_names: Vec::new(),
                         dir: dir.to_path_buf(),
                     };
                     self.parse_children(doc, child, file, dir, &mut o)?;
@@ -438,6 +445,7 @@ impl Parser<'_> {
                             return Err(SceneError::at(&o.loc, format!("id \"{id}\" is declared twice")));
                         }
                     }
+                    obj.child_names.push(o.name.clone());
                     obj.children.push(o);
                 }
                 other => {
@@ -666,6 +674,20 @@ mod tests {
         // scale with only one component leaves the others at 1.
         let m = transform_of(r#"<scale y="3"/>"#);
         assert!((m.transform_vector3(Vec3::ONE) - Vec3::new(1.0, 3.0, 1.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn refs_keep_their_name() {
+        let d = doc(
+            r#"<scene version="3.0.0"><bsdf type="diffuse" id="w"/>
+               <bsdf type="twosided" id="t"><ref name="bsdf" id="w"/><bsdf type="diffuse" name="back"/></bsdf>
+               <shape type="sphere"><ref id="t"/></shape></scene>"#,
+            Path::new("."),
+        );
+        let t = &d.root.children[1];
+        assert_eq!(t.child_names, vec![Some("bsdf".to_string()), Some("back".to_string())]);
+        assert_eq!(t.children[0].id.as_deref(), Some("w"));
+        assert_eq!(d.root.children[2].child_names, vec![None]);
     }
 
     #[test]

@@ -524,7 +524,7 @@ pub fn run(
         if !r.biased_by_construction && r.metrics.rel_mse < 4.0 * ref_noise {
             notes.push(format!(
                 "{}: its relMSE {:.2e} is within 4× the reference's own noise {ref_noise:.2e}; \
-                 raise --reference-spp for a sharper measurement",
+                 render the reference with more samples for a sharper measurement",
                 r.name, r.metrics.rel_mse
             ));
         }

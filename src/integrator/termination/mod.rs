@@ -233,7 +233,7 @@ pub fn branch_count(q: f32, sampler: &mut Sampler) -> u32 {
     if q == 1.0 {
         return 1;
     }
-    if !(q > 0.0) {
+    if q.is_nan() || q <= 0.0 {
         return 0;
     }
     let whole = q.floor();

@@ -2,7 +2,7 @@
 //! rays starting on the near clipping plane and ending at the far one.
 //!
 //! Camera space looks along +z with +y up and +x to the left; image x grows to the right,
-//! so film position (u, v) ∈ [0,1]² maps to camera direction ((1−2u)·tan_x, (1−2v)·tan_y, 1).
+//! so film position (u, v) ∈ \[0,1\]² maps to camera direction ((1−2u)·tan_x, (1−2v)·tan_y, 1).
 
 use crate::geometry::Ray;
 use crate::math::{Mat4, Vec2, Vec3};

@@ -183,6 +183,25 @@ fn termination_options() {
     assert!(err.contains("termination rr:albedo,start=0 (unbiased)"), "{err}");
     let (_, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr", "--termination", "rr:cycles"]);
     assert!(err.contains("termination rr:cycles"), "{err}");
-    std::fs::write(&s, std::fs::read_to_string(&s).unwrap().replace("rr:albedo,start=0", "rr:bogus")).unwrap();
+    // A rule without its own start follows --rr-depth wherever it was named: the scene file's
+    // rr:mitsuba renders exactly as the default rule does under the same --rr-depth (a sphere
+    // under a sky: roulette from depth 0 plays on every ray that leaves the sphere).
+    let text = std::fs::read_to_string(&s).unwrap();
+    let lit = |t: &str| t.replace(r#"<shape type="sphere"/>"#, r#"<shape type="sphere"/><emitter type="constant"/>"#);
+    std::fs::write(&s, lit(&text.replace("rr:albedo,start=0", "rr:mitsuba"))).unwrap();
+    let u = d.join("u.xml");
+    std::fs::write(&u, lit(&text.replace(r#"<string name="termination" value="rr:albedo,start=0"/>"#, ""))).unwrap();
+    let (sf, uf) = (s.to_str().unwrap(), u.to_str().unwrap());
+    let common = ["--quiet", "--spp", "16"];
+    let (c1, e1) = render_in(&d, &[&[sf, "-o", "file.exr", "--rr-depth", "0"][..], &common].concat());
+    let (c2, e2) = render_in(&d, &[&[uf, "-o", "default.exr", "--rr-depth", "0"][..], &common].concat());
+    let (c3, e3) = render_in(&d, &[&[sf, "-o", "five.exr"][..], &common].concat());
+    assert_eq!((c1, c2, c3), (0, 0, 0), "{e1}\n{e2}\n{e3}");
+    assert!(e1.contains("termination rr:mitsuba (unbiased), roulette from depth 0"), "{e1}");
+    assert!(e3.contains("roulette from depth 5"), "{e3}");
+    let read = |f: &str| roulette::image::read_exr(&d.join(f)).unwrap().2;
+    assert_eq!(read("file.exr"), read("default.exr"));
+    assert_ne!(read("file.exr"), read("five.exr"), "roulette from depth 0 should change the image");
+    std::fs::write(&s, text.replace("rr:albedo,start=0", "rr:bogus")).unwrap();
     expect_error(&d, &[s.to_str().unwrap()], &["t.xml:", "rr:bogus"]);
 }

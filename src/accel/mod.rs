@@ -1,7 +1,7 @@
 //! Ray queries against the scene's shapes, behind a small trait so that another backend
 //! (Embree, a wide BVH) can be added without touching the integrator. Every backend is built
 //! from the shapes by [`build`] and reports hits as (shape, primitive, barycentrics, t); the
-//! equality test against brute force ([`tests`]) runs unchanged for each backend.
+//! equality test against brute force (`accel/tests.rs`) runs unchanged for each backend.
 
 pub mod bvh;
 #[cfg(test)]

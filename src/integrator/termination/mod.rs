@@ -1,8 +1,8 @@
 //! Path termination: the one place that decides how paths end or multiply.
 //!
 //! Before a ray leaves a vertex (or the camera), the policy looks at the [`Vertex`] and
-//! returns a factor q. The integrator traces n = ⌊q⌋ + [ξ < q − ⌊q⌋] copies of the ray
-//! (E[n] = q), each weighted 1/q: q < 1 is Russian roulette (survive with probability q),
+//! returns a factor q. The integrator traces n = ⌊q⌋ + \[ξ < q − ⌊q⌋\] copies of the ray
+//! (E\[n\] = q), each weighted 1/q: q < 1 is Russian roulette (survive with probability q),
 //! q > 1 is splitting, q = 1 continues. Since E[n/q · X] = X, any q > 0 keeps the estimator
 //! unbiased; q trades variance against time. Everything a copy gathers from the vertex the ray
 //! reaches on (its emission, light sampling, further bounces) carries the 1/q; what was
@@ -11,7 +11,7 @@
 //! ([`crate::sampler::Sampler::branch`]).
 //!
 //! At a vertex whose lobes are all deltas (glass, mirrors), the policy may instead give each
-//! delta lobe an expected count c (traced ⌊c⌋ + [ξ < frac c] times, each weighted
+//! delta lobe an expected count c (traced ⌊c⌋ + \[ξ < frac c\] times, each weighted
 //! lobe weight / c) in place of the BSDF's own random choice of one lobe: `--dielectric split`
 //! is c = 1 for both lobes of a dielectric.
 //!
@@ -226,7 +226,7 @@ impl Termination {
     }
 }
 
-/// n = ⌊q⌋ + [ξ < q − ⌊q⌋]: E[n] = q. A number is drawn only when q has a fractional part,
+/// n = ⌊q⌋ + \[ξ < q − ⌊q⌋\]: E\[n\] = q. A number is drawn only when q has a fractional part,
 /// so q = 1 (and integer splitting) leave the stream untouched; q ≤ 0 or NaN gives 0.
 #[inline]
 pub fn branch_count(q: f32, sampler: &mut Sampler) -> u32 {

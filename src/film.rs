@@ -198,11 +198,6 @@ impl FilmTile {
         }
         self.count[k] += 1;
     }
-
-    /// Samples added so far.
-    pub fn samples(&self) -> u64 {
-        self.count.iter().map(|&c| c as u64).sum()
-    }
 }
 
 #[cfg(test)]
@@ -255,7 +250,6 @@ mod tests {
             t.add(2, 1, Color::splat(v));
         }
         t.add(1, 1, Color::splat(7.0));
-        assert_eq!(t.samples(), 5);
         f.merge_tile(&t);
         assert_eq!(f.mean(5), Color::splat(2.5));
         assert_eq!((f.count(4), f.count(5), f.count(0)), (1, 4, 0));

@@ -250,7 +250,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     for p in &outputs {
         write_output(p, &scene, seed, &out, a.variance, a.exposure)?;
     }
-    print_summary(&a.scene, &scene, &integrator.settings, &out, load_secs, &outputs);
+    print_summary(&a.scene, &scene, &integrator, &out, load_secs, &outputs);
     if let Some(p) = &a.stats {
         let json = stats_json(&integrator.settings, &out);
         std::fs::write(p, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", p.display()))?;
@@ -346,11 +346,12 @@ fn stats_json(settings: &PathSettings, out: &RenderOutput) -> StatsJson {
 fn print_summary(
     source: &str,
     scene: &Scene,
-    settings: &PathSettings,
+    integrator: &PathIntegrator,
     out: &RenderOutput,
     load_secs: f64,
     outputs: &[PathBuf],
 ) {
+    let settings = &integrator.settings;
     let s = &out.stats;
     let secs = out.seconds.max(1e-9);
     let paths = s.paths().max(1) as f64;
@@ -383,7 +384,7 @@ fn print_summary(
     let t = &settings.termination;
     eprintln!(
         "  termination {}{}{}, dielectric {}{}",
-        t,
+        integrator.termination().name(),
         if settings.is_biased() { " (biased: paths are cut off)" } else { " (unbiased)" },
         if t.rule == roulette::integrator::termination::spec::Rule::None {
             String::new()

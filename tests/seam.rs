@@ -64,13 +64,7 @@ impl Policy for Recording {
     fn factor(&self, v: &Vertex) -> f32 {
         self.rule.factor(v)
     }
-    fn lobe_counts(
-        &self,
-        at: &Scatter,
-        _depth: u32,
-        lobe_splits: u32,
-        _lobes: &[roulette::bsdf::DeltaLobe; 2],
-    ) -> Option<[f32; 2]> {
+    fn lobe_counts(&self, at: &Scatter, _depth: u32, lobe_splits: u32) -> Option<[f32; 2]> {
         self.rule.lobe_counts(at, lobe_splits)
     }
     fn learner(&self) -> Option<&dyn Learner> {
@@ -160,4 +154,21 @@ fn camera_records_hold_what_each_sample_brought_back() {
     let se = (deep.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt();
     let exact = 0.5 / (1.0 - 0.7);
     assert!(k > 100.0 && (mean - exact).abs() < 4.0 * se, "depth-3 records: {mean} ± {se} vs {exact} ({k})");
+}
+
+#[test]
+fn hits_carry_mitsubas_uv() {
+    // A unit rectangle scaled by 2 in x (uv = ((x/2 + 1)/2, (y + 1)/2)), and a sphere.
+    let text = r#"<scene version="3.0.0">
+      <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+      <shape type="rectangle"><transform name="to_world"><scale x="2"/></transform></shape>
+      <shape type="sphere"><point name="center" x="0" y="0" z="5"/></shape>
+    </scene>"#;
+    let scene = Scene::new(desc_from_xml(text, &[]));
+    let ray = |o: [f32; 3], d: [f32; 3]| roulette::geometry::Ray::new(o.into(), d.into());
+    let si = scene.intersect_with_uv(&ray([1.0, -0.5, 2.0], [0.0, 0.0, -1.0]), f32::INFINITY).unwrap();
+    assert!((si.uv - roulette::math::Vec2::new(0.75, 0.25)).length() < 1e-5, "{}", si.uv);
+    // The sphere seen along −x from outside: the hit is at +x of its centre, φ = 0, θ = π/2.
+    let si = scene.intersect_with_uv(&ray([3.0, 0.0, 5.0], [-1.0, 0.0, 0.0]), f32::INFINITY).unwrap();
+    assert!((si.uv - roulette::math::Vec2::new(0.0, 0.5)).length() < 1e-5, "{}", si.uv);
 }

@@ -64,10 +64,6 @@ impl Bvh {
         Bvh { wide: widen(&nodes), geom, order }
     }
 
-    pub fn node_count(&self) -> usize {
-        self.wide.len()
-    }
-
     /// Bytes used by nodes and primitive copies.
     pub fn memory_bytes(&self) -> usize {
         self.wide.len() * std::mem::size_of::<WideNode>()

@@ -224,6 +224,11 @@ impl Material {
     pub fn bsdf_at(&self, _si: &crate::geometry::SurfaceInteraction) -> Bsdf {
         self.bsdf
     }
+
+    /// Whether `bsdf_at` reads the interaction's uv (then hits on its shapes compute it).
+    pub fn reads_uv(&self) -> bool {
+        false
+    }
 }
 
 /// Mitsuba's named indices of refraction (`int_ior="bk7"`, `ext_ior="air"`, …).

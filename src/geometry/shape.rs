@@ -35,16 +35,28 @@ impl Shape {
         }
     }
 
-    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres).
-    pub fn interaction(&self, shape_index: u32, sub: u32, uv: Vec2, p_ray: Vec3, t: f32) -> SurfaceInteraction {
+    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres). The uv
+    /// is computed only `with_uv` (for spheres it costs an atan2 and an acos); otherwise it
+    /// is zero.
+    #[inline]
+    pub fn interaction(
+        &self,
+        shape_index: u32,
+        sub: u32,
+        b: Vec2,
+        p_ray: Vec3,
+        t: f32,
+        with_uv: bool,
+    ) -> SurfaceInteraction {
         match &self.geom {
             ShapeGeom::Mesh(m) => {
-                let (p, p_error, ng, frame) = m.surface(sub as usize, uv, self.flip_normals);
-                SurfaceInteraction { p, p_error, ng, frame, uv: m.uv_at(sub as usize, uv), t, shape: shape_index }
+                let (p, p_error, ng, frame) = m.surface(sub as usize, b, self.flip_normals);
+                let uv = if with_uv { m.uv_at(sub as usize, b) } else { Vec2::ZERO };
+                SurfaceInteraction { p, p_error, ng, frame, uv, t, shape: shape_index }
             }
             ShapeGeom::Sphere(s) => {
                 let (p, p_error, n) = s.surface(p_ray);
-                let uv = Sphere::uv(n);
+                let uv = if with_uv { Sphere::uv(n) } else { Vec2::ZERO };
                 let n = if self.flip_normals { -n } else { n };
                 SurfaceInteraction { p, p_error, ng: n, frame: Frame::from_normal(n), uv, t, shape: shape_index }
             }

@@ -57,7 +57,6 @@ struct Branch {
     /// Vertices of this path where delta lobes were split.
     lobe_splits: u32,
     sampler: Sampler,
-    arrival: Arrival,
     /// The decision record this branch contributes to (learning only).
     record: u32,
 }
@@ -72,10 +71,11 @@ struct OpenRecord {
     gathered: Color,
 }
 
-/// Scratch space reused across samples: the stack of pending branches and open records.
+/// Scratch space reused across samples: the stack of pending branches (with their ray's
+/// intersection when split copies share it) and open records.
 #[derive(Default)]
 pub struct Scratch {
-    stack: Vec<Branch>,
+    stack: Vec<(Branch, Arrival)>,
     records: Vec<OpenRecord>,
 }
 
@@ -126,10 +126,12 @@ impl PathIntegrator {
         }
     }
 
-    /// Applies the policy to the ray `b` is about to trace from `from`: returns the branch to
-    /// follow (after pushing any further copies onto the stack), or None when the path ends.
-    #[inline]
-    fn decide(&self, scene: &Scene, mut b: Branch, from: Option<Scatter>, cx: &mut SampleCtx) -> Option<Branch> {
+    /// Applies the policy to the ray `b` is about to trace from `from`. None: the path ends
+    /// (recorded in the stats). Otherwise `b` carries the 1/q, any further copies are on the
+    /// stack, and the result says whether the ray still has to be traced (`Pending`) or was
+    /// traced already for the copies to share.
+    #[inline(always)]
+    fn decide(&self, scene: &Scene, b: &mut Branch, from: Option<Scatter>, cx: &mut SampleCtx) -> Option<Arrival> {
         let v = Vertex {
             depth: b.depth,
             throughput: b.throughput,
@@ -158,41 +160,54 @@ impl PathIntegrator {
             return None;
         }
         if cx.records.is_some() {
-            let (position, normal) = match &from {
-                Some(f) => (f.si.p, f.si.frame.n),
-                None => (b.ray.o, Vec3::ZERO),
-            };
-            let rec = VertexRecord {
-                pixel: cx.pixel,
-                depth: b.depth,
-                position,
-                normal,
-                direction: b.ray.d,
-                throughput: v.throughput,
-                q,
-                n,
-                radiance: Color::ZERO,
-                rays: 0,
-            };
-            cx.scratch.records.push(OpenRecord { rec, parent: b.record, gathered: Color::ZERO });
-            b.record = (cx.scratch.records.len() - 1) as u32;
+            self.open_record(b, &v, q, n, cx);
         }
         if n > 1 {
-            // The copies share the ray's intersection, traced once.
-            self.count_ray(&b, cx);
-            b.arrival = match scene.intersect(&b.ray, b.tmax) {
-                Some(si) => Arrival::Hit(si),
-                None => Arrival::Miss,
-            };
-            for j in 1..n {
-                let sampler = b.sampler.branch(b.depth, j);
-                cx.scratch.stack.push(Branch { sampler, ..b.clone() });
-            }
-            if PATH_STATS {
-                cx.stats.splits += (n - 1) as u64;
-            }
+            return Some(self.split(scene, b, n, cx));
         }
-        Some(b)
+        Some(Arrival::Pending)
+    }
+
+    /// Opens the decision record that `b`'s subtree (and its copies') will fill.
+    #[cold]
+    fn open_record(&self, b: &mut Branch, v: &Vertex, q: f32, n: u32, cx: &mut SampleCtx) {
+        let (position, normal) = match &v.from {
+            Some(f) => (f.si.p, f.si.frame.n),
+            None => (b.ray.o, Vec3::ZERO),
+        };
+        let rec = VertexRecord {
+            pixel: cx.pixel,
+            depth: b.depth,
+            position,
+            normal,
+            direction: b.ray.d,
+            throughput: v.throughput,
+            q,
+            n,
+            radiance: Color::ZERO,
+            rays: 0,
+        };
+        cx.scratch.records.push(OpenRecord { rec, parent: b.record, gathered: Color::ZERO });
+        b.record = (cx.scratch.records.len() - 1) as u32;
+    }
+
+    /// Traces `b`'s ray once and pushes n − 1 copies that share its intersection, each with
+    /// its own stream.
+    #[inline(never)]
+    fn split(&self, scene: &Scene, b: &Branch, n: u32, cx: &mut SampleCtx) -> Arrival {
+        self.count_ray(b, cx);
+        let arrival = match scene.intersect(&b.ray, b.tmax) {
+            Some(si) => Arrival::Hit(si),
+            None => Arrival::Miss,
+        };
+        for j in 1..n {
+            let sampler = b.sampler.branch(b.depth, j);
+            cx.scratch.stack.push((Branch { sampler, ..b.clone() }, arrival));
+        }
+        if PATH_STATS {
+            cx.stats.splits += (n - 1) as u64;
+        }
+        arrival
     }
 
     #[inline]
@@ -212,14 +227,15 @@ impl PathIntegrator {
     }
 
     /// Follows one branch to its end; new branches from splitting go onto the stack.
-    fn trace(&self, scene: &Scene, mut b: Branch, cx: &mut SampleCtx) -> Color {
+    fn trace(&self, scene: &Scene, mut b: Branch, mut arrival: Arrival, cx: &mut SampleCtx) -> Color {
         let mut result = Color::ZERO;
         loop {
-            let hit = match std::mem::replace(&mut b.arrival, Arrival::Pending) {
+            let hit = match arrival {
                 Arrival::Pending => {
                     self.count_ray(&b, cx);
                     scene.intersect(&b.ray, b.tmax)
                 }
+                // Every way through the loop below sets `arrival` again or returns.
                 Arrival::Hit(si) => Some(si),
                 Arrival::Miss => None,
             };
@@ -251,9 +267,9 @@ impl PathIntegrator {
 
             // Delta lobes traced by count instead of chosen at random (`--dielectric split`).
             if flags.is_delta_only() {
-                let lobes = bsdf.delta_lobes(wo_local);
                 let at = Scatter { si: &si, wo, flags, sampled: BsdfFlags::NONE, bsdf: &bsdf, wo_local };
-                if let Some(counts) = self.termination.lobe_counts(&at, b.depth, b.lobe_splits, &lobes) {
+                if let Some(counts) = self.termination.lobe_counts(&at, b.depth, b.lobe_splits) {
+                    let lobes = at.delta_lobes();
                     let mut children = 0u32;
                     for (l, &c) in lobes.iter().zip(&counts) {
                         if c.is_nan() || c <= 0.0 || l.prob <= 0.0 || l.weight == Color::ZERO {
@@ -268,7 +284,7 @@ impl PathIntegrator {
                                 cx.stats.splits += 1;
                             }
                             children += 1;
-                            let child = Branch {
+                            let mut child = Branch {
                                 ray: si.spawn_ray(si.frame.to_world(l.wi)),
                                 tmax: f32::INFINITY,
                                 throughput: b.throughput * l.weight / c,
@@ -277,12 +293,11 @@ impl PathIntegrator {
                                 prev: Some(Prev { p: si.p, bsdf_pdf: l.prob, delta: true }),
                                 lobe_splits: b.lobe_splits + 1,
                                 sampler,
-                                arrival: Arrival::Pending,
                                 record: b.record,
                             };
                             let from = Scatter { sampled: l.flags, ..at };
-                            if let Some(child) = self.decide(scene, child, Some(from), cx) {
-                                cx.scratch.stack.push(child);
+                            if let Some(a) = self.decide(scene, &mut child, Some(from), cx) {
+                                cx.scratch.stack.push((child, a));
                             }
                         }
                     }
@@ -308,8 +323,8 @@ impl PathIntegrator {
             b.tmax = f32::INFINITY;
             b.depth += 1;
             let from = Scatter { si: &si, wo, flags, sampled: bs.flags, bsdf: &bsdf, wo_local };
-            match self.decide(scene, b, Some(from), cx) {
-                Some(next) => b = next,
+            match self.decide(scene, &mut b, Some(from), cx) {
+                Some(a) => arrival = a,
                 None => return result,
             }
         }
@@ -434,7 +449,7 @@ impl Integrator for PathIntegrator {
         let mut result = Color::ZERO;
         cx.scratch.stack.clear();
         cx.scratch.records.clear();
-        let root = Branch {
+        let mut root = Branch {
             ray,
             tmax,
             throughput: Color::ONE,
@@ -443,14 +458,13 @@ impl Integrator for PathIntegrator {
             prev: None,
             lobe_splits: 0,
             sampler: sampler.clone(),
-            arrival: Arrival::Pending,
             record: NO_RECORD,
         };
-        if let Some(b) = self.decide(scene, root, None, cx) {
-            cx.scratch.stack.push(b);
+        if let Some(a) = self.decide(scene, &mut root, None, cx) {
+            result += self.trace(scene, root, a, cx);
         }
-        while let Some(b) = cx.scratch.stack.pop() {
-            result += self.trace(scene, b, cx);
+        while let Some((b, a)) = cx.scratch.stack.pop() {
+            result += self.trace(scene, b, a, cx);
         }
         if cx.records.is_some() {
             self.close_records(cx);

@@ -77,13 +77,6 @@ impl Light {
         }
     }
 
-    pub fn is_delta(&self) -> bool {
-        match self {
-            Light::Point { .. } => true,
-            Light::Area { .. } | Light::Constant { .. } => false,
-        }
-    }
-
     /// Lights at infinity, which rays that leave the scene see ([`Light::le`]).
     pub fn is_infinite(&self) -> bool {
         match self {

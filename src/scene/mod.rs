@@ -71,6 +71,8 @@ pub struct Scene {
     pub light_distr: Option<Distribution1D>,
     /// The lights that rays leaving the scene see.
     pub infinite_lights: Vec<u32>,
+    /// Per shape: hits compute uv (its material reads it).
+    uv_shapes: Vec<bool>,
     accel: Box<dyn Accel>,
     pub triangle_count: usize,
     /// Rectangle lights are sampled by solid angle.
@@ -151,6 +153,7 @@ impl Scene {
             lights.push(Light::Point { position, intensity });
         }
         let infinite_lights = (0..lights.len() as u32).filter(|&l| lights[l as usize].is_infinite()).collect();
+        let uv_shapes = shapes.iter().map(|s| materials[s.material as usize].reads_uv()).collect();
         let powers: Vec<f32> = lights.iter().map(|l| l.power(scene_radius)).collect();
         let light_distr = Distribution1D::new(&powers);
         Scene {
@@ -161,6 +164,7 @@ impl Scene {
             lights,
             light_distr,
             infinite_lights,
+            uv_shapes,
             accel,
             triangle_count,
             rect_solid_angle,
@@ -173,7 +177,15 @@ impl Scene {
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<SurfaceInteraction> {
         let hit: Hit = self.accel.intersect(ray, tmax)?;
-        Some(self.shapes[hit.shape as usize].interaction(hit.shape, hit.prim, hit.uv, ray.at(hit.t), hit.t))
+        let s = hit.shape as usize;
+        Some(self.shapes[s].interaction(hit.shape, hit.prim, hit.uv, ray.at(hit.t), hit.t, self.uv_shapes[s]))
+    }
+
+    /// The full interaction at a hit, with its uv whatever the material (for tests, AOVs and
+    /// tools).
+    pub fn intersect_with_uv(&self, ray: &Ray, tmax: f32) -> Option<SurfaceInteraction> {
+        let hit: Hit = self.accel.intersect(ray, tmax)?;
+        Some(self.shapes[hit.shape as usize].interaction(hit.shape, hit.prim, hit.uv, ray.at(hit.t), hit.t, true))
     }
 
     #[inline]

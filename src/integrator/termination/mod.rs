@@ -53,6 +53,13 @@ impl Scatter<'_> {
     pub fn albedo(&self) -> Color {
         self.bsdf.albedo(self.wo_local)
     }
+
+    /// The deterministic lobes of an all-delta BSDF (directions in the local shading frame),
+    /// each with its weight and the probability the BSDF would choose it with (computed only
+    /// when asked).
+    pub fn delta_lobes(&self) -> [DeltaLobe; 2] {
+        self.bsdf.delta_lobes(self.wo_local)
+    }
 }
 
 /// What a policy sees when a ray is about to be traced.
@@ -77,10 +84,11 @@ pub struct Vertex<'a> {
 pub trait Policy: Send + Sync {
     /// The factor q ≥ 0 for the ray about to be traced (see the module documentation).
     fn factor(&self, v: &Vertex) -> f32;
-    /// At a vertex whose lobes are all deltas: an expected count per lobe, or None to let the
-    /// BSDF choose one lobe by its own probabilities. `lobe_splits` counts the earlier
-    /// vertices of the path where lobe counts were used.
-    fn lobe_counts(&self, _at: &Scatter, _depth: u32, _lobe_splits: u32, _lobes: &[DeltaLobe; 2]) -> Option<[f32; 2]> {
+    /// At a vertex whose lobes are all deltas: an expected count for each of
+    /// [`Scatter::delta_lobes`], or None to let the BSDF choose one lobe by its own
+    /// probabilities. `lobe_splits` counts the earlier vertices of the path where lobe counts
+    /// were used.
+    fn lobe_counts(&self, _at: &Scatter, _depth: u32, _lobe_splits: u32) -> Option<[f32; 2]> {
         None
     }
     /// Paths are cut off after this many scattering events (biased), if any.
@@ -197,10 +205,10 @@ impl Termination {
     }
 
     #[inline]
-    pub fn lobe_counts(&self, at: &Scatter, depth: u32, lobe_splits: u32, lobes: &[DeltaLobe; 2]) -> Option<[f32; 2]> {
+    pub fn lobe_counts(&self, at: &Scatter, depth: u32, lobe_splits: u32) -> Option<[f32; 2]> {
         match self {
             Termination::Classic(c) => c.lobe_counts(at, lobe_splits),
-            Termination::Custom(p) => p.lobe_counts(at, depth, lobe_splits, lobes),
+            Termination::Custom(p) => p.lobe_counts(at, depth, lobe_splits),
         }
     }
 

@@ -139,6 +139,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<UserError>().is_some()
                 || e.downcast_ref::<roulette::scene::error::SceneError>().is_some()
+                || e.downcast_ref::<roulette::study::InputError>().is_some()
             {
                 ExitCode::from(2)
             } else {

@@ -116,17 +116,8 @@ pub fn study(a: StudyArgs) -> Result<()> {
     };
     install_interrupt("\ninterrupted: stopping the study");
     let scene = Scene::new(desc);
-    let (mut result, images) = in_pool(a.common.threads, || {
-        study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT)
-    })
-    .map_err(|e| {
-        // A bad --reference is the user's error.
-        if matches!(cfg.reference, ReferenceSource::File(_)) && !INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
-            user(format!("{e:#}"))
-        } else {
-            e
-        }
-    })?;
+    let (mut result, images) =
+        in_pool(a.common.threads, || study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT))?;
     study::write_outputs(&out, &mut result, &images)?;
     print_table(&result);
     eprintln!(

@@ -25,6 +25,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+/// A study that cannot run because of what it was given (a reference of the wrong size or
+/// unreadable, a biased reference strategy, no runs): the caller's error, not the study's.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
 /// How much each run renders.
 #[derive(Clone, Copy, Debug)]
 pub enum Budget {
@@ -242,18 +248,21 @@ fn reference(
     let (w, h) = (scene.camera.width, scene.camera.height);
     match &cfg.reference {
         ReferenceSource::File(p) => {
-            let (rw, rh, img, var) = read_exr_with_variance(p)?;
+            let (rw, rh, img, var) = read_exr_with_variance(p).map_err(|e| InputError(format!("{e:#}")))?;
             if (rw, rh) != (w, h) {
-                bail!("reference {}: {rw}×{rh} pixels, but the scene renders {w}×{h}", p.display());
+                let m = format!("reference {}: {rw}×{rh} pixels, but the scene renders {w}×{h}", p.display());
+                return Err(InputError(m).into());
             }
             if img.iter().any(|c| !c.is_finite()) {
-                bail!("reference {}: holds NaN or infinite pixels", p.display());
+                return Err(InputError(format!("reference {}: holds NaN or infinite pixels", p.display())).into());
             }
             Ok((img, var, format!("{} (given)", p.display())))
         }
         ReferenceSource::Render { spp, termination: t, cache } => {
             if t.is_biased() {
-                bail!("reference strategy {t}: the reference needs an unbiased strategy");
+                return Err(
+                    InputError(format!("reference strategy {t}: the reference needs an unbiased strategy")).into()
+                );
             }
             let seed = reference_seed(cfg.seed);
             let ref_settings = PathSettings { termination: t.clone(), ..settings.clone() };
@@ -408,7 +417,7 @@ pub fn run(
     cancel: &AtomicBool,
 ) -> Result<(StudyResult, StudyImages)> {
     if cfg.runs == 0 {
-        bail!("a study needs at least one run");
+        return Err(InputError("a study needs at least one run".into()).into());
     }
     let (w, h) = (scene.camera.width, scene.camera.height);
     let (reference, reference_var, ref_desc) = reference(scene, settings, cfg, cancel)?;

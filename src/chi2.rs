@@ -17,7 +17,33 @@ pub struct Chi2Result {
 }
 
 /// Runs `n` samples. `sample` returns a unit direction (or None), `pdf` the solid-angle density.
+/// Cells are equal in (cos θ, φ).
 pub fn chi2_sphere(
+    n: usize,
+    theta_res: usize,
+    phi_res: usize,
+    sub: usize,
+    sample: impl FnMut(usize) -> Option<Vec3>,
+    pdf: impl Fn(Vec3) -> f64,
+) -> Chi2Result {
+    chi2_grid(false, n, theta_res, phi_res, sub, sample, pdf)
+}
+
+/// As [`chi2_sphere`] with cells equal in (θ, φ): fine near the pole, where the lobes of
+/// smooth microfacet BSDFs put their mass.
+pub fn chi2_sphere_theta(
+    n: usize,
+    theta_res: usize,
+    phi_res: usize,
+    sub: usize,
+    sample: impl FnMut(usize) -> Option<Vec3>,
+    pdf: impl Fn(Vec3) -> f64,
+) -> Chi2Result {
+    chi2_grid(true, n, theta_res, phi_res, sub, sample, pdf)
+}
+
+fn chi2_grid(
+    by_theta: bool,
     n: usize,
     theta_res: usize,
     phi_res: usize,
@@ -28,24 +54,32 @@ pub fn chi2_sphere(
     let cells = theta_res * phi_res;
     let mut observed = vec![0f64; cells];
     let mut ok = 0usize;
+    let mut zero_pdf = 0usize;
+    // Row coordinate t ∈ [0, 1] of a direction: (z + 1)/2, or θ/π.
+    let row = |z: f64| if by_theta { z.clamp(-1.0, 1.0).acos() / PI } else { (z.clamp(-1.0, 1.0) + 1.0) * 0.5 };
     let cell_of = |d: Vec3| {
-        let z = (d.z as f64).clamp(-1.0, 1.0);
         let mut phi = (d.y as f64).atan2(d.x as f64);
         if phi < 0.0 {
             phi += 2.0 * PI;
         }
-        let i = (((z + 1.0) * 0.5 * theta_res as f64) as usize).min(theta_res - 1);
+        let i = ((row(d.z as f64) * theta_res as f64) as usize).min(theta_res - 1);
         let j = ((phi / (2.0 * PI) * phi_res as f64) as usize).min(phi_res - 1);
         i * phi_res + j
     };
     for k in 0..n {
         if let Some(d) = sample(k) {
             ok += 1;
+            // A sample where the pdf is zero is an outright failure.
+            if pdf(d) <= 0.0 {
+                zero_pdf += 1;
+            }
             observed[cell_of(d)] += 1.0;
         }
     }
-    // Expected counts: N · ∫_cell pdf, by a sub×sub midpoint rule in (z, φ) (dω = dz dφ).
+    // Expected counts: N · ∫_cell pdf, by a sub×sub midpoint rule in (z, φ) (dω = dz dφ), or
+    // in (θ, φ) (dω = sin θ dθ dφ).
     let dz = 2.0 / theta_res as f64;
+    let dtheta = PI / theta_res as f64;
     let dphi = 2.0 * PI / phi_res as f64;
     let mut expected = vec![0f64; cells];
     let mut integral = 0.0;
@@ -54,14 +88,20 @@ pub fn chi2_sphere(
             let mut acc = 0.0;
             for a in 0..sub {
                 for b in 0..sub {
-                    let z = -1.0 + (i as f64 + (a as f64 + 0.5) / sub as f64) * dz;
+                    let t = i as f64 + (a as f64 + 0.5) / sub as f64;
+                    let (z, jac) = if by_theta {
+                        let theta = t * dtheta;
+                        (theta.cos(), theta.sin() * dtheta)
+                    } else {
+                        (-1.0 + t * dz, dz)
+                    };
                     let phi = (j as f64 + (b as f64 + 0.5) / sub as f64) * dphi;
                     let r = (1.0 - z * z).max(0.0).sqrt();
                     let d = Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32);
-                    acc += pdf(d);
+                    acc += pdf(d) * jac;
                 }
             }
-            let p = acc * dz * dphi / (sub * sub) as f64;
+            let p = acc * dphi / (sub * sub) as f64;
             integral += p;
             expected[i * phi_res + j] = p * n as f64;
         }
@@ -70,14 +110,12 @@ pub fn chi2_sphere(
     let mut idx: Vec<usize> = (0..cells).collect();
     idx.sort_by(|&a, &b| expected[a].partial_cmp(&expected[b]).unwrap());
     let (mut pool_e, mut pool_o, mut stat, mut dof) = (0.0, 0.0, 0.0, 0usize);
+    if zero_pdf > 0 {
+        stat = f64::INFINITY;
+    }
     for &c in &idx {
-        if expected[c] == 0.0 {
-            // A sample where the pdf is zero is an outright failure.
-            if observed[c] > 0.0 {
-                stat = f64::INFINITY;
-            }
-            continue;
-        }
+        // Cells whose numerical integral is zero but that hold samples of positive pdf (a pdf
+        // support boundary that the midpoint rule missed) are pooled like any small cell.
         if expected[c] < 5.0 || pool_e > 0.0 && pool_e < 5.0 {
             pool_e += expected[c];
             pool_o += observed[c];

@@ -9,14 +9,18 @@
 #![deny(clippy::wildcard_enum_match_arm)]
 
 mod conductor;
+pub mod conductors;
 mod dielectric;
 mod diffuse;
 mod flags;
+pub mod microfacet;
+mod roughconductor;
 
 pub use conductor::Conductor;
 pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
+pub use roughconductor::RoughConductor;
 
 use crate::math::{Color, Vec2, Vec3};
 
@@ -57,6 +61,7 @@ pub struct DeltaLobe {
 pub enum Bxdf {
     Diffuse(Diffuse),
     Conductor(Conductor),
+    RoughConductor(RoughConductor),
     Dielectric(Dielectric),
     ThinDielectric(ThinDielectric),
 }
@@ -74,24 +79,28 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
+            Bxdf::RoughConductor(_) => BsdfFlags::GLOSSY_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
         }
     }
     fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
         match self {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
+            Bxdf::RoughConductor(b) => b.eval(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
     fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         match self {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
+            Bxdf::RoughConductor(b) => b.pdf(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
     fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
         match self {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
+            Bxdf::RoughConductor(b) => b.sample(wo, u2),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
@@ -109,7 +118,7 @@ impl Bxdf {
     }
     fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         match self {
-            Bxdf::Diffuse(_) => [DeltaLobe::NONE; 2],
+            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) => [DeltaLobe::NONE; 2],
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -124,6 +133,7 @@ impl Bxdf {
                     Color::ZERO
                 }
             }
+            Bxdf::RoughConductor(b) => b.albedo(wo),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);

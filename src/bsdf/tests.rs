@@ -3,7 +3,7 @@
 //! family); with fixed seeds the outcome is deterministic, and a wrong pdf gives p ≈ 0.
 
 use super::*;
-use crate::chi2::chi2_sphere;
+use crate::chi2::{chi2_sphere, chi2_sphere_theta};
 use crate::sampler::Sampler;
 
 fn wo_set() -> Vec<Vec3> {
@@ -143,4 +143,121 @@ fn thin_dielectric_and_conductor() {
     let bs = mirror.sample(Vec3::new(0.6, 0.0, 0.8), 0.5, Vec2::splat(0.5)).unwrap();
     assert!((bs.weight - Color::splat(0.9)).length() < 1e-6);
     assert!(mirror.sample(Vec3::new(0.6, 0.0, -0.8), 0.5, Vec2::splat(0.5)).is_none());
+}
+
+fn rough_conductors() -> Vec<(String, RoughConductor)> {
+    use super::microfacet::{Distribution, Microfacet};
+    let gold = Some((Color::new(0.143036, 0.375307, 1.44205), Color::new(3.983, 2.38556, 1.60336)));
+    let mut v = Vec::new();
+    for d in [Distribution::Beckmann, Distribution::Ggx] {
+        for (au, av) in [(0.05, 0.05), (0.3, 0.3), (0.4, 0.1)] {
+            for vis in [true, false] {
+                for (fname, f) in [("none", None), ("Au", gold)] {
+                    v.push((
+                        format!("{d:?} α=({au},{av}) visible={vis} {fname}"),
+                        RoughConductor {
+                            distr: Microfacet::new(d, au, av, vis),
+                            eta_k: f,
+                            specular_reflectance: Color::new(1.0, 0.9, 0.8),
+                        },
+                    ));
+                }
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn roughconductor_chi2_and_consistency() {
+    for (name, rc) in rough_conductors() {
+        let b = Bsdf::Single(Bxdf::RoughConductor(rc));
+        // The χ² kit's pdf integral check (∫ pdf = 1) does not hold here: reflections about a
+        // sampled normal can leave the hemisphere, so sampling fails sometimes; check_chi2
+        // compares with the sampler's own success rate instead when it is below 1.
+        check_chi2_partial(&b, &name, rc.distr.alpha_v >= 0.1);
+        check_consistency(&b, &name);
+    }
+    // Two-sided: the back shows the mirrored front.
+    let (_, rc) = rough_conductors().remove(8); // GGX α = 0.05, visible normals, no Fresnel
+    let b = Bsdf::TwoSided { front: Bxdf::RoughConductor(rc), back: Bxdf::RoughConductor(rc) };
+    check_chi2_partial(&b, "twosided roughconductor", false);
+    check_consistency(&b, "twosided roughconductor");
+}
+
+/// χ² for samplers that may fail (return None): the pdf integrates to the success rate.
+/// `grazing`: also at wo 84° from the normal (a lobe of α < 0.1 there is narrower than the
+/// grid's cells).
+fn check_chi2_partial(bsdf: &Bsdf, name: &str, grazing: bool) {
+    for (k, wo) in wo_set().into_iter().enumerate() {
+        if !grazing && wo.z.abs() < 0.2 {
+            continue;
+        }
+        let mut s = Sampler::new(11, k as u64, 0);
+        // Cells equal in θ, fine enough for the sharpest lobe tested (α = 0.05).
+        let r = chi2_sphere_theta(
+            400_000,
+            80,
+            160,
+            6,
+            |_| {
+                let u1 = s.next_1d();
+                bsdf.sample(wo, u1, s.next_2d()).map(|x| x.wi)
+            },
+            |wi| bsdf.pdf(wo, wi) as f64,
+        );
+        if r.success == 0.0 {
+            continue;
+        }
+        assert!(r.p_value > 1e-3, "{name} wo={wo}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
+        // ∫ pdf = P(success), within the quadrature error and 5 binomial SE of the success rate.
+        let se = (r.success * (1.0 - r.success) / 200_000.0).sqrt();
+        assert!((r.pdf_integral - r.success).abs() < 5.0 * se + 3e-3, "{name}: ∫pdf {} vs success {}", r.pdf_integral, r.success);
+    }
+}
+
+#[test]
+fn roughconductor_albedo_table_matches_monte_carlo() {
+    // The table's albedo against the mean sample weight (an unbiased estimate of ∫ f cos) over
+    // 400k samples: within 4 SE plus 1% (the table's bilinear interpolation) for isotropic
+    // lobes with F = 1; anisotropic lobes (an average over azimuths of isotropic values) to 5%;
+    // the F(cos θo)·E approximation for gold to 3% more (it evaluates F at the macro normal).
+    for (name, rc) in rough_conductors() {
+        for mu in [0.95f32, 0.6, 0.25] {
+            let wo = Vec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+            let mut s = Sampler::new(31, 0, 0);
+            let n = 400_000;
+            let (mut sum, mut sum2) = (Color::ZERO, 0.0f64);
+            for _ in 0..n {
+                if let Some(bs) = rc.sample(wo, s.next_2d()) {
+                    sum += bs.weight;
+                    sum2 += (bs.weight.x as f64).powi(2);
+                }
+            }
+            let mc = sum / n as f32;
+            let se = ((sum2 / n as f64 - (mc.x as f64).powi(2)).max(0.0) / n as f64).sqrt();
+            let table = rc.albedo(wo);
+            let iso = rc.distr.alpha_u == rc.distr.alpha_v;
+            let rel = if iso { 0.01 } else { 0.05 } + if rc.eta_k.is_none() { 0.0 } else { 0.03 };
+            let tol = 4.0 * se + rel * mc.x as f64;
+            assert!(((table.x - mc.x) as f64).abs() < tol, "{name} μ={mu}: table {} vs MC {} ± {se}", table.x, mc.x);
+        }
+    }
+}
+
+#[test]
+fn smooth_roughconductor_is_the_mirror() {
+    // A white furnace: with F = 1 and α → 0 no energy is lost (albedo → 1); at α = 0.8 Smith
+    // masking removes more than half (Mitsuba 3.9.1's own mean sample weight there, 20k
+    // samples at μ = 0.95: 0.434).
+    use super::microfacet::{Distribution, Microfacet};
+    let mirror = |a: f32| RoughConductor {
+        distr: Microfacet::new(Distribution::Ggx, a, a, true),
+        eta_k: None,
+        specular_reflectance: Color::ONE,
+    };
+    let wo = Vec3::new(0.3, 0.1, 0.9).normalize();
+    assert!((mirror(0.001).albedo(wo).x - 1.0).abs() < 0.01);
+    let rough = mirror(0.8).albedo(Vec3::new((1.0f32 - 0.95 * 0.95).sqrt(), 0.0, 0.95)).x;
+    assert!((rough - 0.434).abs() < 0.015, "{rough}");
 }

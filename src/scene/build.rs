@@ -6,7 +6,9 @@ use super::error::{Result, SceneError};
 use super::meshio;
 use super::xml::{self, Object};
 use super::{IntegratorDesc, SceneDesc};
-use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, ThinDielectric};
+use crate::bsdf::conductors::{conductor_names, named_conductor};
+use crate::bsdf::microfacet::{Distribution, Microfacet};
+use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, RoughConductor, ThinDielectric};
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
 use crate::geometry::mesh::TriangleMesh;
@@ -557,21 +559,15 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
     }
     Ok(match o.ty.as_str() {
         "diffuse" => Bxdf::Diffuse(Diffuse { reflectance: color_or(o, "reflectance", 0.5)? }),
-        "conductor" => {
-            let specular_reflectance = color_or(o, "specular_reflectance", 1.0)?;
-            let material = o.string_opt("material")?;
-            let eta_k = match (&material, o.has("eta") || o.has("k")) {
-                (Some((m, loc)), _) if m != "none" => {
-                    return Err(SceneError::at(
-                        loc,
-                        format!("conductor material \"{m}\": named metals are not supported yet; give eta and k as rgb, or material=\"none\""),
-                    ))
-                }
-                (_, true) => Some((o.color("eta", Color::ONE)?, o.color("k", Color::ZERO)?)),
-                _ => None,
-            };
-            Bxdf::Conductor(Conductor { specular_reflectance, eta_k })
-        }
+        "conductor" => Bxdf::Conductor(Conductor {
+            specular_reflectance: color_or(o, "specular_reflectance", 1.0)?,
+            eta_k: conductor_ior(o)?,
+        }),
+        "roughconductor" => Bxdf::RoughConductor(RoughConductor {
+            distr: microfacet(o)?,
+            eta_k: conductor_ior(o)?,
+            specular_reflectance: color_or(o, "specular_reflectance", 1.0)?,
+        }),
         "dielectric" | "thindielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
             let ext = ior(o, "ext_ior", 1.000277)?;
@@ -583,8 +579,67 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
                 Bxdf::ThinDielectric(ThinDielectric { eta: int / ext, specular_reflectance, specular_transmittance })
             }
         }
-        _ => return Err(unsupported(o, "diffuse, conductor, dielectric, thindielectric, twosided")),
+        _ => return Err(unsupported(o, "diffuse, conductor, roughconductor, dielectric, thindielectric, twosided")),
     })
+}
+
+/// A conductor's complex index of refraction, as Mitsuba reads it: a named `material` (its
+/// RGB values, see `bsdf::conductors`), or `eta`/`k` (defaults 0 and 1), or with neither
+/// (`material="none"`, the default) a Fresnel factor of exactly 1 (None).
+fn conductor_ior(o: &Object) -> Result<Option<(Color, Color)>> {
+    let material = o.string_opt("material")?;
+    let explicit = o.has("eta") || o.has("k");
+    match material {
+        Some((m, loc)) if m != "none" => {
+            if explicit {
+                return Err(SceneError::at(&loc, format!("{}: give either a material or eta and k, not both", o.describe())));
+            }
+            let (eta, k) = named_conductor(&m).ok_or_else(|| {
+                SceneError::at(&loc, format!("unknown conductor material \"{m}\" (known: {})", conductor_names().join(", ")))
+            })?;
+            Ok(Some((Color::from(eta), Color::from(k))))
+        }
+        _ if explicit => {
+            let (eta, k) = (o.color("eta", Color::ZERO)?, o.color("k", Color::ONE)?);
+            if eta.min_element() < 0.0 || k.min_element() < 0.0 {
+                return Err(SceneError::at(&o.loc_of("eta"), "a conductor's eta and k must not be negative"));
+            }
+            Ok(Some((eta, k)))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// A microfacet distribution with Mitsuba's parameters and defaults (Beckmann, α = 0.1,
+/// visible-normal sampling).
+fn microfacet(o: &Object) -> Result<Microfacet> {
+    let distribution = match o.string_opt("distribution")? {
+        None => Distribution::Beckmann,
+        Some((d, loc)) => match d.as_str() {
+            "beckmann" => Distribution::Beckmann,
+            "ggx" => Distribution::Ggx,
+            _ => return Err(SceneError::at(&loc, format!("distribution \"{d}\" is not one of beckmann, ggx"))),
+        },
+    };
+    let (au, av) = match (o.has("alpha"), o.has("alpha_u"), o.has("alpha_v")) {
+        (false, true, true) => (o.float("alpha_u", 0.1)?, o.float("alpha_v", 0.1)?),
+        (_, false, false) => {
+            let a = o.float("alpha", 0.1)?;
+            (a, a)
+        }
+        _ => {
+            return Err(SceneError::at(
+                &o.loc,
+                format!("{}: give either alpha, or both alpha_u and alpha_v", o.describe()),
+            ))
+        }
+    };
+    for (name, a) in [("alpha", au), ("alpha_v", av)] {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(SceneError::at(&o.loc_of(name), format!("roughness must be a non-negative number, found {a}")));
+        }
+    }
+    Ok(Microfacet::new(distribution, au, av, o.bool("sample_visible", true)?))
 }
 
 fn build_bsdf(o: &Object) -> Result<Bsdf> {

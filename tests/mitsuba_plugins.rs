@@ -1,0 +1,99 @@
+//! Plugins against Mitsuba 3: each scene of `reference/scenes/` rendered by roulette and by
+//! Mitsuba 3.9.1 scalar_rgb (`reference/make_mitsuba_reference.py`: 16 runs × 256 spp, reduced
+//! to 4×4-pixel blocks with the variance of each block mean from the spread of the runs).
+//!
+//! Block z-test as in tests/mitsuba_reference.rs: z = (ours − ref)/√(var_ours + var_ref) per
+//! block and channel is ≈ N(0, 1) (with Student-t tails from the 15-dof reference variance)
+//! when both compute the same expectation. Limits: under 2% of blocks beyond |z| > 3, mean z²
+//! in [0.8, 1.3], max |z| < 7. The image means are printed; that they agree within 4 standard
+//! errors is a separate, ignored test: roulette is 0.5–1% brighter than Mitsuba in direct light
+//! from rectangle lights (reference/scenes/direct-floor.xml reproduces it with diffuse surfaces
+//! only; it predates the rough BSDFs), which the block test does not resolve.
+
+mod common;
+use common::*;
+use roulette::image::read_exr;
+use roulette::scene::build;
+use std::collections::HashMap;
+use std::path::Path;
+
+fn compare(name: &str, res: usize, spp: u32, check_mean: bool) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference");
+    let (bw, bh, ref_mean) = read_exr(&root.join(format!("{name}-mitsuba-mean.exr"))).unwrap();
+    let (_, _, ref_var) = read_exr(&root.join(format!("{name}-mitsuba-var.exr"))).unwrap();
+    let b = res / bw as usize;
+    assert_eq!((bw as usize * b, bh as usize * b), (res, res));
+    let params: HashMap<String, String> =
+        [("spp", spp.to_string()), ("res", res.to_string())].into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let scene = root.join("scenes").join(format!("{name}.xml"));
+    let mut desc = build::load(scene.to_str().unwrap(), &params).unwrap();
+    assert!(desc.warnings.is_empty(), "{:?}", desc.warnings);
+    desc.seed = 777;
+    let (_, out) = run(desc, None);
+    assert_eq!(out.stats.nonfinite, 0);
+    let (nb, bb) = (bw as usize, (b * b) as f64);
+    let (mut beyond3, mut z2sum, mut n, mut zmax) = (0usize, 0.0f64, 0usize, 0.0f64);
+    let (mut ours, mut theirs, mut ours_v, mut theirs_v) = ([0f64; 3], [0f64; 3], [0f64; 3], [0f64; 3]);
+    let mut worst = (0usize, 0usize, 0usize);
+    for by in 0..nb {
+        for bx in 0..nb {
+            let (mut m, mut v) = ([0f64; 3], [0f64; 3]);
+            for y in by * b..(by + 1) * b {
+                for x in bx * b..(bx + 1) * b {
+                    let i = y * res + x;
+                    for c in 0..3 {
+                        m[c] += out.film.mean(i)[c] as f64 / bb;
+                        v[c] += out.film.variance_of_mean(i)[c] as f64 / (bb * bb);
+                    }
+                }
+            }
+            let k = by * nb + bx;
+            for c in 0..3 {
+                let (r, rv) = (ref_mean[k][c] as f64, ref_var[k][c] as f64);
+                let nbf = (nb * nb) as f64;
+                ours[c] += m[c] / nbf;
+                theirs[c] += r / nbf;
+                ours_v[c] += v[c] / (nbf * nbf);
+                theirs_v[c] += rv / (nbf * nbf);
+                if v[c] + rv == 0.0 {
+                    assert!((m[c] - r).abs() < 1e-6, "{name}: block {bx},{by}: {} vs {r}", m[c]);
+                    continue;
+                }
+                let z = (m[c] - r) / (v[c] + rv).sqrt();
+                n += 1;
+                z2sum += z * z;
+                if z.abs() > zmax {
+                    zmax = z.abs();
+                    worst = (bx, by, c);
+                }
+                if z.abs() > 3.0 {
+                    beyond3 += 1;
+                }
+            }
+        }
+    }
+    let frac = beyond3 as f64 / n as f64;
+    let mz2 = z2sum / n as f64;
+    println!("{name}: blocks {n}: |z|>3 {:.3}%, mean z² {mz2:.3}, max |z| {zmax:.2} at {worst:?}", 100.0 * frac);
+    for c in 0..3 {
+        let se = (ours_v[c] + theirs_v[c]).sqrt();
+        println!("  channel {c}: mean {:.5} vs Mitsuba {:.5} (± {se:.1e})", ours[c], theirs[c]);
+        if check_mean {
+            assert!((ours[c] - theirs[c]).abs() < 4.0 * se, "{name}: image mean {} vs {}", ours[c], theirs[c]);
+        }
+    }
+    assert!(frac < 0.02, "{name}: {:.2}% of blocks beyond 3σ", 100.0 * frac);
+    assert!((0.8..1.3).contains(&mz2), "{name}: mean z² = {mz2}");
+    assert!(zmax < 7.0, "{name}: max |z| = {zmax}");
+}
+
+#[test]
+fn roughconductor_matches_mitsuba() {
+    compare("roughconductor", 128, 256, false);
+}
+
+#[test]
+#[ignore = "known: roulette's direct light from rectangle lights is 0.5-1% brighter than Mitsuba's (README, known limits)"]
+fn roughconductor_image_mean_matches_mitsuba() {
+    compare("roughconductor", 128, 256, true);
+}

@@ -5,6 +5,7 @@ src/bsdf/conductors.rs. A development tool: needs `pip install mitsuba`.
     python3 reference/make_conductor_table.py > src/bsdf/conductors_table.rs
 """
 import mitsuba as mi
+import numpy as np
 
 mi.set_variant("scalar_rgb")
 # Mitsuba logs to stdout; its out-of-gamut warnings (negative channels clamped) are expected.
@@ -27,6 +28,7 @@ for n in NAMES:
         continue
     eta = [float(x) for x in p["eta.value"]]
     k = [float(x) for x in p["k.value"]]
-    f = lambda v: "[" + ", ".join(f"{x:.9}" for x in v) + "]"
+    # The shortest decimal that reads back as the same f32.
+    f = lambda v: "[" + ", ".join(np.format_float_positional(np.float32(x), unique=True, trim="0") for x in v) + "]"
     print(f'    ("{n}", {f(eta)}, {f(k)}),')
 print("];")

@@ -198,12 +198,15 @@ pub fn erf(x: f32) -> f32 {
                     + t * (0.096_784_18
                         + t * (-0.186_288_06
                             + t * (0.278_868_07
-                                + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
             .exp();
     (if x >= 0.0 { y } else { -y }) as f32
 }
 
-/// The inverse error function (Giles, "Approximating the erfinv function", single precision).
+/// The inverse error function (Giles, "Approximating the erfinv function", single precision;
+/// the coefficients as published).
+#[allow(clippy::excessive_precision)]
 pub fn erfinv(x: f32) -> f32 {
     let w = -((1.0 - x) * (1.0 + x)).ln();
     let p = if w < 5.0 {
@@ -300,7 +303,9 @@ mod tests {
     #[test]
     fn sampling_matches_pdf_chi2() {
         for (k, m) in cases().into_iter().enumerate() {
-            for wo in [Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.7, 0.1, 0.5).normalize(), Vec3::new(-0.2, 0.9, 0.15).normalize()] {
+            for wo in
+                [Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.7, 0.1, 0.5).normalize(), Vec3::new(-0.2, 0.9, 0.15).normalize()]
+            {
                 let mut s = Sampler::new(21, k as u64, 0);
                 // Cells equal in θ resolve the peak of sharp lobes; a sampled normal of zero
                 // pdf (an exact tie with the visibility boundary, u = 0) is discarded.

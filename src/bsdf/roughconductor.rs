@@ -137,10 +137,8 @@ fn build_table(d: Distribution) -> Vec<f32> {
             let mut sum = 0.0f64;
             for a in 0..ALBEDO_SAMPLES {
                 for b in 0..ALBEDO_SAMPLES {
-                    let u = Vec2::new(
-                        (a as f32 + 0.5) / ALBEDO_SAMPLES as f32,
-                        (b as f32 + 0.5) / ALBEDO_SAMPLES as f32,
-                    );
+                    let u =
+                        Vec2::new((a as f32 + 0.5) / ALBEDO_SAMPLES as f32, (b as f32 + 0.5) / ALBEDO_SAMPLES as f32);
                     let (h, pdf) = m.sample(wo, u);
                     let wi = 2.0 * wo.dot(h) * h - wo;
                     if pdf > 0.0 && wi.z > 0.0 {

@@ -212,7 +212,12 @@ fn check_chi2_partial(bsdf: &Bsdf, name: &str, grazing: bool) {
         assert!(r.p_value > 1e-3, "{name} wo={wo}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
         // ∫ pdf = P(success), within the quadrature error and 5 binomial SE of the success rate.
         let se = (r.success * (1.0 - r.success) / 200_000.0).sqrt();
-        assert!((r.pdf_integral - r.success).abs() < 5.0 * se + 3e-3, "{name}: ∫pdf {} vs success {}", r.pdf_integral, r.success);
+        assert!(
+            (r.pdf_integral - r.success).abs() < 5.0 * se + 3e-3,
+            "{name}: ∫pdf {} vs success {}",
+            r.pdf_integral,
+            r.success
+        );
     }
 }
 

@@ -592,10 +592,16 @@ fn conductor_ior(o: &Object) -> Result<Option<(Color, Color)>> {
     match material {
         Some((m, loc)) if m != "none" => {
             if explicit {
-                return Err(SceneError::at(&loc, format!("{}: give either a material or eta and k, not both", o.describe())));
+                return Err(SceneError::at(
+                    &loc,
+                    format!("{}: give either a material or eta and k, not both", o.describe()),
+                ));
             }
             let (eta, k) = named_conductor(&m).ok_or_else(|| {
-                SceneError::at(&loc, format!("unknown conductor material \"{m}\" (known: {})", conductor_names().join(", ")))
+                SceneError::at(
+                    &loc,
+                    format!("unknown conductor material \"{m}\" (known: {})", conductor_names().join(", ")),
+                )
             })?;
             Ok(Some((Color::from(eta), Color::from(k))))
         }

@@ -5,10 +5,9 @@
 //! Block z-test as in tests/mitsuba_reference.rs: z = (ours − ref)/√(var_ours + var_ref) per
 //! block and channel is ≈ N(0, 1) (with Student-t tails from the 15-dof reference variance)
 //! when both compute the same expectation. Limits: under 2% of blocks beyond |z| > 3, mean z²
-//! in [0.8, 1.3], max |z| < 7. The image means are printed; that they agree within 4 standard
-//! errors is a separate, ignored test: roulette is 0.5–1% brighter than Mitsuba in direct light
-//! from rectangle lights (reference/scenes/direct-floor.xml reproduces it with diffuse surfaces
-//! only; it predates the rough BSDFs), which the block test does not resolve.
+//! in [0.8, 1.3], max |z| < 7; and the image means agree within 4 standard errors (a test the
+//! block z-test cannot replace: it found that a bare emitter shape reflected light in roulette
+//! and not in Mitsuba, a 0.5–1% difference no single block resolves).
 
 mod common;
 use common::*;
@@ -17,7 +16,7 @@ use roulette::scene::build;
 use std::collections::HashMap;
 use std::path::Path;
 
-fn compare(name: &str, res: usize, spp: u32, check_mean: bool) {
+fn compare(name: &str, res: usize, spp: u32) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference");
     let (bw, bh, ref_mean) = read_exr(&root.join(format!("{name}-mitsuba-mean.exr"))).unwrap();
     let (_, _, ref_var) = read_exr(&root.join(format!("{name}-mitsuba-var.exr"))).unwrap();
@@ -78,9 +77,7 @@ fn compare(name: &str, res: usize, spp: u32, check_mean: bool) {
     for c in 0..3 {
         let se = (ours_v[c] + theirs_v[c]).sqrt();
         println!("  channel {c}: mean {:.5} vs Mitsuba {:.5} (± {se:.1e})", ours[c], theirs[c]);
-        if check_mean {
-            assert!((ours[c] - theirs[c]).abs() < 4.0 * se, "{name}: image mean {} vs {}", ours[c], theirs[c]);
-        }
+        assert!((ours[c] - theirs[c]).abs() < 4.0 * se, "{name}: image mean {} vs {}", ours[c], theirs[c]);
     }
     assert!(frac < 0.02, "{name}: {:.2}% of blocks beyond 3σ", 100.0 * frac);
     assert!((0.8..1.3).contains(&mz2), "{name}: mean z² = {mz2}");
@@ -89,11 +86,5 @@ fn compare(name: &str, res: usize, spp: u32, check_mean: bool) {
 
 #[test]
 fn roughconductor_matches_mitsuba() {
-    compare("roughconductor", 128, 256, false);
-}
-
-#[test]
-#[ignore = "known: roulette's direct light from rectangle lights is 0.5-1% brighter than Mitsuba's (README, known limits)"]
-fn roughconductor_image_mean_matches_mitsuba() {
-    compare("roughconductor", 128, 256, true);
+    compare("roughconductor", 128, 256);
 }

@@ -459,7 +459,9 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             _ => return Err(SceneError::at(&c.loc, format!("unexpected {} inside a shape", c.describe()))),
         }
     }
-    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) })));
+    // Mitsuba's default: diffuse 0.5, or a black diffuse (no reflection) on an emitter.
+    let default_reflectance = if emitter.is_some() { 0.0 } else { 0.5 };
+    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(default_reflectance) })));
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
     Ok((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter, warnings))
 }

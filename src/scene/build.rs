@@ -39,6 +39,58 @@ pub const BUILTINS: &[Builtin] = &[
     Builtin { name: "furnace", text: include_str!("../../scenes/furnace.xml"), defaults: &[] },
 ];
 
+/// BSDF plugins of Mitsuba 3 and 0.6 (an unreferenced one of these is ignored; another name
+/// is an unknown plugin).
+const MITSUBA_BSDFS: &[&str] = &[
+    "diffuse",
+    "dielectric",
+    "thindielectric",
+    "roughdielectric",
+    "conductor",
+    "roughconductor",
+    "plastic",
+    "roughplastic",
+    "pplastic",
+    "bumpmap",
+    "normalmap",
+    "blendbsdf",
+    "mask",
+    "twosided",
+    "principled",
+    "principledthin",
+    "hair",
+    "measured",
+    "null",
+    "polarizer",
+    "retarder",
+    "circular",
+    "measured_polarized",
+    "roughdiffuse",
+    "phong",
+    "ward",
+    "coating",
+    "roughcoating",
+    "difftrans",
+    "irawan",
+    "hk",
+    "mixturebsdf",
+    "dipole",
+    "sssbrdf",
+];
+
+/// Texture plugins of Mitsuba 3 and 0.6.
+const MITSUBA_TEXTURES: &[&str] = &[
+    "bitmap",
+    "checkerboard",
+    "mesh_attribute",
+    "volume",
+    "scale",
+    "vertexcolors",
+    "wireframe",
+    "curvature",
+    "gridtexture",
+];
+
 /// Largest film the renderer will allocate (bytes); beyond it a render is refused.
 pub const MAX_FILM_BYTES: u64 = 8 << 30;
 
@@ -83,7 +135,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 if integrators > 1 {
                     return Err(SceneError::at(&c.loc, "more than one <integrator>"));
                 }
-                integrator = build_integrator(c)?;
+                integrator = build_integrator(c, &mut warnings)?;
             }
             "sensor" => {
                 if sensor.is_some() {
@@ -93,8 +145,9 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 sensor = Some(build_sensor(c)?);
             }
             "shape" => {
-                let (shape, bsdf, emitter, w) = build_shape(c, shapes.len())?;
+                let (parts, w) = build_shape(c, shapes.len())?;
                 warnings.extend(w);
+                let Some((shape, bsdf, emitter)) = parts else { continue };
                 let mut shape = shape;
                 shape.material = materials.len() as u32;
                 materials.push(Material { bsdf });
@@ -121,9 +174,25 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 _ => return Err(unsupported(c, "area (inside a shape), constant, point")),
             },
             // Declared for reference by id; built where they are used.
+            // Declared for reference by id and built where they are used. One that nothing uses is
+            // ignored with a warning, as Mitsuba ignores it (Bitterli's exporter writes
+            // anonymous top-level bsdfs); a type that no Mitsuba version knows is an error.
             "bsdf" | "texture" => {
-                if c.id.is_none() {
-                    return Err(SceneError::at(&c.loc, format!("a top-level <{}> needs an id to be used", c.tag)));
+                let known = if c.tag == "bsdf" { MITSUBA_BSDFS } else { MITSUBA_TEXTURES };
+                if !known.contains(&c.ty.as_str()) {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        format!("unknown plugin {} (not a Mitsuba {})", c.describe(), c.tag),
+                    ));
+                }
+                if std::rc::Rc::strong_count(c) == 1 {
+                    warnings.push(format!(
+                        "{}: warning: {}{} is not referenced by any shape and is ignored",
+                        c.loc,
+                        c.describe(),
+                        c.id.as_ref().map(|i| format!(" (id \"{i}\")")).unwrap_or_default()
+                    ));
+                    c.touch_all();
                 }
             }
             other => {
@@ -167,9 +236,72 @@ fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {
     Ok(c)
 }
 
-fn build_integrator(o: &Object) -> Result<IntegratorDesc> {
-    if o.ty != "path" {
-        return Err(unsupported(o, "path"));
+/// Integrators that roulette renders as `path`: the same expectation without media (volpath
+/// and its variants; `moment` is path plus moments), or with max_depth 2 (`direct`).
+fn integrator_as_path(o: &Object, warnings: &mut Vec<String>) -> Result<Option<u32>> {
+    match o.ty.as_str() {
+        "path" => Ok(None),
+        "volpath" | "volpathmis" | "prbvolpath" | "moment" => {
+            warnings.push(format!(
+                "{}: warning: integrator '{}' is rendered as 'path' (same image without participating media)",
+                o.loc, o.ty
+            ));
+            for p in ["hide_emitters", "max_depth", "rr_depth"] {
+                o.touch(p);
+            }
+            // moment's nested integrator, if any, is what it wraps: read its depths.
+            Ok(None)
+        }
+        // The EARS authors' path tracer (Mitsuba 0.6): the same estimator family; its RRS
+        // settings are roulette's --termination.
+        "recursive_path" => {
+            warnings.push(format!(
+                "{}: warning: integrator 'recursive_path' is rendered as 'path'; its roulette and splitting \
+                 settings are ignored (choose a rule with --termination)",
+                o.loc
+            ));
+            for p in &o.props {
+                if !matches!(p.name.as_str(), "max_depth" | "rr_depth" | "hide_emitters") {
+                    p.used.set(true);
+                }
+            }
+            Ok(None)
+        }
+        "direct" => {
+            warnings.push(format!(
+                "{}: warning: integrator 'direct' is rendered as 'path' with max_depth 2 (direct light only)",
+                o.loc
+            ));
+            for p in ["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"] {
+                o.touch(p);
+            }
+            Ok(Some(2))
+        }
+        other => Err(SceneError::at(
+            &o.loc,
+            format!(
+                "integrator '{other}' is not supported: roulette renders 'path' (termination rules are its \
+                 --termination option); if the file names its integrator through a parameter, pass \
+                 -D integrator=path, otherwise change the file's <integrator type=\"{other}\">"
+            ),
+        )),
+    }
+}
+
+fn build_integrator(o: &Object, warnings: &mut Vec<String>) -> Result<IntegratorDesc> {
+    let forced_depth = integrator_as_path(o, warnings)?;
+    // moment wraps another integrator: its settings are the inner one's.
+    let inner = o.children.iter().find(|c| c.tag == "integrator");
+    let o: &Object = match (o.ty.as_str(), inner) {
+        ("moment", Some(i)) => {
+            integrator_as_path(i, warnings)?;
+            i
+        }
+        _ => o,
+    };
+    if let Some(d) = forced_depth {
+        o.touch("max_depth");
+        return Ok(IntegratorDesc { max_depth: Some(d), ..IntegratorDesc::default() });
     }
     let md = o.int("max_depth", -1)?;
     let max_depth = match md {
@@ -210,7 +342,19 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 }
                 width = c.int("width", 768)?;
                 height = c.int("height", 576)?;
-                for ignored in ["pixel_format", "component_format", "file_format", "rfilter", "sample_border"] {
+                // Output-format settings, and 0.x ones that changed nothing in the image (banner,
+                // high_quality_edges; gamma only tone-mapped LDR output).
+                for ignored in [
+                    "pixel_format",
+                    "component_format",
+                    "file_format",
+                    "rfilter",
+                    "sample_border",
+                    "banner",
+                    "high_quality_edges",
+                    "attach_log",
+                    "gamma",
+                ] {
                     c.touch(ignored);
                 }
                 if width < 1 || height < 1 {
@@ -326,6 +470,8 @@ fn finish_camera(
         },
     };
     let axis = axis_override.unwrap_or(axis);
+    // A pinhole has no focus: 0.x files (and thinlens habits) set it anyway.
+    o.touch("focus_distance");
     let near = o.float("near_clip", 1e-2)?;
     let far = o.float("far_clip", 1e4)?;
     if !(near > 0.0 && far > near) {
@@ -339,7 +485,8 @@ fn finish_camera(
     Ok((camera, filter, spp as u32, seed as u64))
 }
 
-type ShapeParts = (Shape, Bsdf, Option<Color>, Vec<String>);
+/// A shape with its BSDF and emitter (None: skipped, see the warnings), and warnings.
+type ShapeParts = (Option<(Shape, Bsdf, Option<Color>)>, Vec<String>);
 
 fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     let m = o.transform("to_world")?;
@@ -396,7 +543,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
             let (fname, loc) = o
                 .string_opt("filename")?
                 .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
-            let path = o.dir.join(&fname);
+            let path = o.resolve(&fname);
             if !path.is_file() {
                 return Err(SceneError::at(&loc, format!("mesh file '{}' does not exist", path.display())));
             }
@@ -416,10 +563,13 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                 ));
             }
             if mesh.indices.is_empty() {
-                return Err(SceneError::at(
-                    &loc,
-                    format!("mesh '{}' has no (non-degenerate) triangles", path.display()),
+                // Mitsuba skips such a mesh; so does roulette (the whole shape, with its emitter).
+                warnings.push(format!(
+                    "{loc}: warning: mesh '{}' has no non-degenerate triangles; the shape is skipped",
+                    path.display()
                 ));
+                o.touch_all();
+                return Ok((None, warnings));
             }
             if face_normals {
                 mesh.normals.clear();
@@ -463,7 +613,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     let default_reflectance = if emitter.is_some() { 0.0 } else { 0.5 };
     let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(default_reflectance) })));
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
-    Ok((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter, warnings))
+    Ok((Some((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter)), warnings))
 }
 
 fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {

@@ -6,6 +6,7 @@
 pub mod build;
 pub mod error;
 pub mod meshio;
+pub mod spectrum;
 pub mod xml;
 
 use crate::accel::{self, Accel, AccelKind};

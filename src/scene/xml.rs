@@ -4,6 +4,7 @@
 //! and every property that nobody read is reported with its location.
 
 use super::error::{Loc, Result, SceneError};
+use super::spectrum::{spectrum_to_rgb, uniform_to_rgb, SpectrumKind};
 use crate::math::{Mat4, Vec3};
 use std::cell::Cell;
 use std::collections::HashMap;
@@ -18,6 +19,10 @@ pub enum Value {
     Bool(bool),
     Str(String),
     Rgb(Vec3),
+    /// `<spectrum>` as wavelength:value pairs (nm, increasing).
+    Spectrum(Vec<(f64, f64)>),
+    /// `<spectrum>` with one value: converted by where it is used.
+    UniformSpectrum(f64),
     Point(Vec3),
     Vector(Vec3),
     Transform(Mat4),
@@ -31,6 +36,8 @@ impl Value {
             Value::Bool(_) => "boolean",
             Value::Str(_) => "string",
             Value::Rgb(_) => "rgb",
+            Value::Spectrum(_) => "spectrum",
+            Value::UniformSpectrum(_) => "spectrum",
             Value::Point(_) => "point",
             Value::Vector(_) => "vector",
             Value::Transform(_) => "transform",
@@ -62,9 +69,26 @@ pub struct Object {
     pub child_names: Vec<Option<String>>,
     /// Directory of the file it came from, for relative mesh paths.
     pub dir: PathBuf,
+    /// The document's search path (`<path>` entries, then the root scene's folder), shared by
+    /// all its objects; see [`Object::resolve`].
+    pub search: SearchPath,
 }
 
+/// Folders where files named by a scene are looked for, after the naming file's own folder.
+pub type SearchPath = Rc<std::cell::RefCell<Vec<PathBuf>>>;
+
 impl Object {
+    /// A file this object names: an absolute path as it is; else the first that exists of the
+    /// object's own folder, the `<path>` folders (the last declared first) and the root scene's
+    /// folder, as Mitsuba's file resolver looks; else the own-folder path (for the error).
+    pub fn resolve(&self, name: &str) -> PathBuf {
+        let own = self.dir.join(name);
+        if Path::new(name).is_absolute() || own.exists() {
+            return own;
+        }
+        self.search.borrow().iter().map(|d| d.join(name)).find(|p| p.exists()).unwrap_or(own)
+    }
+
     pub fn describe(&self) -> String {
         format!("<{} type=\"{}\">", self.tag, self.ty)
     }
@@ -78,6 +102,17 @@ impl Object {
     }
 
     /// Marks a property as read without interpreting it (formats we accept and ignore).
+    /// Marks this object's properties and those of its nested objects as read (for objects
+    /// that are knowingly ignored).
+    pub fn touch_all(&self) {
+        for p in &self.props {
+            p.used.set(true);
+        }
+        for c in &self.children {
+            c.touch_all();
+        }
+    }
+
     pub fn touch(&self, name: &str) {
         if let Some(p) = self.find(name) {
             p.used.set(true);
@@ -105,7 +140,7 @@ impl Object {
         match self.get(name) {
             None => Ok(None),
             Some(p) => match p.value {
-                Value::Float(v) => Ok(Some(v as f32)),
+                Value::Float(v) | Value::UniformSpectrum(v) => Ok(Some(v as f32)),
                 Value::Int(v) => Ok(Some(v as f32)),
                 _ => Err(self.wrong(p, "a float")),
             },
@@ -146,12 +181,26 @@ impl Object {
     pub fn color_opt(&self, name: &str) -> Result<Option<Vec3>> {
         match self.get(name) {
             None => Ok(None),
-            Some(p) => match p.value {
-                Value::Rgb(v) => Ok(Some(v)),
-                Value::Float(v) => Ok(Some(Vec3::splat(v as f32))),
-                Value::Int(v) => Ok(Some(Vec3::splat(v as f32))),
+            Some(p) => match &p.value {
+                Value::Rgb(v) => Ok(Some(*v)),
+                Value::Float(v) => Ok(Some(Vec3::splat(*v as f32))),
+                Value::Int(v) => Ok(Some(Vec3::splat(*v as f32))),
+                Value::Spectrum(s) => Ok(Some(spectrum_to_rgb(s, self.spectrum_kind(name)))),
+                Value::UniformSpectrum(c) => Ok(Some(uniform_to_rgb(*c, self.spectrum_kind(name)))),
                 _ => Err(self.wrong(p, "an rgb colour or a float")),
             },
+        }
+    }
+
+    /// How a `<spectrum>` property of this object converts to RGB (as Mitsuba decides it: by
+    /// the element it sits in and its name).
+    fn spectrum_kind(&self, name: &str) -> SpectrumKind {
+        if self.tag == "emitter" {
+            SpectrumKind::Emission
+        } else if matches!(name, "eta" | "k" | "int_ior" | "ext_ior") {
+            SpectrumKind::Ior
+        } else {
+            SpectrumKind::Reflectance
         }
     }
 
@@ -203,7 +252,7 @@ impl Object {
             h.write_str(&format!("{:?}", p.value));
             if p.name == "filename" {
                 if let Value::Str(f) = &p.value {
-                    match std::fs::read(self.dir.join(f)) {
+                    match std::fs::read(self.resolve(f)) {
                         Ok(bytes) => h.write(&bytes),
                         Err(_) => h.write_str("<unreadable>"),
                     }
@@ -246,11 +295,57 @@ struct Parser<'p> {
     /// Parameters given on the command line (they beat `<default>`).
     fixed: &'p HashMap<String, String>,
     depth: usize,
+    /// The file being parsed is a Mitsuba 0.x/1.x one (`version` < 2.0.0): names are upgraded
+    /// as Mitsuba 3 upgrades them (camelCase → snake_case, and the exceptions of
+    /// [`upgrade_name`]).
+    upgrade: bool,
+    search: SearchPath,
+}
+
+/// Mitsuba 3's rule for names in files older than 2.0.0: at each lower→upper case boundary an
+/// underscore, and the run of capitals lowercased (`toWorld` → `to_world`, `intIOR` →
+/// `int_ior`, `maxDepth` → `max_depth`).
+pub fn camel_to_snake(name: &str) -> String {
+    let c: Vec<char> = name.chars().collect();
+    let mut out = String::with_capacity(name.len() + 4);
+    let mut i = 0;
+    while i < c.len() {
+        if i > 0 && c[i - 1].is_ascii_lowercase() && c[i].is_ascii_uppercase() {
+            out.push('_');
+            while i < c.len() && c[i].is_ascii_uppercase() {
+                out.push(c[i].to_ascii_lowercase());
+                i += 1;
+            }
+            continue;
+        }
+        out.push(c[i]);
+        i += 1;
+    }
+    out
+}
+
+/// A property name of an old file as Mitsuba 3 reads it, in an object of plugin type `ty`.
+fn upgrade_name(name: &str, ty: &str) -> String {
+    let n = camel_to_snake(name);
+    if ty == "diffuse" && n == "diffuse_reflectance" {
+        return "reflectance".into();
+    }
+    n
+}
+
+/// Parses a `version` attribute "a.b.c" into (a, b, c).
+fn parse_version(v: &str) -> Option<(u32, u32, u32)> {
+    let p: Vec<u32> = v.trim().split('.').map(|x| x.parse().ok()).collect::<Option<_>>()?;
+    match p.as_slice() {
+        [a, b, c] => Some((*a, *b, *c)),
+        _ => None,
+    }
 }
 
 /// Parses XML text. `file` names the source in messages; `dir` resolves relative paths.
 pub fn parse_str(text: &str, file: &str, dir: &Path, params: &HashMap<String, String>) -> Result<Document> {
-    let mut p = Parser { params: params.clone(), ids: HashMap::new(), fixed: params, depth: 0 };
+    let search: SearchPath = Rc::new(std::cell::RefCell::new(vec![dir.to_path_buf()]));
+    let mut p = Parser { params: params.clone(), ids: HashMap::new(), fixed: params, depth: 0, upgrade: false, search };
     let root = p.parse_doc(text, file, dir)?;
     Ok(Document { root })
 }
@@ -294,6 +389,17 @@ impl Parser<'_> {
                 format!("the root element must be <scene>, found <{}>", root.tag_name().name()),
             ));
         }
+        // Each file is read by its own version (an included file by its own root's).
+        let old = match root.attribute("version") {
+            None => false,
+            Some(v) => match parse_version(v) {
+                Some((major, _, _)) => major < 2,
+                None => {
+                    return Err(SceneError::at(&loc, format!("version \"{v}\" is not of the form MAJOR.MINOR.PATCH")))
+                }
+            },
+        };
+        let saved = std::mem::replace(&mut self.upgrade, old);
         let mut scene = Object {
             tag: "scene".into(),
             ty: "scene".into(),
@@ -304,8 +410,11 @@ impl Parser<'_> {
             children: Vec::new(),
             child_names: Vec::new(),
             dir: dir.to_path_buf(),
+            search: self.search.clone(),
         };
-        self.parse_children(&doc, root, &file, dir, &mut scene)?;
+        let r = self.parse_children(&doc, root, &file, dir, &mut scene);
+        self.upgrade = saved;
+        r?;
         Ok(Rc::new(scene))
     }
 
@@ -395,7 +504,13 @@ impl Parser<'_> {
                         return Err(SceneError::at(&loc, "<include> is only allowed directly inside <scene>"));
                     }
                     let fname = self.req_attr(doc, &child, file, "filename")?;
-                    let path = dir.join(&fname);
+                    // Relative to the including file, then the search path.
+                    let own = dir.join(&fname);
+                    let path = if own.exists() {
+                        own
+                    } else {
+                        self.search.borrow().iter().map(|d| d.join(&fname)).find(|p| p.exists()).unwrap_or(own)
+                    };
                     if self.depth > 16 {
                         return Err(SceneError::at(&loc, "<include> nested more than 16 deep (a cycle?)"));
                     }
@@ -409,6 +524,22 @@ impl Parser<'_> {
                     let sub = Rc::try_unwrap(sub).expect("fresh include root has one owner");
                     obj.props.extend(sub.props);
                     obj.children.extend(sub.children);
+                    obj.child_names.extend(sub.child_names);
+                }
+                "path" => {
+                    if obj.tag != "scene" {
+                        return Err(SceneError::at(&loc, "<path> is only allowed directly inside <scene>"));
+                    }
+                    let value = self.req_attr(doc, &child, file, "value")?;
+                    let folder = dir.join(&value);
+                    if !folder.is_dir() {
+                        return Err(SceneError::at(
+                            &loc,
+                            format!("<path>: folder '{}' does not exist", folder.display()),
+                        ));
+                    }
+                    // Later entries are searched first, as Mitsuba prepends them.
+                    self.search.borrow_mut().insert(0, folder);
                 }
                 "ref" => {
                     let id = self.req_attr(doc, &child, file, "id")?;
@@ -416,17 +547,24 @@ impl Parser<'_> {
                         SceneError::at(&loc, format!("<ref id=\"{id}\"> refers to no object declared before it"))
                     })?;
                     obj.children.push(target);
-                    obj.child_names.push(self.attr(doc, &child, file, "name")?);
+                    let name = self.attr(doc, &child, file, "name")?;
+                    obj.child_names.push(if self.upgrade { name.map(|n| camel_to_snake(&n)) } else { name });
                 }
                 t if PROPERTY_TAGS.contains(&t) => {
-                    let name = self.req_attr(doc, &child, file, "name")?;
+                    let mut name = self.req_attr(doc, &child, file, "name")?;
+                    if self.upgrade {
+                        name = upgrade_name(&name, &obj.ty);
+                    }
                     let value = self.parse_value(doc, &child, file, t)?;
                     obj.props.push(Prop { name, value, loc, used: Cell::new(false) });
                 }
                 t if OBJECT_TAGS.contains(&t) => {
                     let ty = self.req_attr(doc, &child, file, "type")?;
                     let id = self.attr(doc, &child, file, "id")?;
-                    let name = self.attr(doc, &child, file, "name")?;
+                    let mut name = self.attr(doc, &child, file, "name")?;
+                    if self.upgrade {
+                        name = name.map(|n| camel_to_snake(&n));
+                    }
                     let mut o = Object {
                         tag: t.into(),
                         ty,
@@ -437,6 +575,7 @@ impl Parser<'_> {
                         children: Vec::new(),
                         child_names: Vec::new(),
                         dir: dir.to_path_buf(),
+                        search: self.search.clone(),
                     };
                     self.parse_children(doc, child, file, dir, &mut o)?;
                     let o = Rc::new(o);
@@ -496,18 +635,47 @@ impl Parser<'_> {
                 }
             }
             "spectrum" => {
+                if n.attribute("filename").is_some() {
+                    return Err(SceneError::at(&loc, format!("spectrum property '{name}': spectra from files (filename=) are not supported yet; give wavelength:value pairs")));
+                }
                 let v = value(self)?;
                 if v.contains(':') {
-                    return Err(SceneError::at(
-                        &loc,
-                        format!("spectrum property '{name}': wavelength-sampled spectra are not supported (this is an RGB renderer); use <rgb>"),
-                    ));
+                    let mut pairs = Vec::new();
+                    for tok in v.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()) {
+                        let bad = || {
+                            SceneError::at(&loc, format!("spectrum property '{name}': '{tok}' is not WAVELENGTH:VALUE"))
+                        };
+                        let (w, x) = tok.split_once(':').ok_or_else(bad)?;
+                        let (w, x): (f64, f64) =
+                            (w.trim().parse().map_err(|_| bad())?, x.trim().parse().map_err(|_| bad())?);
+                        if !(w.is_finite() && x.is_finite()) {
+                            return Err(bad());
+                        }
+                        if pairs.last().is_some_and(|&(p, _): &(f64, f64)| w <= p) {
+                            return Err(SceneError::at(
+                                &loc,
+                                format!(
+                                    "spectrum property '{name}': wavelengths must increase ({w} after {})",
+                                    pairs.last().map_or(0.0, |p: &(f64, f64)| p.0)
+                                ),
+                            ));
+                        }
+                        pairs.push((w, x));
+                    }
+                    if pairs.is_empty() {
+                        return Err(SceneError::at(&loc, format!("spectrum property '{name}' has no values")));
+                    }
+                    Value::Spectrum(pairs)
+                } else {
+                    let f = parse_floats(&v, &loc, name)?;
+                    if f.len() != 1 {
+                        return Err(SceneError::at(
+                            &loc,
+                            format!("spectrum property '{name}' must be a single value or WAVELENGTH:VALUE pairs"),
+                        ));
+                    }
+                    Value::UniformSpectrum(f[0] as f64)
                 }
-                let f = parse_floats(&v, &loc, name)?;
-                if f.len() != 1 {
-                    return Err(SceneError::at(&loc, format!("spectrum property '{name}' must be a single value")));
-                }
-                Value::Rgb(Vec3::splat(f[0]))
             }
             "point" | "vector" => {
                 let v = if let Some(v) = self.attr(doc, n, file, "value")? {
@@ -589,7 +757,8 @@ impl Parser<'_> {
                         k => return Err(SceneError::at(&loc, format!("<matrix> needs 16 (or 9) values, found {k}"))),
                     }
                 }
-                "lookat" => {
+                // Mitsuba 0.5 spelled it lookAt.
+                "lookat" | "lookAt" => {
                     let get = |k: &str| -> Result<Vec3> {
                         let s = self.req_attr(doc, &c, file, k)?;
                         let f = parse_floats(&s, &loc, k)?;
@@ -674,6 +843,38 @@ mod tests {
         // scale with only one component leaves the others at 1.
         let m = transform_of(r#"<scale y="3"/>"#);
         assert!((m.transform_vector3(Vec3::ONE) - Vec3::new(1.0, 3.0, 1.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn old_files_are_upgraded_as_mitsuba_3_does() {
+        for (a, b) in [
+            ("toWorld", "to_world"),
+            ("intIOR", "int_ior"),
+            ("maxDepth", "max_depth"),
+            ("sampleCount", "sample_count"),
+            ("fovAxis", "fov_axis"),
+            ("cropOffsetX", "crop_offset_x"),
+            ("radiance", "radiance"),
+            ("UV", "UV"),
+            ("alpha_u", "alpha_u"),
+        ] {
+            assert_eq!(camel_to_snake(a), b);
+        }
+        let text = |version: &str| {
+            format!(
+                r#"<scene version="{version}"><shape type="sphere"><float name="maxRadius" value="2"/>
+                   <bsdf type="diffuse"><rgb name="diffuseReflectance" value="0.5"/></bsdf>
+                   <transform name="toWorld"><lookAt origin="0,0,1" target="0,0,0" up="0,1,0"/></transform></shape></scene>"#
+            )
+        };
+        let d = doc(&text("0.6.0"), Path::new("."));
+        let s = &d.root.children[0];
+        assert!(s.has("max_radius") && s.has("to_world") && !s.has("toWorld"));
+        assert!(s.children[0].has("reflectance"));
+        // A 3.x file keeps its names as written.
+        let d = doc(&text("3.0.0"), Path::new("."));
+        assert!(d.root.children[0].has("toWorld") && d.root.children[0].children[0].has("diffuseReflectance"));
+        assert!(parse_str("<scene version=\"0.6\"/>", "t.xml", Path::new("."), &HashMap::new()).is_err());
     }
 
     #[test]

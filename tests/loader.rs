@@ -1,0 +1,151 @@
+//! What real scene files need from the loader: Mitsuba 0.x files upgraded, `<path>` search
+//! folders, includes resolved from the including file, spectra as wavelength:value pairs,
+//! integrators rendered as `path`, unreferenced top-level objects ignored with a warning,
+//! unknown plugins rejected, all-degenerate meshes skipped.
+
+mod common;
+use common::*;
+use roulette::scene::{build, xml};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("roulette-loader-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SENSOR: &str = r#"<sensor type="perspective"><float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>"#;
+
+fn load(path: &Path) -> Result<roulette::scene::SceneDesc, String> {
+    build::load(path.to_str().unwrap(), &HashMap::new()).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_mitsuba_0_6_file_loads_as_mitsuba_3_upgrades_it() {
+    let d = tmpdir("upgrade");
+    let text = r#"<scene version="0.6.0">
+      <integrator type="path"><integer name="maxDepth" value="7"/><integer name="rrDepth" value="3"/></integrator>
+      <sensor type="perspective"><float name="fov" value="40"/><float name="focusDistance" value="3"/>
+        <transform name="toWorld"><lookAt origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+        <sampler type="independent"><integer name="sampleCount" value="3"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+          <boolean name="banner" value="false"/></film></sensor>
+      <shape type="sphere"><bsdf type="diffuse"><spectrum name="diffuseReflectance" value="0.25"/></bsdf></shape>
+      <shape type="sphere"><point name="center" x="3" y="0" z="0"/>
+        <bsdf type="dielectric"><string name="intIOR" value="water"/></bsdf></shape>
+    </scene>"#;
+    std::fs::write(d.join("old.xml"), text).unwrap();
+    let desc = load(&d.join("old.xml")).unwrap();
+    assert!(desc.warnings.is_empty(), "{:?}", desc.warnings);
+    assert_eq!((desc.integrator.max_depth, desc.integrator.rr_depth, desc.spp), (Some(7), 3, 3));
+    let albedo = |i: usize| desc.materials[i].bsdf.albedo(roulette::math::Vec3::Z);
+    assert_eq!(albedo(0), roulette::math::Color::splat(0.25));
+    // The same names in a 3.x file are not renamed: they are unknown there.
+    std::fs::write(d.join("new.xml"), text.replace("0.6.0", "3.0.0")).unwrap();
+    let e = load(&d.join("new.xml")).map(|d| d.warnings.join("\n")).unwrap_or_else(|e| e);
+    assert!(e.contains("maxDepth") || e.contains("toWorld") || e.contains("sampleCount"), "{e}");
+}
+
+#[test]
+fn spectra_convert_as_mitsuba_does() {
+    // Mitsuba 3.9.1 scalar_rgb gives these (see src/scene/spectrum.rs): a reflectance, an
+    // emitter's radiance (no D65 weighting, not clipped) and a uniform emitter spectrum.
+    let text = format!(
+        r#"<scene version="3.0.0">{SENSOR}
+      <shape type="sphere"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.1, 500:0.5, 600:0.9, 700:0.3"/></bsdf>
+        <emitter type="area"><spectrum name="radiance" value="400:1 500:2 600:3 700:1"/></emitter></shape>
+      <emitter type="point"><spectrum name="intensity" value="2"/></emitter>
+    </scene>"#
+    );
+    let desc = desc_from_xml(&text, &[]);
+    let r = desc.materials[0].bsdf.albedo(roulette::math::Vec3::Z);
+    assert!((r - roulette::math::Vec3::new(0.854797, 0.68754, 0.265015)).abs().max_element() < 2e-5, "{r}");
+    let e = desc.area_radiance[0].unwrap();
+    assert!((e - roulette::math::Vec3::new(3.2733, 2.37093, 1.25253)).abs().max_element() < 1e-4, "{e}");
+    let p = desc.point_lights[0].1;
+    assert!((p - roulette::math::Vec3::new(2.40959, 1.89658, 1.81783)).abs().max_element() < 1e-4, "{p}");
+    for bad in ["500:0.1, 400:0.2", "400:x", "400:0.1:2"] {
+        let t = text.replace("400:0.1, 500:0.5, 600:0.9, 700:0.3", bad);
+        let e = xml::parse_str(&t, "t.xml", Path::new("."), &HashMap::new())
+            .and_then(|doc| build::build(&doc.root))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("t.xml:") && e.contains("spectrum"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn search_paths_and_includes() {
+    let d = tmpdir("paths");
+    std::fs::create_dir_all(d.join("common/meshes")).unwrap();
+    std::fs::create_dir_all(d.join("scenes/fragments")).unwrap();
+    std::fs::write(d.join("common/meshes/tri.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    // The fragment names the mesh relative to the search path, and is itself included by a
+    // path relative to the including file.
+    std::fs::write(
+        d.join("scenes/fragments/shapes.xml"),
+        r#"<scene version="3.0.0"><shape type="obj" id="t"><string name="filename" value="meshes/tri.obj"/></shape></scene>"#,
+    )
+    .unwrap();
+    let main = format!(
+        r#"<scene version="3.0.0"><path value="../common"/>{SENSOR}<include filename="fragments/shapes.xml"/>
+           <emitter type="constant"/></scene>"#
+    );
+    std::fs::write(d.join("scenes/main.xml"), &main).unwrap();
+    let desc = load(&d.join("scenes/main.xml")).unwrap();
+    assert_eq!(desc.shapes.len(), 1);
+    std::fs::write(d.join("scenes/bad.xml"), main.replace("../common", "../nowhere")).unwrap();
+    let e = load(&d.join("scenes/bad.xml")).unwrap_err();
+    assert!(e.contains("bad.xml:") && e.contains("<path>") && e.contains("nowhere"), "{e}");
+}
+
+#[test]
+fn integrators_unreferenced_objects_and_degenerate_meshes() {
+    let d = tmpdir("misc");
+    let scene = |integrator: &str, extra: &str| {
+        format!(r#"<scene version="3.0.0">{integrator}{SENSOR}<shape type="sphere"/>{extra}</scene>"#)
+    };
+    // volpath without media renders as path; direct as path with max_depth 2.
+    let desc = desc_from_xml(
+        &scene(r#"<integrator type="volpath"><integer name="max_depth" value="6"/></integrator>"#, ""),
+        &[],
+    );
+    assert_eq!(desc.integrator.max_depth, Some(6));
+    assert!(desc.warnings.iter().any(|w| w.contains("'volpath' is rendered as 'path'")));
+    let desc = desc_from_xml(&scene(r#"<integrator type="direct"/>"#, ""), &[]);
+    assert_eq!(desc.integrator.max_depth, Some(2));
+    // An unknown integrator is an error that says what to pass.
+    std::fs::write(d.join("bdpt.xml"), scene(r#"<integrator type="bdpt"/>"#, "")).unwrap();
+    let e = load(&d.join("bdpt.xml")).unwrap_err();
+    assert!(e.contains("bdpt.xml:") && e.contains("-D integrator=path"), "{e}");
+    // An unreferenced top-level bsdf is ignored with a warning (even one roulette can't build);
+    // a plugin no Mitsuba knows is an error.
+    let desc = desc_from_xml(
+        &scene("", r#"<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf><bsdf type="diffuse" id="x"/>"#),
+        &[],
+    );
+    assert_eq!(
+        desc.warnings.iter().filter(|w| w.contains("not referenced by any shape")).count(),
+        2,
+        "{:?}",
+        desc.warnings
+    );
+    std::fs::write(d.join("frob.xml"), scene("", r#"<bsdf type="frobnicate" id="x"/>"#)).unwrap();
+    let e = load(&d.join("frob.xml")).unwrap_err();
+    assert!(e.contains("frob.xml:") && e.contains("frobnicate"), "{e}");
+    // A mesh with only degenerate triangles is skipped, with a warning.
+    std::fs::write(d.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    std::fs::write(
+        d.join("flat.xml"),
+        scene("", r#"<shape type="obj"><string name="filename" value="flat.obj"/></shape>"#),
+    )
+    .unwrap();
+    let desc = load(&d.join("flat.xml")).unwrap();
+    assert_eq!(desc.shapes.len(), 1, "only the sphere");
+    assert!(desc.warnings.iter().any(|w| w.contains("no non-degenerate triangles")), "{:?}", desc.warnings);
+}

@@ -55,7 +55,9 @@ fn compare(name: &str, res: usize, spp: u32) {
                 ours_v[c] += v[c] / (nbf * nbf);
                 theirs_v[c] += rv / (nbf * nbf);
                 if v[c] + rv == 0.0 {
-                    assert!((m[c] - r).abs() < 1e-6, "{name}: block {bx},{by}: {} vs {r}", m[c]);
+                    // Noise-free in both (background, or a constant sky): equal up to the f32
+                    // rounding of the block means.
+                    assert!((m[c] - r).abs() < 1e-5 * r.abs().max(1.0), "{name}: block {bx},{by}: {} vs {r}", m[c]);
                     continue;
                 }
                 let z = (m[c] - r) / (v[c] + rv).sqrt();
@@ -87,4 +89,9 @@ fn compare(name: &str, res: usize, spp: u32) {
 #[test]
 fn roughconductor_matches_mitsuba() {
     compare("roughconductor", 128, 256);
+}
+
+#[test]
+fn plastic_and_directional_light_match_mitsuba() {
+    compare("plastic", 128, 256);
 }

@@ -14,12 +14,14 @@ mod dielectric;
 mod diffuse;
 mod flags;
 pub mod microfacet;
+mod plastic;
 mod roughconductor;
 
 pub use conductor::Conductor;
 pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
+pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
 
 use crate::math::{Color, Vec2, Vec3};
@@ -62,6 +64,7 @@ pub enum Bxdf {
     Diffuse(Diffuse),
     Conductor(Conductor),
     RoughConductor(RoughConductor),
+    Plastic(Plastic),
     Dielectric(Dielectric),
     ThinDielectric(ThinDielectric),
 }
@@ -80,6 +83,7 @@ impl Bxdf {
             Bxdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
             Bxdf::RoughConductor(_) => BsdfFlags::GLOSSY_REFLECTION,
+            Bxdf::Plastic(_) => BsdfFlags::DELTA_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
         }
     }
@@ -87,6 +91,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
             Bxdf::RoughConductor(b) => b.eval(wo, wi),
+            Bxdf::Plastic(b) => b.eval(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
@@ -94,6 +99,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
             Bxdf::RoughConductor(b) => b.pdf(wo, wi),
+            Bxdf::Plastic(b) => b.pdf(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
@@ -101,6 +107,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
             Bxdf::RoughConductor(b) => b.sample(wo, u2),
+            Bxdf::Plastic(b) => b.sample(wo, u1, u2),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
@@ -118,7 +125,8 @@ impl Bxdf {
     }
     fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         match self {
-            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) => [DeltaLobe::NONE; 2],
+            // Mixed lobes are never split by lobe: their delta part is sampled.
+            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) | Bxdf::Plastic(_) => [DeltaLobe::NONE; 2],
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -134,6 +142,7 @@ impl Bxdf {
                 }
             }
             Bxdf::RoughConductor(b) => b.albedo(wo),
+            Bxdf::Plastic(b) => b.albedo(wo),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);

@@ -266,3 +266,63 @@ fn smooth_roughconductor_is_the_mirror() {
     let rough = mirror(0.8).albedo(Vec3::new((1.0f32 - 0.95 * 0.95).sqrt(), 0.0, 0.95)).x;
     assert!((rough - 0.434).abs() < 0.015, "{rough}");
 }
+
+fn plastics() -> Vec<(String, Plastic)> {
+    vec![
+        ("default".into(), Plastic::new(1.49 / 1.000277, Color::splat(0.5), Color::ONE, false)),
+        ("coloured nonlinear".into(), Plastic::new(1.6, Color::new(0.8, 0.3, 0.1), Color::new(0.9, 0.9, 1.0), true)),
+        ("dark glossy".into(), Plastic::new(1.33, Color::splat(0.05), Color::ONE, false)),
+    ]
+}
+
+#[test]
+fn plastic_diffuse_lobe_chi2_consistency_and_albedo() {
+    for (name, p) in plastics() {
+        let b = Bsdf::Single(Bxdf::Plastic(p));
+        // The diffuse lobe alone: delta samples are left out, so the samples' density is the
+        // pdf of the diffuse lobe, which integrates to its selection probability.
+        for (k, wo) in wo_set().into_iter().enumerate().filter(|(_, w)| w.z > 0.0) {
+            let mut s = Sampler::new(13, k as u64, 0);
+            let r = chi2_sphere(
+                200_000,
+                10,
+                20,
+                8,
+                |_| {
+                    let u1 = s.next_1d();
+                    b.sample(wo, u1, s.next_2d()).filter(|x| !x.is_delta()).map(|x| x.wi)
+                },
+                |wi| b.pdf(wo, wi) as f64,
+            );
+            assert!(r.p_value > 1e-3, "{name} wo={wo}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
+            let se = (r.success * (1.0 - r.success) / 200_000.0).sqrt();
+            assert!(
+                (r.pdf_integral - r.success).abs() < 5.0 * se + 2e-3,
+                "{name}: ∫pdf {} vs {}",
+                r.pdf_integral,
+                r.success
+            );
+            // eval/pdf equals the weight of diffuse samples; the mean weight of all samples is
+            // the albedo (400k samples, 4 SE).
+            let mut s = Sampler::new(14, k as u64, 0);
+            let n = 400_000;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let u1 = s.next_1d();
+                if let Some(bs) = b.sample(wo, u1, s.next_2d()) {
+                    if !bs.is_delta() {
+                        let w = b.eval(wo, bs.wi) / b.pdf(wo, bs.wi);
+                        assert!((w - bs.weight).abs().max_element() < 1e-4, "{name}: weight {} vs {w}", bs.weight);
+                        assert!((b.pdf(wo, bs.wi) - bs.pdf).abs() < 1e-4 * bs.pdf.max(1.0));
+                    }
+                    sum += bs.weight.x as f64;
+                    sum2 += (bs.weight.x as f64).powi(2);
+                }
+            }
+            let mc = sum / n as f64;
+            let se = ((sum2 / n as f64 - mc * mc).max(0.0) / n as f64).sqrt();
+            let a = b.albedo(wo).x as f64;
+            assert!((a - mc).abs() < 4.0 * se + 1e-3, "{name} wo={wo}: albedo {a} vs MC {mc} ± {se}");
+        }
+    }
+}

@@ -1,4 +1,5 @@
-//! Light sources: area emitters on shapes, a uniform environment (`constant`) and point lights.
+//! Light sources: area emitters on shapes, a uniform environment (`constant`), point lights
+//! and directional lights.
 //!
 //! `sample` returns radiance arriving at a reference point with the solid-angle pdf of the
 //! chosen direction (not including the probability of choosing this light); `pdf` gives the
@@ -22,9 +23,25 @@ use std::f32::consts::PI;
 
 #[derive(Clone, Debug)]
 pub enum Light {
-    Area { shape: u32, radiance: Color, triangles: Option<Distribution1D>, area: f32 },
-    Constant { radiance: Color },
-    Point { position: Vec3, intensity: Color },
+    Area {
+        shape: u32,
+        radiance: Color,
+        triangles: Option<Distribution1D>,
+        area: f32,
+    },
+    Constant {
+        radiance: Color,
+    },
+    Point {
+        position: Vec3,
+        intensity: Color,
+    },
+    /// Mitsuba's `directional`: parallel light travelling along `direction` (unit) with
+    /// `irradiance` on a surface facing it; a delta light at infinity.
+    Directional {
+        direction: Vec3,
+        irradiance: Color,
+    },
 }
 
 /// The point that light is sampled for (pbrt's `LightSampleContext`).
@@ -74,6 +91,7 @@ impl Light {
             Light::Area { radiance, area, .. } => PI * area * mean(*radiance),
             Light::Constant { radiance } => 4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance),
             Light::Point { intensity, .. } => 4.0 * PI * mean(*intensity),
+            Light::Directional { irradiance, .. } => PI * scene_radius * scene_radius * mean(*irradiance),
         }
     }
 
@@ -81,7 +99,7 @@ impl Light {
     pub fn is_infinite(&self) -> bool {
         match self {
             Light::Constant { .. } => true,
-            Light::Area { .. } | Light::Point { .. } => false,
+            Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => false,
         }
     }
 
@@ -90,7 +108,9 @@ impl Light {
     pub fn emitted(&self, n: Vec3, wo: Vec3) -> Color {
         match self {
             Light::Area { radiance, .. } if n.dot(wo) > 0.0 => *radiance,
-            Light::Area { .. } | Light::Constant { .. } | Light::Point { .. } => Color::ZERO,
+            Light::Area { .. } | Light::Constant { .. } | Light::Point { .. } | Light::Directional { .. } => {
+                Color::ZERO
+            }
         }
     }
 
@@ -99,7 +119,7 @@ impl Light {
     pub fn le(&self, _ray: &Ray) -> Color {
         match self {
             Light::Constant { radiance } => *radiance,
-            Light::Area { .. } | Light::Point { .. } => Color::ZERO,
+            Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => Color::ZERO,
         }
     }
 
@@ -107,6 +127,16 @@ impl Light {
     pub fn sample_li(&self, shapes: &[Shape], ctx: &LightCtx, u: Vec2) -> Option<LightSample> {
         let p_ref = ctx.p;
         match self {
+            Light::Directional { direction, irradiance } => Some(LightSample {
+                wi: -*direction,
+                li: *irradiance,
+                pdf: 1.0,
+                delta: true,
+                p: Vec3::ZERO,
+                p_error: Vec3::ZERO,
+                n: Vec3::ZERO,
+                infinite: true,
+            }),
             Light::Point { position, intensity } => {
                 let d = *position - p_ref;
                 let d2 = d.length_squared();
@@ -195,7 +225,7 @@ impl Light {
     pub fn pdf_li(&self, shapes: &[Shape], ctx: &LightCtx, _wi: Vec3, at: Option<(Vec3, Vec3)>) -> f32 {
         let p_ref = ctx.p;
         match self {
-            Light::Point { .. } => 0.0,
+            Light::Point { .. } | Light::Directional { .. } => 0.0,
             Light::Constant { .. } => INV_4PI,
             Light::Area { shape, area, .. } => {
                 let Some((p_l, n_l)) = at else { return 0.0 };

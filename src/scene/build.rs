@@ -8,7 +8,9 @@ use super::xml::{self, Object};
 use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
-use crate::bsdf::{named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, RoughConductor, ThinDielectric};
+use crate::bsdf::{
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, ThinDielectric,
+};
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
 use crate::geometry::mesh::TriangleMesh;
@@ -127,6 +129,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut area_radiance = Vec::new();
     let mut environment = None;
     let mut point_lights = Vec::new();
+    let mut directional_lights = Vec::new();
     let mut integrators = 0;
     for c in &root.children {
         match c.tag.as_str() {
@@ -170,8 +173,24 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     };
                     point_lights.push((pos, intensity));
                 }
+                "directional" => {
+                    let irradiance = non_negative(c, "irradiance", c.color("irradiance", Color::ONE)?)?;
+                    let m = c.transform("to_world")?;
+                    // Mitsuba: `direction`, else to_world's +z.
+                    let d = match c.point_opt("direction")? {
+                        Some(d) => d,
+                        None => m.transform_vector3(Vec3::Z),
+                    };
+                    if !(d.is_finite() && d.length_squared() > 0.0) {
+                        return Err(SceneError::at(
+                            &c.loc_of("direction"),
+                            "a directional light needs a non-zero direction",
+                        ));
+                    }
+                    directional_lights.push((d.normalize(), irradiance));
+                }
                 "area" => return Err(SceneError::at(&c.loc, "an area emitter must be nested inside a <shape>")),
-                _ => return Err(unsupported(c, "area (inside a shape), constant, point")),
+                _ => return Err(unsupported(c, "area (inside a shape), constant, point, directional")),
             },
             // Declared for reference by id; built where they are used.
             // Declared for reference by id and built where they are used. One that nothing uses is
@@ -205,7 +224,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     }
     let (camera, filter, spp, seed) =
         sensor.ok_or_else(|| SceneError::at(&root.loc, "the scene has no <sensor>: nothing to render from"))?;
-    if shapes.is_empty() && environment.is_none() && point_lights.is_empty() {
+    if shapes.is_empty() && environment.is_none() && point_lights.is_empty() && directional_lights.is_empty() {
         warnings.push(format!("{}: warning: the scene is empty", root.loc));
     }
     let mut unused = Vec::new();
@@ -224,6 +243,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         area_radiance,
         environment,
         point_lights,
+        directional_lights,
         warnings,
         content_hash: 0,
     })
@@ -720,6 +740,16 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
             eta_k: conductor_ior(o)?,
             specular_reflectance: color_or(o, "specular_reflectance", 1.0)?,
         }),
+        "plastic" => {
+            let int = ior(o, "int_ior", 1.49)?;
+            let ext = ior(o, "ext_ior", 1.000277)?;
+            Bxdf::Plastic(Plastic::new(
+                int / ext,
+                color_or(o, "diffuse_reflectance", 0.5)?,
+                color_or(o, "specular_reflectance", 1.0)?,
+                o.bool("nonlinear", false)?,
+            ))
+        }
         "dielectric" | "thindielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
             let ext = ior(o, "ext_ior", 1.000277)?;
@@ -731,7 +761,12 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
                 Bxdf::ThinDielectric(ThinDielectric { eta: int / ext, specular_reflectance, specular_transmittance })
             }
         }
-        _ => return Err(unsupported(o, "diffuse, conductor, roughconductor, dielectric, thindielectric, twosided")),
+        _ => {
+            return Err(unsupported(
+                o,
+                "diffuse, conductor, roughconductor, plastic, dielectric, thindielectric, twosided",
+            ))
+        }
     })
 }
 

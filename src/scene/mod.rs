@@ -55,6 +55,8 @@ pub struct SceneDesc {
     pub area_radiance: Vec<Option<Color>>,
     pub environment: Option<Color>,
     pub point_lights: Vec<(Vec3, Color)>,
+    /// Directional lights: (direction of travel, unit; irradiance).
+    pub directional_lights: Vec<(Vec3, Color)>,
     /// Warnings found while loading (unused properties, dropped triangles).
     pub warnings: Vec<String>,
     /// Hash of the scene's content (see `xml::Object::content_hash`); 0 when built directly.
@@ -99,6 +101,7 @@ impl Scene {
             area_radiance,
             environment,
             point_lights,
+            directional_lights,
             content_hash,
             ..
         } = desc;
@@ -152,6 +155,9 @@ impl Scene {
         }
         for (position, intensity) in point_lights {
             lights.push(Light::Point { position, intensity });
+        }
+        for (direction, irradiance) in directional_lights {
+            lights.push(Light::Directional { direction, irradiance });
         }
         let infinite_lights = (0..lights.len() as u32).filter(|&l| lights[l as usize].is_infinite()).collect();
         let uv_shapes = shapes.iter().map(|s| materials[s.material as usize].reads_uv()).collect();

@@ -83,8 +83,8 @@ fn missing_files() {
 #[test]
 fn unknown_plugin_and_unknown_element() {
     let d = tmpdir("plugin");
-    let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="plastic"/></shape>"#);
-    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"plastic\">"]);
+    let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="roughplastic"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"roughplastic\">"]);
     let s = scene_with(&d, r#"<shape type="teapot"/>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "<shape type=\"teapot\">"]);
     let s = scene_with(&d, r#"<sphere/>"#);
@@ -135,8 +135,11 @@ fn bad_meshes() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("dropped 1 degenerate"), "{err}");
     std::fs::write(d.join("alldeg.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    // A mesh of degenerate triangles only is skipped with a warning, as Mitsuba skips it.
     let s = scene_with(&d, r#"<shape type="obj"><string name="filename" value="alldeg.obj"/></shape>"#);
-    expect_error(&d, &[s.to_str().unwrap()], &["alldeg.obj", "no (non-degenerate) triangles"]);
+    let (code, err) = render_in(&d, &[s.to_str().unwrap(), "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("alldeg.obj' has no non-degenerate triangles; the shape is skipped"), "{err}");
     std::fs::write(d.join("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
     let s = scene_with(&d, r#"<shape type="ply"><string name="filename" value="bad.ply"/></shape>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["bad.ply", "refers to vertex"]);

@@ -45,7 +45,7 @@ impl Value {
     }
 }
 
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Prop {
     pub name: String,
     pub value: Value,
@@ -54,7 +54,7 @@ pub struct Prop {
 }
 
 /// A plugin instance: `<shape type="obj" id="..">` with its properties and nested objects.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Object {
     pub tag: String,
     pub ty: String,
@@ -347,7 +347,48 @@ pub fn parse_str(text: &str, file: &str, dir: &Path, params: &HashMap<String, St
     let search: SearchPath = Rc::new(std::cell::RefCell::new(vec![dir.to_path_buf()]));
     let mut p = Parser { params: params.clone(), ids: HashMap::new(), fixed: params, depth: 0, upgrade: false, search };
     let root = p.parse_doc(text, file, dir)?;
+    // References to objects declared later (Mitsuba resolves them after the parse too).
+    let root = resolve_refs(&root, &p.ids, &mut HashMap::new(), &mut Vec::new())?;
     Ok(Document { root })
+}
+
+/// Tag of the placeholder a `<ref>` to a not-yet-declared id leaves in the tree.
+const FORWARD_REF: &str = "ref";
+
+/// Replaces forward-reference placeholders by their objects, rebuilding only the objects that
+/// contain one (each once: `memo`), and rejects unknown ids and reference cycles.
+fn resolve_refs(
+    o: &Rc<Object>,
+    ids: &HashMap<String, Rc<Object>>,
+    memo: &mut HashMap<*const Object, Rc<Object>>,
+    stack: &mut Vec<*const Object>,
+) -> Result<Rc<Object>> {
+    if o.tag == FORWARD_REF {
+        let id = o.id.clone().unwrap_or_default();
+        let target = ids
+            .get(&id)
+            .ok_or_else(|| SceneError::at(&o.loc, format!("<ref id=\"{id}\"> refers to no declared object")))?;
+        return resolve_refs(target, ids, memo, stack);
+    }
+    let key = Rc::as_ptr(o);
+    if let Some(r) = memo.get(&key) {
+        return Ok(r.clone());
+    }
+    if stack.contains(&key) {
+        return Err(SceneError::at(&o.loc, format!("{} refers back to itself (a reference cycle)", o.describe())));
+    }
+    stack.push(key);
+    let mut children = Vec::with_capacity(o.children.len());
+    let mut changed = false;
+    for c in &o.children {
+        let r = resolve_refs(c, ids, memo, stack)?;
+        changed |= !Rc::ptr_eq(&r, c);
+        children.push(r);
+    }
+    stack.pop();
+    let r = if changed { Rc::new(Object { children, ..(**o).clone() }) } else { o.clone() };
+    memo.insert(key, r.clone());
+    Ok(r)
 }
 
 pub fn parse_file(path: &Path, params: &HashMap<String, String>) -> Result<Document> {
@@ -543,9 +584,21 @@ impl Parser<'_> {
                 }
                 "ref" => {
                     let id = self.req_attr(doc, &child, file, "id")?;
-                    let target = self.ids.get(&id).cloned().ok_or_else(|| {
-                        SceneError::at(&loc, format!("<ref id=\"{id}\"> refers to no object declared before it"))
-                    })?;
+                    // A later declaration is resolved after the parse (resolve_refs).
+                    let target = self.ids.get(&id).cloned().unwrap_or_else(|| {
+                        Rc::new(Object {
+                            tag: FORWARD_REF.into(),
+                            ty: String::new(),
+                            id: Some(id.clone()),
+                            name: None,
+                            loc: loc.clone(),
+                            props: Vec::new(),
+                            children: Vec::new(),
+                            child_names: Vec::new(),
+                            dir: dir.to_path_buf(),
+                            search: self.search.clone(),
+                        })
+                    });
                     obj.children.push(target);
                     let name = self.attr(doc, &child, file, "name")?;
                     obj.child_names.push(if self.upgrade { name.map(|n| camel_to_snake(&n)) } else { name });
@@ -875,6 +928,27 @@ mod tests {
         let d = doc(&text("3.0.0"), Path::new("."));
         assert!(d.root.children[0].has("toWorld") && d.root.children[0].children[0].has("diffuseReflectance"));
         assert!(parse_str("<scene version=\"0.6\"/>", "t.xml", Path::new("."), &HashMap::new()).is_err());
+    }
+
+    #[test]
+    fn forward_references_resolve_and_cycles_are_errors() {
+        let d = doc(
+            r#"<scene version="3.0.0"><shape type="sphere"><ref id="m"/></shape>
+               <bsdf type="twosided" id="m"><ref id="w"/></bsdf><bsdf type="diffuse" id="w"/></scene>"#,
+            Path::new("."),
+        );
+        let shape = &d.root.children[0];
+        assert_eq!(shape.children[0].ty, "twosided");
+        assert_eq!(shape.children[0].children[0].ty, "diffuse");
+        // The shape's bsdf is the very object declared at the top level.
+        assert!(Rc::ptr_eq(&shape.children[0], &d.root.children[1]));
+        for bad in [
+            r#"<scene version="3.0.0"><shape type="sphere"><ref id="nothing"/></shape></scene>"#,
+            r#"<scene version="3.0.0"><bsdf type="twosided" id="a"><ref id="b"/></bsdf><bsdf type="twosided" id="b"><ref id="a"/></bsdf></scene>"#,
+        ] {
+            let e = parse_str(bad, "t.xml", Path::new("."), &HashMap::new()).err().map(|e| e.to_string());
+            assert!(e.as_deref().is_some_and(|e| e.contains("t.xml:1:")), "{e:?}");
+        }
     }
 
     #[test]

@@ -138,6 +138,14 @@ fn integrators_unreferenced_objects_and_degenerate_meshes() {
     std::fs::write(d.join("frob.xml"), scene("", r#"<bsdf type="frobnicate" id="x"/>"#)).unwrap();
     let e = load(&d.join("frob.xml")).unwrap_err();
     assert!(e.contains("frob.xml:") && e.contains("frobnicate"), "{e}");
+    // A top-level area emitter that shapes reference, declared after its use.
+    let desc = desc_from_xml(
+        &scene("", r#"<shape type="sphere"><point name="center" x="3" y="0" z="0"/><ref id="e"/></shape>
+                     <emitter type="area" id="e"><rgb name="radiance" value="2"/></emitter>"#),
+        &[],
+    );
+    assert_eq!(desc.area_radiance[1], Some(roulette::math::Color::splat(2.0)));
+    assert!(desc.warnings.is_empty(), "{:?}", desc.warnings);
     // A mesh with only degenerate triangles is skipped, with a warning.
     std::fs::write(d.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
     std::fs::write(

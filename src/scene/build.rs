@@ -189,7 +189,14 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     }
                     directional_lights.push((d.normalize(), irradiance));
                 }
-                "area" => return Err(SceneError::at(&c.loc, "an area emitter must be nested inside a <shape>")),
+                // Declared at the top level for shapes to reference (as Mitsuba allows).
+                "area" if c.id.is_some() => {
+                    if std::rc::Rc::strong_count(c) == 1 {
+                        warnings.push(format!("{}: warning: area emitter \"{}\" is not referenced by any shape and is ignored", c.loc, c.id.as_deref().unwrap_or_default()));
+                        c.touch_all();
+                    }
+                }
+                "area" => return Err(SceneError::at(&c.loc, "an area emitter must be nested inside a <shape> or have an id that shapes reference")),
                 _ => return Err(unsupported(c, "area (inside a shape), constant, point, directional")),
             },
             // Declared for reference by id; built where they are used.

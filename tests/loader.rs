@@ -140,8 +140,11 @@ fn integrators_unreferenced_objects_and_degenerate_meshes() {
     assert!(e.contains("frob.xml:") && e.contains("frobnicate"), "{e}");
     // A top-level area emitter that shapes reference, declared after its use.
     let desc = desc_from_xml(
-        &scene("", r#"<shape type="sphere"><point name="center" x="3" y="0" z="0"/><ref id="e"/></shape>
-                     <emitter type="area" id="e"><rgb name="radiance" value="2"/></emitter>"#),
+        &scene(
+            "",
+            r#"<shape type="sphere"><point name="center" x="3" y="0" z="0"/><ref id="e"/></shape>
+                     <emitter type="area" id="e"><rgb name="radiance" value="2"/></emitter>"#,
+        ),
         &[],
     );
     assert_eq!(desc.area_radiance[1], Some(roulette::math::Color::splat(2.0)));

@@ -95,3 +95,8 @@ fn roughconductor_matches_mitsuba() {
 fn plastic_and_directional_light_match_mitsuba() {
     compare("plastic", 128, 256);
 }
+
+#[test]
+fn roughplastic_matches_mitsuba() {
+    compare("roughplastic", 128, 256);
+}

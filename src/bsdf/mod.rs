@@ -16,6 +16,7 @@ mod flags;
 pub mod microfacet;
 mod plastic;
 mod roughconductor;
+mod roughplastic;
 
 pub use conductor::Conductor;
 pub use dielectric::{Dielectric, ThinDielectric};
@@ -23,6 +24,7 @@ pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
+pub use roughplastic::RoughPlastic;
 
 use crate::math::{Color, Vec2, Vec3};
 
@@ -65,6 +67,7 @@ pub enum Bxdf {
     Conductor(Conductor),
     RoughConductor(RoughConductor),
     Plastic(Plastic),
+    RoughPlastic(RoughPlastic),
     Dielectric(Dielectric),
     ThinDielectric(ThinDielectric),
 }
@@ -84,6 +87,7 @@ impl Bxdf {
             Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
             Bxdf::RoughConductor(_) => BsdfFlags::GLOSSY_REFLECTION,
             Bxdf::Plastic(_) => BsdfFlags::DELTA_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
+            Bxdf::RoughPlastic(_) => BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
         }
     }
@@ -92,6 +96,7 @@ impl Bxdf {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
             Bxdf::RoughConductor(b) => b.eval(wo, wi),
             Bxdf::Plastic(b) => b.eval(wo, wi),
+            Bxdf::RoughPlastic(b) => b.eval(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
@@ -100,6 +105,7 @@ impl Bxdf {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
             Bxdf::RoughConductor(b) => b.pdf(wo, wi),
             Bxdf::Plastic(b) => b.pdf(wo, wi),
+            Bxdf::RoughPlastic(b) => b.pdf(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
@@ -108,6 +114,7 @@ impl Bxdf {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
             Bxdf::RoughConductor(b) => b.sample(wo, u2),
             Bxdf::Plastic(b) => b.sample(wo, u1, u2),
+            Bxdf::RoughPlastic(b) => b.sample(wo, u1, u2),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
@@ -126,7 +133,9 @@ impl Bxdf {
     fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         match self {
             // Mixed lobes are never split by lobe: their delta part is sampled.
-            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) | Bxdf::Plastic(_) => [DeltaLobe::NONE; 2],
+            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) | Bxdf::Plastic(_) | Bxdf::RoughPlastic(_) => {
+                [DeltaLobe::NONE; 2]
+            }
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -143,6 +152,7 @@ impl Bxdf {
             }
             Bxdf::RoughConductor(b) => b.albedo(wo),
             Bxdf::Plastic(b) => b.albedo(wo),
+            Bxdf::RoughPlastic(b) => b.albedo(wo),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);

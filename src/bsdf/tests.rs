@@ -326,3 +326,36 @@ fn plastic_diffuse_lobe_chi2_consistency_and_albedo() {
         }
     }
 }
+
+#[test]
+fn roughplastic_chi2_consistency_and_albedo() {
+    use super::microfacet::{Distribution, Microfacet};
+    for (name, d, a, vis, nl) in [
+        ("beckmann 0.1", Distribution::Beckmann, 0.1f32, true, false),
+        ("ggx 0.3 nonlinear", Distribution::Ggx, 0.3, true, true),
+        ("ggx 0.2 all normals", Distribution::Ggx, 0.2, false, false),
+    ] {
+        let p = RoughPlastic::new(Microfacet::new(d, a, a, vis), 1.5, Color::new(0.7, 0.4, 0.2), Color::ONE, nl);
+        let b = Bsdf::Single(Bxdf::RoughPlastic(p));
+        check_chi2_partial(&b, name, a >= 0.1);
+        check_consistency(&b, name);
+        // Albedo: the table-based value against the mean sample weight (400k samples), 4 SE
+        // plus 1% (the tables' quadrature and interpolation).
+        for wo in [Vec3::new(0.3, 0.1, 0.9).normalize(), Vec3::new(0.8, 0.0, 0.35).normalize()] {
+            let mut s = Sampler::new(41, 0, 0);
+            let n = 400_000;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let u1 = s.next_1d();
+                if let Some(bs) = b.sample(wo, u1, s.next_2d()) {
+                    sum += bs.weight.x as f64;
+                    sum2 += (bs.weight.x as f64).powi(2);
+                }
+            }
+            let mc = sum / n as f64;
+            let se = ((sum2 / n as f64 - mc * mc).max(0.0) / n as f64).sqrt();
+            let alb = b.albedo(wo).x as f64;
+            assert!((alb - mc).abs() < 4.0 * se + 0.01 * mc, "{name} wo={wo}: albedo {alb} vs MC {mc} ± {se}");
+        }
+    }
+}

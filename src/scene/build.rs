@@ -9,7 +9,8 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, ThinDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughPlastic,
+    ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
@@ -192,11 +193,20 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 // Declared at the top level for shapes to reference (as Mitsuba allows).
                 "area" if c.id.is_some() => {
                     if std::rc::Rc::strong_count(c) == 1 {
-                        warnings.push(format!("{}: warning: area emitter \"{}\" is not referenced by any shape and is ignored", c.loc, c.id.as_deref().unwrap_or_default()));
+                        warnings.push(format!(
+                            "{}: warning: area emitter \"{}\" is not referenced by any shape and is ignored",
+                            c.loc,
+                            c.id.as_deref().unwrap_or_default()
+                        ));
                         c.touch_all();
                     }
                 }
-                "area" => return Err(SceneError::at(&c.loc, "an area emitter must be nested inside a <shape> or have an id that shapes reference")),
+                "area" => {
+                    return Err(SceneError::at(
+                        &c.loc,
+                        "an area emitter must be nested inside a <shape> or have an id that shapes reference",
+                    ))
+                }
                 _ => return Err(unsupported(c, "area (inside a shape), constant, point, directional")),
             },
             // Declared for reference by id; built where they are used.
@@ -757,6 +767,24 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
                 o.bool("nonlinear", false)?,
             ))
         }
+        "roughplastic" => {
+            let distr = microfacet(o)?;
+            if distr.alpha_u != distr.alpha_v {
+                return Err(SceneError::at(
+                    &o.loc,
+                    "roughplastic is isotropic (as in Mitsuba): give alpha, not alpha_u/alpha_v",
+                ));
+            }
+            let int = ior(o, "int_ior", 1.49)?;
+            let ext = ior(o, "ext_ior", 1.000277)?;
+            Bxdf::RoughPlastic(RoughPlastic::new(
+                distr,
+                int / ext,
+                color_or(o, "diffuse_reflectance", 0.5)?,
+                color_or(o, "specular_reflectance", 1.0)?,
+                o.bool("nonlinear", false)?,
+            ))
+        }
         "dielectric" | "thindielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
             let ext = ior(o, "ext_ior", 1.000277)?;
@@ -771,7 +799,7 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, conductor, roughconductor, plastic, dielectric, thindielectric, twosided",
+                "diffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided",
             ))
         }
     })

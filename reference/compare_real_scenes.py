@@ -1,0 +1,106 @@
+"""Renders real scenes with roulette and Mitsuba 3 at low resolution and compares them:
+image means (with standard errors from independent runs) and a 4×4-block z-test.
+A development tool (needs `pip install mitsuba numpy` and a release build):
+
+    python3 reference/compare_real_scenes.py [--res 64] [--spp 64] [--runs 4] [SCENE.xml ...]
+
+Default scenes: those of ../shared/scenes/real that both renderers load. Each is loaded by
+Mitsuba with res=/resx=/resy= and integrator=path where the file has such parameters, and
+rendered by roulette with the same -D values; both use the file's own camera, filter and
+max_depth.
+"""
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import mitsuba as mi
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REAL = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "scenes", "real"))
+if not os.path.isdir(REAL):
+    REAL = "/work/shared/scenes/real"
+DEFAULT = [
+    "bitterli-cornell-box/scene.xml",
+    "bitterli-veach-mis/scene.xml",
+    "bitterli-veach-bidir/scene.xml",
+    "mitsuba-data/scenes/cbox/cbox.xml",
+    "mitsuba-data/scenes/cbox/cbox-rgb.xml",
+]
+
+
+def params_of(path):
+    text = open(path).read()
+    return set(re.findall(r'<default\s+name="(\w+)"', text))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*")
+    ap.add_argument("--res", type=int, default=64)
+    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--runs", type=int, default=4)
+    ap.add_argument("--roulette", default=os.path.join(HERE, "..", "target", "release", "roulette"))
+    a = ap.parse_args()
+    mi.set_variant("scalar_rgb")
+    mi.set_log_level(mi.LogLevel.Error)
+    for rel in a.scenes or DEFAULT:
+        path = rel if os.path.isabs(rel) else os.path.join(REAL, rel)
+        ps = params_of(path)
+        defs = {}
+        if "integrator" in ps:
+            defs["integrator"] = "path"
+        for k in ["res", "resx", "resy"]:
+            if k in ps:
+                defs[k] = str(a.res)
+        try:
+            scene = mi.load_file(path, **defs)
+        except Exception as e:
+            print(f"{rel}: Mitsuba cannot load it: {str(e).splitlines()[0][:120]}")
+            continue
+        # Mitsuba: K runs.
+        mit = [np.array(mi.render(scene, seed=k, spp=a.spp), dtype=np.float64) for k in range(a.runs)]
+        h, w, _ = mit[0].shape
+        with tempfile.TemporaryDirectory() as tmp:
+            ours = []
+            for k in range(a.runs):
+                out = os.path.join(tmp, f"r{k}.exr")
+                cmd = [a.roulette, "render", path, "--spp", str(a.spp), "--seed", str(1000 + k), "--quiet", "-o", out]
+                for kk, v in defs.items():
+                    cmd += ["-D", f"{kk}={v}"]
+                r = subprocess.run(cmd, capture_output=True, text=True)
+                if r.returncode != 0:
+                    print(f"{rel}: roulette: {r.stderr.strip().splitlines()[-1]}")
+                    break
+                ours.append(np.array(mi.Bitmap(out), dtype=np.float64)[..., :3])
+            if len(ours) != a.runs:
+                continue
+        if ours[0].shape != mit[0].shape:
+            print(f"{rel}: sizes differ: {ours[0].shape} vs {mit[0].shape}")
+            continue
+        om, mm = np.stack(ours), np.stack(mit)
+        mean_o, mean_m = om.reshape(a.runs, -1, 3).mean(1), mm.reshape(a.runs, -1, 3).mean(1)
+        se = np.sqrt(mean_o.var(0, ddof=1) / a.runs + mean_m.var(0, ddof=1) / a.runs)
+        diff = mean_o.mean(0) - mean_m.mean(0)
+        rel_diff = diff / np.maximum(mean_m.mean(0), 1e-9)
+        b = 4
+        hb, wb = h // b * b, w // b * b
+        blk = lambda x: x[:, :hb, :wb].reshape(a.runs, hb // b, b, wb // b, b, 3).mean((2, 4))
+        bo, bm = blk(om), blk(mm)
+        var = bo.var(0, ddof=1) / a.runs + bm.var(0, ddof=1) / a.runs
+        ok = var > 0
+        z = (bo.mean(0) - bm.mean(0))[ok] / np.sqrt(var[ok])
+        print(
+            f"{rel}: {w}x{h}, {a.runs}x{a.spp} spp each: mean roulette {np.round(mean_o.mean(0), 5)} "
+            f"Mitsuba {np.round(mean_m.mean(0), 5)}, difference {np.round(100 * rel_diff, 2)}% "
+            f"({np.round(diff / np.maximum(se, 1e-12), 1)} SE); blocks mean z² {np.mean(z * z):.2f}, "
+            f"|z|>3 {100 * np.mean(np.abs(z) > 3):.1f}%"
+        )
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,13 +1,18 @@
-//! Rough plastic (Mitsuba's `roughplastic`): a diffuse base under a rough dielectric coating.
-//! f = F(wo·h) D G / (4 cos θo cos θi)·`specular_reflectance`
-//!   + ρ / (1 − R̄·[ρ if `nonlinear`]) · T(cos θo) T(cos θi) / (π η²),
+//! Rough plastic (Mitsuba's `roughplastic`): a diffuse base under a rough
+//! dielectric coating,
+//!
+//! ```text
+//! f = F(wo·h) D G / (4 cos θo cos θi) · specular_reflectance
+//!   + ρ / (1 − R̄·[ρ if nonlinear]) · T(cos θo) T(cos θi) / (π η²)
+//! ```
+//!
 //! where T(μ) is the coating's rough transmittance from direction μ and R̄ its internal diffuse
 //! reflectance, both tabulated at construction as Mitsuba tabulates them (64 values of cos θ,
-//! linear interpolation): T(μ) = E_m[G1(wt, m)(1 − F(wi·m))] over normals visible from wi
-//! (wt the refracted direction), R̄ = 2·mean_μ(μ·E_m[G1(wr, m) F(wi·m, 1/η)]). Isotropic
-//! roughness only, as Mitsuba. The albedo (for `rr:albedo`) comes from a third table, the
-//! specular lobe's. Sampling picks the specular lobe with probability
-//! ∝ (1 − T(cos θo))·w_s against T(cos θo)(1 − w_s); the pdf is the mixture's.
+//! linear interpolation): T(μ) is the mean over normals m visible from wi of
+//! G1(wt, m)·(1 − F(wi·m)) (wt the refracted direction), and R̄ twice the mean over μ of μ times
+//! the mean of G1(wr, m)·F(wi·m, 1/η). Isotropic roughness only, as Mitsuba. The albedo (for
+//! `rr:albedo`) comes from a third table, the specular lobe's. Sampling picks the specular lobe
+//! with probability ∝ (1 − T(cos θo))·w_s against T(cos θo)(1 − w_s); the pdf is the mixture's.
 
 use super::microfacet::Microfacet;
 use super::{BsdfFlags, BsdfSample};

@@ -100,3 +100,8 @@ fn plastic_and_directional_light_match_mitsuba() {
 fn roughplastic_matches_mitsuba() {
     compare("roughplastic", 128, 256);
 }
+
+#[test]
+fn envmap_matches_mitsuba() {
+    compare("envmap", 128, 256);
+}

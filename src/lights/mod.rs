@@ -1,5 +1,5 @@
-//! Light sources: area emitters on shapes, a uniform environment (`constant`), point lights
-//! and directional lights.
+//! Light sources: area emitters on shapes, a uniform environment (`constant`), an image
+//! environment (`envmap`), point lights and directional lights.
 //!
 //! `sample` returns radiance arriving at a reference point with the solid-angle pdf of the
 //! chosen direction (not including the probability of choosing this light); `pdf` gives the
@@ -42,6 +42,8 @@ pub enum Light {
         direction: Vec3,
         irradiance: Color,
     },
+    /// Mitsuba's `envmap` ([`envmap`]).
+    EnvMap(std::sync::Arc<envmap::EnvMap>),
 }
 
 /// The point that light is sampled for (pbrt's `LightSampleContext`).
@@ -92,13 +94,14 @@ impl Light {
             Light::Constant { radiance } => 4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance),
             Light::Point { intensity, .. } => 4.0 * PI * mean(*intensity),
             Light::Directional { irradiance, .. } => PI * scene_radius * scene_radius * mean(*irradiance),
+            Light::EnvMap(e) => 4.0 * PI * PI * scene_radius * scene_radius * e.mean_radiance(),
         }
     }
 
     /// Lights at infinity, which rays that leave the scene see ([`Light::le`]).
     pub fn is_infinite(&self) -> bool {
         match self {
-            Light::Constant { .. } => true,
+            Light::Constant { .. } | Light::EnvMap(_) => true,
             Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => false,
         }
     }
@@ -108,17 +111,20 @@ impl Light {
     pub fn emitted(&self, n: Vec3, wo: Vec3) -> Color {
         match self {
             Light::Area { radiance, .. } if n.dot(wo) > 0.0 => *radiance,
-            Light::Area { .. } | Light::Constant { .. } | Light::Point { .. } | Light::Directional { .. } => {
-                Color::ZERO
-            }
+            Light::Area { .. }
+            | Light::Constant { .. }
+            | Light::Point { .. }
+            | Light::Directional { .. }
+            | Light::EnvMap(_) => Color::ZERO,
         }
     }
 
     /// Radiance an infinite light sends along a ray that escapes the scene (zero for the rest).
     #[inline]
-    pub fn le(&self, _ray: &Ray) -> Color {
+    pub fn le(&self, ray: &Ray) -> Color {
         match self {
             Light::Constant { radiance } => *radiance,
+            Light::EnvMap(e) => e.eval(ray.d),
             Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => Color::ZERO,
         }
     }
@@ -127,6 +133,19 @@ impl Light {
     pub fn sample_li(&self, shapes: &[Shape], ctx: &LightCtx, u: Vec2) -> Option<LightSample> {
         let p_ref = ctx.p;
         match self {
+            Light::EnvMap(e) => {
+                let (wi, li, pdf) = e.sample(u)?;
+                Some(LightSample {
+                    wi,
+                    li,
+                    pdf,
+                    delta: false,
+                    p: Vec3::ZERO,
+                    p_error: Vec3::ZERO,
+                    n: Vec3::ZERO,
+                    infinite: true,
+                })
+            }
             Light::Directional { direction, irradiance } => Some(LightSample {
                 wi: -*direction,
                 li: *irradiance,
@@ -222,10 +241,11 @@ impl Light {
 
     /// Solid-angle pdf with which [`Light::sample_li`] picks direction `wi` from `ctx`; for
     /// an area light, `at` is the point where `wi` meets it and its geometric normal.
-    pub fn pdf_li(&self, shapes: &[Shape], ctx: &LightCtx, _wi: Vec3, at: Option<(Vec3, Vec3)>) -> f32 {
+    pub fn pdf_li(&self, shapes: &[Shape], ctx: &LightCtx, wi: Vec3, at: Option<(Vec3, Vec3)>) -> f32 {
         let p_ref = ctx.p;
         match self {
             Light::Point { .. } | Light::Directional { .. } => 0.0,
+            Light::EnvMap(e) => e.pdf(wi),
             Light::Constant { .. } => INV_4PI,
             Light::Area { shape, area, .. } => {
                 let Some((p_l, n_l)) = at else { return 0.0 };
@@ -340,6 +360,7 @@ fn sample_sphere_cone(s: &Sphere, flip: bool, radiance: Color, p_ref: Vec3, u: V
     Some(LightSample { wi, li, pdf: 1.0 / (2.0 * PI * omc), delta: false, p, p_error: err, n, infinite: false })
 }
 
+pub mod envmap;
 pub mod sphquad;
 
 #[cfg(test)]

@@ -131,6 +131,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut environment = None;
     let mut point_lights = Vec::new();
     let mut directional_lights = Vec::new();
+    let mut envmap = None;
     let mut integrators = 0;
     for c in &root.children {
         match c.tag.as_str() {
@@ -160,7 +161,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
             }
             "emitter" => match c.ty.as_str() {
                 "constant" => {
-                    if environment.is_some() {
+                    if environment.is_some() || envmap.is_some() {
                         return Err(SceneError::at(&c.loc, "more than one environment emitter"));
                     }
                     environment = Some(non_negative(c, "radiance", c.color("radiance", Color::ONE)?)?);
@@ -173,6 +174,12 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                         None => m.transform_point3(Vec3::ZERO),
                     };
                     point_lights.push((pos, intensity));
+                }
+                "envmap" => {
+                    if environment.is_some() || envmap.is_some() {
+                        return Err(SceneError::at(&c.loc, "more than one environment emitter"));
+                    }
+                    envmap = Some(std::sync::Arc::new(build_envmap(c)?));
                 }
                 "directional" => {
                     let irradiance = non_negative(c, "irradiance", c.color("irradiance", Color::ONE)?)?;
@@ -207,7 +214,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                         "an area emitter must be nested inside a <shape> or have an id that shapes reference",
                     ))
                 }
-                _ => return Err(unsupported(c, "area (inside a shape), constant, point, directional")),
+                _ => return Err(unsupported(c, "area (inside a shape), constant, envmap, point, directional")),
             },
             // Declared for reference by id; built where they are used.
             // Declared for reference by id and built where they are used. One that nothing uses is
@@ -241,7 +248,12 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     }
     let (camera, filter, spp, seed) =
         sensor.ok_or_else(|| SceneError::at(&root.loc, "the scene has no <sensor>: nothing to render from"))?;
-    if shapes.is_empty() && environment.is_none() && point_lights.is_empty() && directional_lights.is_empty() {
+    if shapes.is_empty()
+        && environment.is_none()
+        && envmap.is_none()
+        && point_lights.is_empty()
+        && directional_lights.is_empty()
+    {
         warnings.push(format!("{}: warning: the scene is empty", root.loc));
     }
     let mut unused = Vec::new();
@@ -261,9 +273,37 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         environment,
         point_lights,
         directional_lights,
+        envmap,
         warnings,
         content_hash: 0,
     })
+}
+
+/// Mitsuba's `envmap` from an OpenEXR file (`filename`, `scale`, `to_world`).
+fn build_envmap(o: &Object) -> Result<crate::lights::envmap::EnvMap> {
+    let (fname, loc) = o
+        .string_opt("filename")?
+        .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
+    let path = o.resolve(&fname);
+    if !path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
+        return Err(SceneError::at(&loc, format!("envmap '{}': only OpenEXR files are read yet", path.display())));
+    }
+    let (w, h, px) = crate::image::read_exr(&path).map_err(|e| SceneError::at(&loc, format!("envmap: {e:#}")))?;
+    if w < 2 || h < 3 {
+        return Err(SceneError::at(&loc, format!("envmap '{}': {w}×{h} pixels; at least 2×3 needed", path.display())));
+    }
+    if px.iter().any(|c| !c.is_finite() || c.min_element() < 0.0) {
+        return Err(SceneError::at(&loc, format!("envmap '{}': holds negative or non-finite pixels", path.display())));
+    }
+    let scale = o.float("scale", 1.0)?;
+    if !(scale.is_finite() && scale >= 0.0) {
+        return Err(SceneError::at(&o.loc_of("scale"), "envmap scale must be a non-negative number"));
+    }
+    let m = o.transform("to_world")?;
+    if !m.is_finite() || m.determinant() == 0.0 {
+        return Err(SceneError::at(&o.loc_of("to_world"), "the envmap's to_world is singular"));
+    }
+    Ok(crate::lights::envmap::EnvMap::new(w as usize, h as usize, &px, scale, m))
 }
 
 fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {

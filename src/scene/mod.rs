@@ -55,6 +55,8 @@ pub struct SceneDesc {
     pub area_radiance: Vec<Option<Color>>,
     pub environment: Option<Color>,
     pub point_lights: Vec<(Vec3, Color)>,
+    /// An image environment (at most one environment emitter in all).
+    pub envmap: Option<std::sync::Arc<crate::lights::envmap::EnvMap>>,
     /// Directional lights: (direction of travel, unit; irradiance).
     pub directional_lights: Vec<(Vec3, Color)>,
     /// Warnings found while loading (unused properties, dropped triangles).
@@ -102,6 +104,7 @@ impl Scene {
             environment,
             point_lights,
             directional_lights,
+            envmap,
             content_hash,
             ..
         } = desc;
@@ -152,6 +155,9 @@ impl Scene {
         }
         if let Some(radiance) = environment {
             lights.push(Light::Constant { radiance });
+        }
+        if let Some(e) = envmap {
+            lights.push(Light::EnvMap(e));
         }
         for (position, intensity) in point_lights {
             lights.push(Light::Point { position, intensity });

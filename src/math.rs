@@ -27,6 +27,12 @@ pub fn max_comp(c: Color) -> f32 {
     c.x.max(c.y).max(c.z)
 }
 
+/// The mean of the three channels (Mitsuba's `mean()` of an RGB value).
+#[inline]
+pub fn channel_mean(c: Color) -> f32 {
+    (c.x + c.y + c.z) / 3.0
+}
+
 /// Rec. 709 luminance.
 #[inline]
 pub fn luminance(c: Color) -> f32 {

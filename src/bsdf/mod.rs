@@ -241,6 +241,17 @@ impl Bsdf {
     }
 }
 
+/// The probability of choosing the specular lobe of a coated BSDF (plastic, roughplastic)
+/// from the two lobes' unnormalised weights, as Mitsuba chooses it (0 when both vanish).
+#[inline]
+fn normalized_lobe_prob(specular: f32, diffuse: f32) -> f32 {
+    if specular + diffuse > 0.0 {
+        specular / (specular + diffuse)
+    } else {
+        0.0
+    }
+}
+
 /// What a shape's surface is made of, evaluated at each hit ([`Material::bsdf_at`]): today a
 /// fixed BSDF; textured parameters will be looked up here from the interaction's uv.
 #[derive(Clone, Debug)]

@@ -7,7 +7,7 @@
 //! mean(specular)), as Mitsuba does. One-sided.
 
 use super::{BsdfFlags, BsdfSample};
-use crate::math::{fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
+use crate::math::{channel_mean, fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Plastic {
@@ -24,13 +24,9 @@ pub struct Plastic {
     t_ext: f32,
 }
 
-fn mean(c: Color) -> f32 {
-    (c.x + c.y + c.z) / 3.0
-}
-
 impl Plastic {
     pub fn new(eta: f32, diffuse_reflectance: Color, specular_reflectance: Color, nonlinear: bool) -> Plastic {
-        let (d, s) = (mean(diffuse_reflectance), mean(specular_reflectance));
+        let (d, s) = (channel_mean(diffuse_reflectance), channel_mean(specular_reflectance));
         let inv = 1.0 / eta;
         // Mitsuba's fresnel_diffuse_reflectance for a relative index below 1.
         let fdr_int = -1.4399 * inv * inv + 0.7099 * inv + 0.6681 + 0.0636 / inv;
@@ -50,13 +46,7 @@ impl Plastic {
 
     /// Probability of choosing the specular lobe at cos θo.
     fn spec_prob(&self, f_o: f32) -> f32 {
-        let ps = f_o * self.spec_weight;
-        let pd = (1.0 - f_o) * (1.0 - self.spec_weight);
-        if ps + pd > 0.0 {
-            ps / (ps + pd)
-        } else {
-            0.0
-        }
+        super::normalized_lobe_prob(f_o * self.spec_weight, (1.0 - f_o) * (1.0 - self.spec_weight))
     }
 
     fn diffuse_scale(&self) -> Color {

@@ -16,7 +16,7 @@
 
 use super::microfacet::Microfacet;
 use super::{BsdfFlags, BsdfSample};
-use crate::math::{fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
+use crate::math::{channel_mean, fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
 use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
 
@@ -44,10 +44,6 @@ struct Tables {
     /// The specular lobe's albedo E_m[F(wi·m) G1(wr, m)] at the same μ (for `rr:albedo`).
     specular_albedo: [f32; TABLE],
     internal_reflectance: f32,
-}
-
-fn mean(c: Color) -> f32 {
-    (c.x + c.y + c.z) / 3.0
 }
 
 fn refract(wi: Vec3, m: Vec3, eta: f32) -> Option<Vec3> {
@@ -144,7 +140,7 @@ impl RoughPlastic {
         specular_reflectance: Color,
         nonlinear: bool,
     ) -> RoughPlastic {
-        let (d, s) = (mean(diffuse_reflectance), mean(specular_reflectance));
+        let (d, s) = (channel_mean(diffuse_reflectance), channel_mean(specular_reflectance));
         RoughPlastic {
             distr,
             eta,
@@ -161,13 +157,7 @@ impl RoughPlastic {
     }
 
     fn spec_prob(&self, t_o: f32) -> f32 {
-        let ps = (1.0 - t_o) * self.spec_weight;
-        let pd = t_o * (1.0 - self.spec_weight);
-        if ps + pd > 0.0 {
-            ps / (ps + pd)
-        } else {
-            0.0
-        }
+        super::normalized_lobe_prob((1.0 - t_o) * self.spec_weight, t_o * (1.0 - self.spec_weight))
     }
 
     fn diffuse_scale(&self) -> Color {

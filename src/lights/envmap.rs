@@ -7,7 +7,7 @@
 //! cell's mean luminance × sin θ, uniformly within a cell in uv; pdf = p_cell·W(H − 1) /
 //! (2π² sin θ).
 
-use crate::math::{Color, Distribution1D, Mat4, Vec2, Vec3};
+use crate::math::{channel_mean, luminance, Color, Distribution1D, Mat4, Vec2, Vec3};
 use std::f32::consts::PI;
 
 #[derive(Debug)]
@@ -22,10 +22,6 @@ pub struct EnvMap {
     /// Rows (H − 1) chosen ∝ their total, then a cell (W) within the row.
     rows: Option<Distribution1D>,
     cells: Vec<Option<Distribution1D>>,
-}
-
-fn luminance(c: Color) -> f32 {
-    0.212_671 * c.x + 0.715_160 * c.y + 0.072_169 * c.z
 }
 
 impl EnvMap {
@@ -115,7 +111,7 @@ impl EnvMap {
     /// Mean radiance, for choosing among lights (power ∝ 4π²r² · mean as for `constant`).
     pub fn mean_radiance(&self) -> f32 {
         let n = self.data.len() as f32;
-        self.data.iter().map(|c| (c.x + c.y + c.z) / 3.0).sum::<f32>() / n * self.scale
+        self.data.iter().map(|&c| channel_mean(c)).sum::<f32>() / n * self.scale
     }
 }
 

@@ -88,7 +88,7 @@ pub fn sphere_sees_cone(s: &Sphere, p: Vec3) -> bool {
 impl Light {
     /// Rough emitted power, used to choose lights in proportion to it.
     pub fn power(&self, scene_radius: f32) -> f32 {
-        let mean = |c: Color| (c.x + c.y + c.z) / 3.0;
+        let mean = crate::math::channel_mean;
         match self {
             Light::Area { radiance, area, .. } => PI * area * mean(*radiance),
             Light::Constant { radiance } => 4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance),

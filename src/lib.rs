@@ -17,3 +17,4 @@ pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod study;
+pub mod texture;

@@ -105,3 +105,8 @@ fn roughplastic_matches_mitsuba() {
 fn envmap_matches_mitsuba() {
     compare("envmap", 128, 256);
 }
+
+#[test]
+fn textures_match_mitsuba() {
+    compare("textures", 128, 256);
+}

@@ -15,6 +15,9 @@ impl BsdfFlags {
     pub const GLOSSY_TRANSMISSION: BsdfFlags = BsdfFlags(8);
     pub const DIFFUSE_REFLECTION: BsdfFlags = BsdfFlags(16);
     pub const DIFFUSE_TRANSMISSION: BsdfFlags = BsdfFlags(32);
+    /// A null event: the ray passes unchanged (the transparent part of Mitsuba's `mask`).
+    /// Sampled like a delta lobe, but never traced by lobe counts (see `is_delta_only`).
+    pub const NULL: BsdfFlags = BsdfFlags(64);
     pub const DELTA: BsdfFlags = BsdfFlags(1 | 2);
     pub const GLOSSY: BsdfFlags = BsdfFlags(4 | 8);
     pub const DIFFUSE: BsdfFlags = BsdfFlags(16 | 32);
@@ -46,10 +49,15 @@ impl BsdfFlags {
     pub const fn has_smooth(self) -> bool {
         self.intersects(BsdfFlags::SMOOTH)
     }
-    /// Every lobe is a delta (and there is at least one).
+    /// Every lobe is a delta (and there is at least one), and none is a null event.
     #[inline]
     pub const fn is_delta_only(self) -> bool {
-        !self.is_empty() && !self.has_smooth()
+        !self.is_empty() && !self.has_smooth() && !self.intersects(BsdfFlags::NULL)
+    }
+    /// A delta lobe or a null event (no density: MIS does not apply after it).
+    #[inline]
+    pub const fn is_singular(self) -> bool {
+        self.intersects(BsdfFlags(1 | 2 | 64))
     }
     /// A delta reflection and a delta transmission, as at a smooth dielectric interface.
     #[inline]
@@ -74,6 +82,7 @@ impl fmt::Debug for BsdfFlags {
             "glossy-transmission",
             "diffuse-reflection",
             "diffuse-transmission",
+            "null",
         ];
         let set: Vec<&str> =
             names.iter().enumerate().filter(|(i, _)| self.0 & (1 << i) != 0).map(|(_, n)| *n).collect();

@@ -44,7 +44,7 @@ pub struct BsdfSample {
 impl BsdfSample {
     #[inline]
     pub fn is_delta(&self) -> bool {
-        self.flags.intersects(BsdfFlags::DELTA)
+        self.flags.is_singular()
     }
 }
 
@@ -72,14 +72,24 @@ pub enum Bxdf {
     ThinDielectric(ThinDielectric),
 }
 
+/// The two faces of a surface.
 #[derive(Clone, Copy, Debug)]
-pub enum Bsdf {
+pub enum Sides {
     /// One-sided (or, for dielectrics, naturally two-sided).
     Single(Bxdf),
     /// Mitsuba's `twosided`: the back face shows `back` (usually the same model) mirrored.
     TwoSided { front: Bxdf, back: Bxdf },
 }
 
+/// A surface's scattering: its faces and, for Mitsuba's `mask`, an opacity α. With α < 1 the
+/// surface is a mixture: α times the model, and 1 − α of a null event that lets the ray pass
+/// unchanged (eval and pdf are scaled by α; `sample` chooses the null event with
+/// probability 1 − α and weight 1), as Mitsuba's mask does.
+#[derive(Clone, Copy, Debug)]
+pub struct Bsdf {
+    pub sides: Sides,
+    pub opacity: f32,
+}
 impl Bxdf {
     fn flags(&self) -> BsdfFlags {
         match self {
@@ -176,9 +186,9 @@ impl Bsdf {
     /// Picks the side: for twosided, a back-facing wo uses the back model in a mirrored frame.
     #[inline]
     fn side(&self, wo: Vec3) -> (&Bxdf, bool) {
-        match self {
-            Bsdf::Single(b) => (b, false),
-            Bsdf::TwoSided { front, back } => {
+        match &self.sides {
+            Sides::Single(b) => (b, false),
+            Sides::TwoSided { front, back } => {
                 if wo.z < 0.0 {
                     (back, true)
                 } else {
@@ -188,29 +198,71 @@ impl Bsdf {
         }
     }
 
+    pub fn single(b: Bxdf) -> Bsdf {
+        Bsdf { sides: Sides::Single(b), opacity: 1.0 }
+    }
+
+    pub fn two_sided(front: Bxdf, back: Bxdf) -> Bsdf {
+        Bsdf { sides: Sides::TwoSided { front, back }, opacity: 1.0 }
+    }
+
+    /// Whether some rays pass through (a mask with opacity below 1 here).
+    #[inline]
+    fn masked(&self) -> bool {
+        self.opacity < 1.0
+    }
+
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
-        match self.side(wo) {
+        let f = match self.side(wo) {
             (b, false) => b.eval(wo, wi),
             (b, true) => b.eval(flip(wo), flip(wi)),
+        };
+        if self.masked() {
+            f * self.opacity
+        } else {
+            f
         }
     }
 
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        match self.side(wo) {
+        let p = match self.side(wo) {
             (b, false) => b.pdf(wo, wi),
             (b, true) => b.pdf(flip(wo), flip(wi)),
+        };
+        if self.masked() {
+            p * self.opacity
+        } else {
+            p
         }
     }
 
     /// Samples a direction with u1 choosing a lobe and u2 the direction within it.
-    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
-        match self.side(wo) {
+    pub fn sample(&self, wo: Vec3, mut u1: f32, u2: Vec2) -> Option<BsdfSample> {
+        let a = self.opacity;
+        if self.masked() {
+            // u1 < α: the model, with u1 rescaled to [0, 1); else the null event.
+            if u1 >= a {
+                return Some(BsdfSample {
+                    wi: -wo,
+                    weight: Color::ONE,
+                    pdf: 1.0 - a,
+                    eta: 1.0,
+                    flags: BsdfFlags::NULL,
+                });
+            }
+            u1 = (u1 / a).min(1.0 - f32::EPSILON);
+        }
+        let mut s = match self.side(wo) {
             (b, false) => b.sample(wo, u1, u2),
             (b, true) => b.sample(flip(wo), u1, u2).map(|mut s| {
                 s.wi = flip(s.wi);
                 s
             }),
+        }?;
+        if self.masked() {
+            s.pdf *= a;
         }
+        Some(s)
     }
 
     /// The deterministic lobes of a delta BSDF (unused entries have prob 0 and weight 0).
@@ -226,17 +278,28 @@ impl Bsdf {
 
     /// The lobes this BSDF has (on either side, for `twosided`).
     pub fn flags(&self) -> BsdfFlags {
-        match self {
-            Bsdf::Single(b) => b.flags(),
-            Bsdf::TwoSided { front, back } => front.flags() | back.flags(),
+        let f = match &self.sides {
+            Sides::Single(b) => b.flags(),
+            Sides::TwoSided { front, back } => front.flags() | back.flags(),
+        };
+        if self.masked() {
+            f | BsdfFlags::NULL
+        } else {
+            f
         }
     }
 
     /// Directional albedo: the expected sample weight ∫ f |cos| dωi for viewing direction wo.
     pub fn albedo(&self, wo: Vec3) -> Color {
-        match self.side(wo) {
+        let a = match self.side(wo) {
             (b, false) => b.albedo(wo),
             (b, true) => b.albedo(flip(wo)),
+        };
+        if self.masked() {
+            // What passes through is kept whole.
+            a * self.opacity + Color::splat(1.0 - self.opacity)
+        } else {
+            a
         }
     }
 }
@@ -252,22 +315,130 @@ fn normalized_lobe_prob(specular: f32, diffuse: f32) -> f32 {
     }
 }
 
-/// What a shape's surface is made of, evaluated at each hit ([`Material::bsdf_at`]): today a
-/// fixed BSDF; textured parameters will be looked up here from the interaction's uv.
+/// A BSDF parameter that a texture can drive (the ones Mitsuba 3 accepts a texture for).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TexParam {
+    /// `reflectance` of diffuse, `diffuse_reflectance` of the plastics.
+    Reflectance,
+    SpecularReflectance,
+    SpecularTransmittance,
+    /// `alpha`: both roughnesses.
+    Alpha,
+    AlphaU,
+    AlphaV,
+}
+
+impl TexParam {
+    /// Scalar parameters read the texture's luminance.
+    pub fn is_scalar(self) -> bool {
+        matches!(self, TexParam::Alpha | TexParam::AlphaU | TexParam::AlphaV)
+    }
+}
+
+/// Which side of a `twosided` BSDF a texture binding drives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Front,
+    Back,
+    Both,
+}
+
+impl Bxdf {
+    /// Sets a textured parameter to its value at a hit; false when this model has no such
+    /// parameter (checked once when the scene is built).
+    pub fn set_param(&mut self, p: TexParam, v: Color) -> bool {
+        let alpha = |m: &mut microfacet::Microfacet, u: bool, w: bool| {
+            let a = v.x.max(1e-4);
+            if u {
+                m.alpha_u = a;
+            }
+            if w {
+                m.alpha_v = a;
+            }
+        };
+        match (self, p) {
+            (Bxdf::Diffuse(b), TexParam::Reflectance) => b.reflectance = v,
+            (Bxdf::Plastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
+            (Bxdf::RoughPlastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
+            (Bxdf::Plastic(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::RoughPlastic(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::Conductor(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::RoughConductor(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::Dielectric(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::ThinDielectric(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::Dielectric(b), TexParam::SpecularTransmittance) => b.specular_transmittance = v,
+            (Bxdf::ThinDielectric(b), TexParam::SpecularTransmittance) => b.specular_transmittance = v,
+            (Bxdf::RoughConductor(b), TexParam::Alpha) => alpha(&mut b.distr, true, true),
+            (Bxdf::RoughConductor(b), TexParam::AlphaU) => alpha(&mut b.distr, true, false),
+            (Bxdf::RoughConductor(b), TexParam::AlphaV) => alpha(&mut b.distr, false, true),
+            (
+                Bxdf::Diffuse(_)
+                | Bxdf::Conductor(_)
+                | Bxdf::RoughConductor(_)
+                | Bxdf::Plastic(_)
+                | Bxdf::RoughPlastic(_)
+                | Bxdf::Dielectric(_)
+                | Bxdf::ThinDielectric(_),
+                _,
+            ) => return false,
+        }
+        true
+    }
+}
+
+impl Bsdf {
+    /// Sets a textured parameter on one side, or both (see [`Bxdf::set_param`]).
+    pub fn set_param(&mut self, side: Side, p: TexParam, v: Color) -> bool {
+        match &mut self.sides {
+            Sides::Single(b) => b.set_param(p, v),
+            Sides::TwoSided { front, back } => match side {
+                Side::Front => front.set_param(p, v),
+                Side::Back => back.set_param(p, v),
+                Side::Both => front.set_param(p, v) & back.set_param(p, v),
+            },
+        }
+    }
+}
+
+/// A texture driving one BSDF parameter.
+#[derive(Clone, Debug)]
+pub struct TexBinding {
+    pub side: Side,
+    pub param: TexParam,
+    pub texture: crate::texture::Texture,
+}
+
+/// What a shape's surface is made of, evaluated at each hit ([`Material::bsdf_at`]): a BSDF
+/// whose textured parameters are looked up at the hit's uv.
 #[derive(Clone, Debug)]
 pub struct Material {
     pub bsdf: Bsdf,
+    pub textures: Vec<TexBinding>,
+    /// A `mask`'s textured opacity (a constant one is `bsdf.opacity`).
+    pub opacity: Option<crate::texture::Texture>,
 }
 
 impl Material {
+    pub fn constant(bsdf: Bsdf) -> Material {
+        Material { bsdf, textures: Vec::new(), opacity: None }
+    }
+
     #[inline]
-    pub fn bsdf_at(&self, _si: &crate::geometry::SurfaceInteraction) -> Bsdf {
-        self.bsdf
+    pub fn bsdf_at(&self, si: &crate::geometry::SurfaceInteraction) -> Bsdf {
+        let mut b = self.bsdf;
+        for t in &self.textures {
+            let v = if t.param.is_scalar() { Color::splat(t.texture.eval_1(si.uv)) } else { t.texture.eval(si.uv) };
+            b.set_param(t.side, t.param, v);
+        }
+        if let Some(o) = &self.opacity {
+            b.opacity = o.eval_1(si.uv).clamp(0.0, 1.0);
+        }
+        b
     }
 
     /// Whether `bsdf_at` reads the interaction's uv (then hits on its shapes compute it).
     pub fn reads_uv(&self) -> bool {
-        false
+        !self.textures.is_empty() || self.opacity.is_some()
     }
 }
 

@@ -59,21 +59,21 @@ fn check_consistency(bsdf: &Bsdf, name: &str) {
 
 #[test]
 fn diffuse_chi2_and_consistency() {
-    let b = Bsdf::Single(diffuse());
+    let b = Bsdf::single(diffuse());
     check_chi2(&b, "diffuse");
     check_consistency(&b, "diffuse");
 }
 
 #[test]
 fn twosided_diffuse_chi2_and_consistency() {
-    let b = Bsdf::TwoSided { front: diffuse(), back: diffuse() };
+    let b = Bsdf::two_sided(diffuse(), diffuse());
     check_chi2(&b, "twosided");
     check_consistency(&b, "twosided");
     // Black from the back when one-sided, equal to the mirror image when two-sided.
     let wo = Vec3::new(0.1, 0.2, -0.9).normalize();
     let wi = Vec3::new(-0.3, 0.1, -0.8).normalize();
-    assert_eq!(Bsdf::Single(diffuse()).eval(wo, wi), Color::ZERO);
-    let front = Bsdf::Single(diffuse()).eval(flip(wo), flip(wi));
+    assert_eq!(Bsdf::single(diffuse()).eval(wo, wi), Color::ZERO);
+    let front = Bsdf::single(diffuse()).eval(flip(wo), flip(wi));
     assert_eq!(b.eval(wo, wi), front);
 }
 
@@ -83,7 +83,7 @@ fn glass() -> Dielectric {
 
 #[test]
 fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
-    let b = Bsdf::Single(Bxdf::Dielectric(glass()));
+    let b = Bsdf::single(Bxdf::Dielectric(glass()));
     for wo in wo_set() {
         let [r, t] = b.delta_lobes(wo);
         assert!((r.prob + t.prob - 1.0).abs() < 1e-6);
@@ -126,7 +126,7 @@ fn dielectric_lobes_conserve_energy_and_sampling_frequency() {
 
 #[test]
 fn thin_dielectric_and_conductor() {
-    let thin = Bsdf::Single(Bxdf::ThinDielectric(ThinDielectric {
+    let thin = Bsdf::single(Bxdf::ThinDielectric(ThinDielectric {
         eta: 1.5,
         specular_reflectance: Color::ONE,
         specular_transmittance: Color::ONE,
@@ -139,7 +139,7 @@ fn thin_dielectric_and_conductor() {
     // Normal incidence: F = 0.04, R = 2F/(1+F).
     let [r, _] = thin.delta_lobes(Vec3::Z);
     assert!((r.prob - 0.08 / 1.04).abs() < 1e-6);
-    let mirror = Bsdf::Single(Bxdf::Conductor(Conductor { specular_reflectance: Color::splat(0.9), eta_k: None }));
+    let mirror = Bsdf::single(Bxdf::Conductor(Conductor { specular_reflectance: Color::splat(0.9), eta_k: None }));
     let bs = mirror.sample(Vec3::new(0.6, 0.0, 0.8), 0.5, Vec2::splat(0.5)).unwrap();
     assert!((bs.weight - Color::splat(0.9)).length() < 1e-6);
     assert!(mirror.sample(Vec3::new(0.6, 0.0, -0.8), 0.5, Vec2::splat(0.5)).is_none());
@@ -171,7 +171,7 @@ fn rough_conductors() -> Vec<(String, RoughConductor)> {
 #[test]
 fn roughconductor_chi2_and_consistency() {
     for (name, rc) in rough_conductors() {
-        let b = Bsdf::Single(Bxdf::RoughConductor(rc));
+        let b = Bsdf::single(Bxdf::RoughConductor(rc));
         // The χ² kit's pdf integral check (∫ pdf = 1) does not hold here: reflections about a
         // sampled normal can leave the hemisphere, so sampling fails sometimes; check_chi2
         // compares with the sampler's own success rate instead when it is below 1.
@@ -180,7 +180,7 @@ fn roughconductor_chi2_and_consistency() {
     }
     // Two-sided: the back shows the mirrored front.
     let (_, rc) = rough_conductors().remove(8); // GGX α = 0.05, visible normals, no Fresnel
-    let b = Bsdf::TwoSided { front: Bxdf::RoughConductor(rc), back: Bxdf::RoughConductor(rc) };
+    let b = Bsdf::two_sided(Bxdf::RoughConductor(rc), Bxdf::RoughConductor(rc));
     check_chi2_partial(&b, "twosided roughconductor", false);
     check_consistency(&b, "twosided roughconductor");
 }
@@ -278,7 +278,7 @@ fn plastics() -> Vec<(String, Plastic)> {
 #[test]
 fn plastic_diffuse_lobe_chi2_consistency_and_albedo() {
     for (name, p) in plastics() {
-        let b = Bsdf::Single(Bxdf::Plastic(p));
+        let b = Bsdf::single(Bxdf::Plastic(p));
         // The diffuse lobe alone: delta samples are left out, so the samples' density is the
         // pdf of the diffuse lobe, which integrates to its selection probability.
         for (k, wo) in wo_set().into_iter().enumerate().filter(|(_, w)| w.z > 0.0) {
@@ -336,7 +336,7 @@ fn roughplastic_chi2_consistency_and_albedo() {
         ("ggx 0.2 all normals", Distribution::Ggx, 0.2, false, false),
     ] {
         let p = RoughPlastic::new(Microfacet::new(d, a, a, vis), 1.5, Color::new(0.7, 0.4, 0.2), Color::ONE, nl);
-        let b = Bsdf::Single(Bxdf::RoughPlastic(p));
+        let b = Bsdf::single(Bxdf::RoughPlastic(p));
         check_chi2_partial(&b, name, a >= 0.1);
         check_consistency(&b, name);
         // Albedo: the table-based value against the mean sample weight (400k samples), 4 SE
@@ -357,5 +357,47 @@ fn roughplastic_chi2_consistency_and_albedo() {
             let alb = b.albedo(wo).x as f64;
             assert!((alb - mc).abs() < 4.0 * se + 0.01 * mc, "{name} wo={wo}: albedo {alb} vs MC {mc} ± {se}");
         }
+    }
+}
+
+#[test]
+fn mask_mixes_the_model_with_a_null_event() {
+    // A mask of opacity 0.3 over a two-sided diffuse: null events (ray passes, weight 1) with
+    // probability 0.7; the rest is the diffuse lobe with density 0.3·pdf.
+    let mut b = Bsdf::two_sided(diffuse(), diffuse());
+    b.opacity = 0.3;
+    assert!(b.flags().contains(BsdfFlags::NULL) && !b.flags().is_delta_only());
+    for (k, wo) in wo_set().into_iter().enumerate() {
+        let n = 200_000;
+        let mut s = Sampler::new(15, k as u64, 0);
+        let mut nulls = 0usize;
+        let r = chi2_sphere(
+            n,
+            10,
+            20,
+            8,
+            |_| {
+                let u1 = s.next_1d();
+                let bs = b.sample(wo, u1, s.next_2d())?;
+                if bs.flags == BsdfFlags::NULL {
+                    assert!(bs.wi == -wo && bs.weight == Color::ONE && (bs.pdf - 0.7).abs() < 1e-6);
+                    nulls += 1;
+                    return None;
+                }
+                assert!((b.pdf(wo, bs.wi) - bs.pdf).abs() < 1e-4 * bs.pdf.max(1.0));
+                let w = b.eval(wo, bs.wi) / bs.pdf;
+                assert!((w - bs.weight).abs().max_element() < 1e-4, "weight {} vs f/pdf {w}", bs.weight);
+                Some(bs.wi)
+            },
+            |wi| b.pdf(wo, wi) as f64,
+        );
+        assert!(r.p_value > 1e-3, "mask wo={wo}: chi2 {} dof {} p {}", r.statistic, r.dof, r.p_value);
+        // The null fraction is binomial(n, 0.7): within 4 SE; the pdf integrates to 0.3.
+        let se = (0.7f64 * 0.3 / n as f64).sqrt();
+        assert!((nulls as f64 / n as f64 - 0.7).abs() < 4.0 * se, "null fraction {}", nulls as f64 / n as f64);
+        assert!((r.pdf_integral - 0.3).abs() < 2e-3, "∫pdf = {}", r.pdf_integral);
+        // Albedo: 0.3·ρ + 0.7 (what passes is kept whole).
+        let a = b.albedo(wo);
+        assert!((a - (Color::new(0.2, 0.5, 0.8) * 0.3 + Color::splat(0.7))).abs().max_element() < 1e-6);
     }
 }

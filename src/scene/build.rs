@@ -9,8 +9,8 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughPlastic,
-    ThinDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughPlastic, Side,
+    TexBinding, TexParam, ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
@@ -19,9 +19,13 @@ use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::transform::Transform;
 use crate::math::{Color, Vec2, Vec3};
+use crate::texture::{FilterType, Image, Texture, UvTransform, WrapMode};
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::Path;
+use std::path::PathBuf;
 use std::rc::Rc;
+use std::sync::Arc;
 
 /// A built-in scene, addressed as `builtin:NAME`: the XML text and the `<default>`s it changes
 /// (a `-D` on the command line still wins over them).
@@ -133,6 +137,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut directional_lights = Vec::new();
     let mut envmap = None;
     let mut integrators = 0;
+    let cache = ImageCache::default();
     for c in &root.children {
         match c.tag.as_str() {
             "integrator" => {
@@ -150,12 +155,12 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 sensor = Some(build_sensor(c)?);
             }
             "shape" => {
-                let (parts, w) = build_shape(c, shapes.len())?;
+                let (parts, w) = build_shape(c, shapes.len(), &cache)?;
                 warnings.extend(w);
                 let Some((shape, bsdf, emitter)) = parts else { continue };
                 let mut shape = shape;
                 shape.material = materials.len() as u32;
-                materials.push(Material { bsdf });
+                materials.push(bsdf);
                 shapes.push(shape);
                 area_radiance.push(emitter);
             }
@@ -179,7 +184,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     if environment.is_some() || envmap.is_some() {
                         return Err(SceneError::at(&c.loc, "more than one environment emitter"));
                     }
-                    envmap = Some(std::sync::Arc::new(build_envmap(c)?));
+                    envmap = Some(std::sync::Arc::new(build_envmap(c, &cache)?));
                 }
                 "directional" => {
                     let irradiance = non_negative(c, "irradiance", c.color("irradiance", Color::ONE)?)?;
@@ -279,16 +284,18 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     })
 }
 
-/// Mitsuba's `envmap` from an OpenEXR file (`filename`, `scale`, `to_world`).
-fn build_envmap(o: &Object) -> Result<crate::lights::envmap::EnvMap> {
+/// Mitsuba's `envmap` from an OpenEXR or Radiance HDR file (`filename`, `scale`, `to_world`).
+fn build_envmap(o: &Object, cache: &ImageCache) -> Result<crate::lights::envmap::EnvMap> {
     let (fname, loc) = o
         .string_opt("filename")?
         .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
     let path = o.resolve(&fname);
-    if !path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
-        return Err(SceneError::at(&loc, format!("envmap '{}': only OpenEXR files are read yet", path.display())));
+    let img = cache.get(&path, false, &loc)?;
+    if img.channels != 3 {
+        return Err(SceneError::at(&loc, format!("envmap '{}': needs an RGB image", path.display())));
     }
-    let (w, h, px) = crate::image::read_exr(&path).map_err(|e| SceneError::at(&loc, format!("envmap: {e:#}")))?;
+    let (w, h) = (img.width, img.height);
+    let px: Vec<Color> = img.data.chunks_exact(3).map(|c| Color::new(c[0], c[1], c[2])).collect();
     if w < 2 || h < 3 {
         return Err(SceneError::at(&loc, format!("envmap '{}': {w}×{h} pixels; at least 2×3 needed", path.display())));
     }
@@ -303,7 +310,7 @@ fn build_envmap(o: &Object) -> Result<crate::lights::envmap::EnvMap> {
     if !m.is_finite() || m.determinant() == 0.0 {
         return Err(SceneError::at(&o.loc_of("to_world"), "the envmap's to_world is singular"));
     }
-    Ok(crate::lights::envmap::EnvMap::new(w as usize, h as usize, &px, scale, m))
+    Ok(crate::lights::envmap::EnvMap::new(w, h, &px, scale, m))
 }
 
 fn non_negative(o: &Object, name: &str, c: Color) -> Result<Color> {
@@ -563,9 +570,9 @@ fn finish_camera(
 }
 
 /// A shape with its BSDF and emitter (None: skipped, see the warnings), and warnings.
-type ShapeParts = (Option<(Shape, Bsdf, Option<Color>)>, Vec<String>);
+type ShapeParts = (Option<(Shape, Material, Option<Color>)>, Vec<String>);
 
-fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
+fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapeParts> {
     let m = o.transform("to_world")?;
     let xf = Transform::new(m);
     if !m.is_finite() || !xf.inv.is_finite() {
@@ -669,7 +676,7 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
                 if bsdf.is_some() {
                     return Err(SceneError::at(&c.loc, "a shape can have only one bsdf"));
                 }
-                bsdf = Some(build_bsdf(c)?);
+                bsdf = Some(build_bsdf(c, cache, &mut warnings)?);
             }
             "emitter" => {
                 if c.ty != "area" {
@@ -688,7 +695,9 @@ fn build_shape(o: &Object, index: usize) -> Result<ShapeParts> {
     }
     // Mitsuba's default: diffuse 0.5, or a black diffuse (no reflection) on an emitter.
     let default_reflectance = if emitter.is_some() { 0.0 } else { 0.5 };
-    let bsdf = bsdf.unwrap_or(Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(default_reflectance) })));
+    let bsdf = bsdf.unwrap_or_else(|| {
+        Material::constant(Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(default_reflectance) })))
+    });
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
     Ok((Some((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter)), warnings))
 }
@@ -720,25 +729,28 @@ fn rectangle() -> TriangleMesh {
     }
 }
 
+/// Mitsuba 3's cube, vertex for vertex: [−1, 1]³, four vertices per face with their uv, two
+/// triangles per face (the table is what Mitsuba 3.9.1's `cube` holds).
 fn cube() -> TriangleMesh {
-    let mut m = TriangleMesh::default();
-    // Each face: an outward axis n and two tangents (u, v) with u × v = n.
-    let faces = [
-        (Vec3::X, Vec3::Y, Vec3::Z),
-        (-Vec3::X, Vec3::Z, Vec3::Y),
-        (Vec3::Y, Vec3::Z, Vec3::X),
-        (-Vec3::Y, Vec3::X, Vec3::Z),
-        (Vec3::Z, Vec3::X, Vec3::Y),
-        (-Vec3::Z, Vec3::Y, Vec3::X),
+    #[rustfmt::skip]
+    const P: [[f32; 3]; 24] = [
+        [1., -1., -1.], [1., -1., 1.], [-1., -1., 1.], [-1., -1., -1.],
+        [1., 1., -1.], [-1., 1., -1.], [-1., 1., 1.], [1., 1., 1.],
+        [1., -1., -1.], [1., 1., -1.], [1., 1., 1.], [1., -1., 1.],
+        [1., -1., 1.], [1., 1., 1.], [-1., 1., 1.], [-1., -1., 1.],
+        [-1., -1., 1.], [-1., 1., 1.], [-1., 1., -1.], [-1., -1., -1.],
+        [1., 1., -1.], [1., -1., -1.], [-1., -1., -1.], [-1., 1., -1.],
     ];
-    for (n, u, v) in faces {
-        let b = m.positions.len() as u32;
-        for (su, sv) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            m.positions.push(n + u * su + v * sv);
-            m.uvs.push(Vec2::new(0.5 * (su + 1.0), 0.5 * (sv + 1.0)));
-        }
+    const UV: [[f32; 2]; 4] = [[0., 1.], [1., 1.], [1., 0.], [0., 0.]];
+    let mut m = TriangleMesh::default();
+    for (i, p) in P.iter().enumerate() {
+        m.positions.push(Vec3::from(*p));
+        m.uvs.push(Vec2::from(UV[i % 4]));
+    }
+    for f in 0..6u32 {
+        let b = 4 * f;
         m.indices.push([b, b + 1, b + 2]);
-        m.indices.push([b, b + 2, b + 3]);
+        m.indices.push([b + 3, b, b + 2]);
     }
     m
 }
@@ -777,16 +789,180 @@ fn ior(o: &Object, name: &str, default: f32) -> Result<f32> {
     }
 }
 
-fn build_bxdf(o: &Object) -> Result<Bxdf> {
-    for c in &o.children {
-        if c.tag == "texture" {
+/// Decoded images, shared by every texture that names the same file the same way (so that a
+/// scene loads each image once).
+#[derive(Default)]
+pub struct ImageCache {
+    images: RefCell<HashMap<(PathBuf, bool), Arc<Image>>>,
+}
+
+impl ImageCache {
+    fn get(&self, path: &Path, raw: bool, loc: &super::error::Loc) -> Result<Arc<Image>> {
+        let key = (path.to_path_buf(), raw);
+        if let Some(img) = self.images.borrow().get(&key) {
+            return Ok(img.clone());
+        }
+        if !path.is_file() {
+            return Err(SceneError::at(loc, format!("image file '{}' does not exist", path.display())));
+        }
+        let img = Arc::new(crate::texture::load::load(path, raw).map_err(|e| SceneError::at(loc, e))?);
+        self.images.borrow_mut().insert(key, img.clone());
+        Ok(img)
+    }
+
+    /// Bytes of decoded texels held.
+    pub fn bytes(&self) -> usize {
+        self.images.borrow().values().map(|i| i.bytes()).sum()
+    }
+}
+
+/// The `to_uv` of a texture (Mitsuba 0.x's `uscale` and friends are refused, not guessed).
+fn to_uv(o: &Object) -> Result<UvTransform> {
+    for old in ["uoffset", "voffset", "uscale", "vscale"] {
+        if o.has(old) {
             return Err(SceneError::at(
-                &c.loc,
-                format!("textures are not supported yet ({}); use an rgb value", c.describe()),
+                &o.loc_of(old),
+                format!("'{old}' (Mitsuba 0.x) is not upgraded; write a <transform name=\"to_uv\"> instead"),
             ));
         }
     }
-    Ok(match o.ty.as_str() {
+    let m = o.transform("to_uv")?;
+    if !m.is_finite() {
+        return Err(SceneError::at(&o.loc_of("to_uv"), "to_uv is not finite"));
+    }
+    Ok(UvTransform::from_mat4(&m))
+}
+
+/// A `<texture>`: `bitmap` or `checkerboard`, with Mitsuba 3's parameters and defaults.
+fn build_texture(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Texture> {
+    match o.ty.as_str() {
+        "bitmap" => {
+            let (fname, loc) = o
+                .string_opt("filename")?
+                .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
+            let mut raw = o.bool("raw", false)?;
+            // Mitsuba 0.x: gamma 1 is linear data (3.x's raw); −1 or 2.2 the sRGB default.
+            if let Some(g) = o.float_opt("gamma")? {
+                if g == 1.0 {
+                    raw = true;
+                } else if g != -1.0 && (g - 2.2).abs() > 1e-6 {
+                    return Err(SceneError::at(
+                        &o.loc_of("gamma"),
+                        format!("bitmap gamma {g} is not supported (1 = raw, −1 or 2.2 = sRGB)"),
+                    ));
+                }
+            }
+            let filter = match o.string_opt("filter_type")? {
+                None => FilterType::Bilinear,
+                Some((f, floc)) => match f.as_str() {
+                    "bilinear" => FilterType::Bilinear,
+                    "nearest" => FilterType::Nearest,
+                    // Mitsuba 0.x's mipmapped filters (3.x rejects them): the closest 3.x filter.
+                    "trilinear" | "ewa" => {
+                        warnings.push(format!(
+                            "{floc}: warning: filter_type \"{f}\" (Mitsuba 0.x) is rendered as bilinear"
+                        ));
+                        FilterType::Bilinear
+                    }
+                    _ => {
+                        return Err(SceneError::at(
+                            &floc,
+                            format!("filter_type \"{f}\" is not one of bilinear, nearest"),
+                        ))
+                    }
+                },
+            };
+            let wrap = match o.string_opt("wrap_mode")? {
+                None => WrapMode::Repeat,
+                Some((w, wloc)) => match w.as_str() {
+                    "repeat" => WrapMode::Repeat,
+                    "mirror" => WrapMode::Mirror,
+                    "clamp" => WrapMode::Clamp,
+                    _ => {
+                        return Err(SceneError::at(
+                            &wloc,
+                            format!("wrap_mode \"{w}\" is not one of repeat, mirror, clamp"),
+                        ))
+                    }
+                },
+            };
+            let image = cache.get(&o.resolve(&fname), raw, &loc)?;
+            Ok(Texture::bitmap(image, filter, wrap, to_uv(o)?))
+        }
+        "checkerboard" => Ok(Texture::Checkerboard {
+            color0: color_or(o, "color0", 0.4)?,
+            color1: color_or(o, "color1", 0.2)?,
+            to_uv: to_uv(o)?,
+        }),
+        _ => Err(unsupported(o, "bitmap, checkerboard")),
+    }
+}
+
+/// The textures nested in (or referenced by) a BSDF, by the parameter name they bind.
+fn nested_textures(
+    o: &Object,
+    cache: &ImageCache,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<(String, Texture, super::error::Loc)>> {
+    let mut out = Vec::new();
+    for (c, name) in o.children.iter().zip(&o.child_names) {
+        if c.tag != "texture" {
+            continue;
+        }
+        let name = name.clone().or_else(|| c.name.clone()).ok_or_else(|| {
+            SceneError::at(
+                &c.loc,
+                format!("{} inside {} needs a name (the parameter it sets)", c.describe(), o.describe()),
+            )
+        })?;
+        if o.has(&name) {
+            return Err(SceneError::at(&c.loc, format!("'{name}' is given both as a value and as a texture")));
+        }
+        out.push((name, build_texture(c, cache, warnings)?, c.loc.clone()));
+    }
+    Ok(out)
+}
+
+/// The parameter a texture named `name` drives on a BSDF of type `ty`.
+fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
+    Some(match (ty, name) {
+        ("diffuse", "reflectance") | ("plastic" | "roughplastic", "diffuse_reflectance") => TexParam::Reflectance,
+        (
+            "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "thindielectric",
+            "specular_reflectance",
+        ) => TexParam::SpecularReflectance,
+        ("dielectric" | "thindielectric", "specular_transmittance") => TexParam::SpecularTransmittance,
+        ("roughconductor", "alpha") => TexParam::Alpha,
+        ("roughconductor", "alpha_u") => TexParam::AlphaU,
+        ("roughconductor", "alpha_v") => TexParam::AlphaV,
+        _ => return None,
+    })
+}
+
+/// A BSDF model and the textures that drive its parameters.
+type BxdfParts = (Bxdf, Vec<(TexParam, Texture)>);
+
+fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<BxdfParts> {
+    let textures = nested_textures(o, cache, warnings)?;
+    let mut bound = Vec::new();
+    for (name, tex, loc) in &textures {
+        let param = tex_param(&o.ty, name).ok_or_else(|| {
+            SceneError::at(loc, format!("{} takes no texture for '{name}' (give a value)", o.describe()))
+        })?;
+        bound.push((name.clone(), param, tex.clone()));
+    }
+    // A textured colour stands at its mean in the model built once (what the plastics' lobe
+    // choice reads, as in Mitsuba); every hit then sets the texture's value.
+    let mean_of = |name: &str| bound.iter().find(|b| b.0 == name).map(|b| Color::splat(b.2.mean()));
+    let color_or = |o: &Object, name: &str, d: f32| -> Result<Color> {
+        match mean_of(name) {
+            Some(m) => Ok(m),
+            None => color_or(o, name, d),
+        }
+    };
+    let textured: Vec<&str> = bound.iter().map(|b| b.0.as_str()).collect();
+    let microfacet = |o: &Object| microfacet(o, &textured);
+    let bxdf = match o.ty.as_str() {
         "diffuse" => Bxdf::Diffuse(Diffuse { reflectance: color_or(o, "reflectance", 0.5)? }),
         "conductor" => Bxdf::Conductor(Conductor {
             specular_reflectance: color_or(o, "specular_reflectance", 1.0)?,
@@ -839,10 +1015,17 @@ fn build_bxdf(o: &Object) -> Result<Bxdf> {
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided",
+                "diffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided, mask",
             ))
         }
-    })
+    };
+    let mut check = bxdf;
+    for (name, param, _) in &bound {
+        if !check.set_param(*param, Color::ONE) {
+            return Err(SceneError::at(&o.loc, format!("{} takes no texture for '{name}'", o.describe())));
+        }
+    }
+    Ok((bxdf, bound.into_iter().map(|(_, p, t)| (p, t)).collect()))
 }
 
 /// A conductor's complex index of refraction, as Mitsuba reads it: a named `material` (its
@@ -880,7 +1063,8 @@ fn conductor_ior(o: &Object) -> Result<Option<(Color, Color)>> {
 
 /// A microfacet distribution with Mitsuba's parameters and defaults (Beckmann, α = 0.1,
 /// visible-normal sampling).
-fn microfacet(o: &Object) -> Result<Microfacet> {
+fn microfacet(o: &Object, textured: &[&str]) -> Result<Microfacet> {
+    let has = |n: &str| o.has(n) || textured.contains(&n);
     let distribution = match o.string_opt("distribution")? {
         None => Distribution::Beckmann,
         Some((d, loc)) => match d.as_str() {
@@ -889,7 +1073,7 @@ fn microfacet(o: &Object) -> Result<Microfacet> {
             _ => return Err(SceneError::at(&loc, format!("distribution \"{d}\" is not one of beckmann, ggx"))),
         },
     };
-    let (au, av) = match (o.has("alpha"), o.has("alpha_u"), o.has("alpha_v")) {
+    let (au, av) = match (has("alpha"), has("alpha_u"), has("alpha_v")) {
         (false, true, true) => (o.float("alpha_u", 0.1)?, o.float("alpha_v", 0.1)?),
         (_, false, false) => {
             let a = o.float("alpha", 0.1)?;
@@ -910,32 +1094,82 @@ fn microfacet(o: &Object) -> Result<Microfacet> {
     Ok(Microfacet::new(distribution, au, av, o.bool("sample_visible", true)?))
 }
 
-fn build_bsdf(o: &Object) -> Result<Bsdf> {
+fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Material> {
+    let bind = |side: Side, t: Vec<(TexParam, Texture)>| {
+        t.into_iter().map(move |(param, texture)| TexBinding { side, param, texture })
+    };
+    if o.ty == "mask" {
+        return build_mask(o, cache, warnings);
+    }
     if o.ty != "twosided" {
         if !o.children.is_empty() && o.children.iter().any(|c| c.tag == "bsdf") {
             return Err(SceneError::at(&o.loc, format!("{} cannot contain a nested bsdf", o.describe())));
         }
-        return Ok(Bsdf::Single(build_bxdf(o)?));
+        let (b, t) = build_bxdf(o, cache, warnings)?;
+        return Ok(Material { bsdf: Bsdf::single(b), textures: bind(Side::Front, t).collect(), opacity: None });
     }
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
-    let make = |c: &Object| -> Result<Bxdf> {
-        if c.ty == "twosided" {
-            return Err(SceneError::at(&c.loc, "a twosided bsdf cannot contain another twosided"));
+    let mut make = |c: &Object| -> Result<BxdfParts> {
+        if c.ty == "twosided" || c.ty == "mask" {
+            return Err(SceneError::at(
+                &c.loc,
+                format!("a twosided bsdf cannot contain a {} (put a mask around the twosided)", c.ty),
+            ));
         }
-        let b = build_bxdf(c)?;
-        if matches!(b, Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_)) {
+        let b = build_bxdf(c, cache, warnings)?;
+        if matches!(b.0, Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_)) {
             return Err(SceneError::at(&c.loc, "twosided cannot wrap a dielectric (it is two-sided already)"));
         }
         Ok(b)
     };
     match nested.as_slice() {
         [one] => {
-            let b = make(one)?;
-            Ok(Bsdf::TwoSided { front: b, back: b })
+            let (b, t) = make(one)?;
+            Ok(Material { bsdf: Bsdf::two_sided(b, b), textures: bind(Side::Both, t).collect(), opacity: None })
         }
-        [front, back] => Ok(Bsdf::TwoSided { front: make(front)?, back: make(back)? }),
+        [front, back] => {
+            let (f, tf) = make(front)?;
+            let (b, tb) = make(back)?;
+            Ok(Material {
+                bsdf: Bsdf::two_sided(f, b),
+                textures: bind(Side::Front, tf).chain(bind(Side::Back, tb)).collect(),
+                opacity: None,
+            })
+        }
         _ => Err(SceneError::at(&o.loc, "twosided needs one or two nested bsdfs")),
     }
+}
+
+/// Mitsuba's `mask`: `opacity` (a float or a texture, default 0.5) over one nested BSDF.
+fn build_mask(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Material> {
+    let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
+    let [inner] = nested.as_slice() else {
+        return Err(SceneError::at(&o.loc, "a mask needs exactly one nested bsdf"));
+    };
+    if inner.ty == "mask" {
+        return Err(SceneError::at(&inner.loc, "a mask cannot contain another mask"));
+    }
+    let mut m = build_bsdf(inner, cache, warnings)?;
+    let textures = nested_textures(o, cache, warnings)?;
+    match textures.as_slice() {
+        [] => {
+            let a = o.float("opacity", 0.5)?;
+            if !(0.0..=1.0).contains(&a) {
+                return Err(SceneError::at(&o.loc_of("opacity"), format!("opacity must be in [0, 1], found {a}")));
+            }
+            m.bsdf.opacity = a;
+        }
+        [(name, tex, _)] if name == "opacity" => {
+            // Below 1 somewhere: the model built once is flagged as masked (per hit it is
+            // the texture's value).
+            m.bsdf.opacity = 0.5;
+            m.opacity = Some(tex.clone());
+        }
+        [(name, _, loc), ..] => {
+            return Err(SceneError::at(loc, format!("a mask takes a texture only for 'opacity', not '{name}'")))
+        }
+    }
+    Ok(m)
 }
 
 /// Checks a samples-per-pixel count given from outside a scene file.

@@ -269,7 +269,7 @@ mod tests {
 
     fn q(t: &Classic, depth: u32, tp: f32, albedo: f32) -> f32 {
         let s = si();
-        let bsdf = Bsdf::Single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(albedo) }));
+        let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(albedo) }));
         let from = Scatter {
             si: &s,
             wo: Vec3::Z,

@@ -16,6 +16,7 @@ mod flags;
 pub mod microfacet;
 mod plastic;
 mod roughconductor;
+mod roughdiffuse;
 mod roughplastic;
 
 pub use conductor::Conductor;
@@ -24,6 +25,7 @@ pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
+pub use roughdiffuse::RoughDiffuse;
 pub use roughplastic::RoughPlastic;
 
 use crate::math::{Color, Vec2, Vec3};
@@ -64,6 +66,7 @@ pub struct DeltaLobe {
 #[derive(Clone, Copy, Debug)]
 pub enum Bxdf {
     Diffuse(Diffuse),
+    RoughDiffuse(RoughDiffuse),
     Conductor(Conductor),
     RoughConductor(RoughConductor),
     Plastic(Plastic),
@@ -93,7 +96,7 @@ pub struct Bsdf {
 impl Bxdf {
     fn flags(&self) -> BsdfFlags {
         match self {
-            Bxdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
+            Bxdf::Diffuse(_) | Bxdf::RoughDiffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
             Bxdf::RoughConductor(_) => BsdfFlags::GLOSSY_REFLECTION,
             Bxdf::Plastic(_) => BsdfFlags::DELTA_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
@@ -104,6 +107,7 @@ impl Bxdf {
     fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
         match self {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
+            Bxdf::RoughDiffuse(b) => b.eval(wo, wi),
             Bxdf::RoughConductor(b) => b.eval(wo, wi),
             Bxdf::Plastic(b) => b.eval(wo, wi),
             Bxdf::RoughPlastic(b) => b.eval(wo, wi),
@@ -113,6 +117,7 @@ impl Bxdf {
     fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         match self {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
+            Bxdf::RoughDiffuse(b) => b.pdf(wo, wi),
             Bxdf::RoughConductor(b) => b.pdf(wo, wi),
             Bxdf::Plastic(b) => b.pdf(wo, wi),
             Bxdf::RoughPlastic(b) => b.pdf(wo, wi),
@@ -122,6 +127,7 @@ impl Bxdf {
     fn sample(&self, wo: Vec3, u1: f32, u2: Vec2) -> Option<BsdfSample> {
         match self {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
+            Bxdf::RoughDiffuse(b) => b.sample(wo, u2),
             Bxdf::RoughConductor(b) => b.sample(wo, u2),
             Bxdf::Plastic(b) => b.sample(wo, u1, u2),
             Bxdf::RoughPlastic(b) => b.sample(wo, u1, u2),
@@ -143,9 +149,11 @@ impl Bxdf {
     fn delta_lobes(&self, wo: Vec3) -> [DeltaLobe; 2] {
         match self {
             // Mixed lobes are never split by lobe: their delta part is sampled.
-            Bxdf::Diffuse(_) | Bxdf::RoughConductor(_) | Bxdf::Plastic(_) | Bxdf::RoughPlastic(_) => {
-                [DeltaLobe::NONE; 2]
-            }
+            Bxdf::Diffuse(_)
+            | Bxdf::RoughDiffuse(_)
+            | Bxdf::RoughConductor(_)
+            | Bxdf::Plastic(_)
+            | Bxdf::RoughPlastic(_) => [DeltaLobe::NONE; 2],
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -160,6 +168,7 @@ impl Bxdf {
                     Color::ZERO
                 }
             }
+            Bxdf::RoughDiffuse(b) => b.albedo(wo),
             Bxdf::RoughConductor(b) => b.albedo(wo),
             Bxdf::Plastic(b) => b.albedo(wo),
             Bxdf::RoughPlastic(b) => b.albedo(wo),
@@ -358,6 +367,8 @@ impl Bxdf {
         };
         match (self, p) {
             (Bxdf::Diffuse(b), TexParam::Reflectance) => b.reflectance = v,
+            (Bxdf::RoughDiffuse(b), TexParam::Reflectance) => b.reflectance = v,
+            (Bxdf::RoughDiffuse(b), TexParam::Alpha) => b.alpha = v.x.max(0.0),
             (Bxdf::Plastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
             (Bxdf::RoughPlastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
             (Bxdf::Plastic(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
@@ -373,6 +384,7 @@ impl Bxdf {
             (Bxdf::RoughConductor(b), TexParam::AlphaV) => alpha(&mut b.distr, false, true),
             (
                 Bxdf::Diffuse(_)
+                | Bxdf::RoughDiffuse(_)
                 | Bxdf::Conductor(_)
                 | Bxdf::RoughConductor(_)
                 | Bxdf::Plastic(_)

@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::chi2::{chi2_sphere, chi2_sphere_theta};
+use crate::math::{square_to_cosine_hemisphere, INV_PI};
 use crate::sampler::Sampler;
 
 fn wo_set() -> Vec<Vec3> {
@@ -399,5 +400,72 @@ fn mask_mixes_the_model_with_a_null_event() {
         // Albedo: 0.3·ρ + 0.7 (what passes is kept whole).
         let a = b.albedo(wo);
         assert!((a - (Color::new(0.2, 0.5, 0.8) * 0.3 + Color::splat(0.7))).abs().max_element() < 1e-6);
+    }
+}
+
+fn rough_diffuses() -> Vec<(String, RoughDiffuse)> {
+    let mut v = Vec::new();
+    for (alpha, fast) in [(0.0, false), (0.3, false), (0.8, false), (1.5, false), (0.5, true), (2.5, false)] {
+        v.push((
+            format!("roughdiffuse α={alpha} fast={fast}"),
+            RoughDiffuse { reflectance: Color::new(0.9, 0.5, 0.1), alpha, fast_approx: fast },
+        ));
+    }
+    v
+}
+
+#[test]
+fn roughdiffuse_matches_mitsuba_0_6_formulas() {
+    // Values of an independent transcription of Mitsuba 0.6's roughdiffuse eval (in Python,
+    // with tan((a + b)/2) computed directly rather than by the half-angle formula).
+    let wo = Vec3::new(0.5, 0.1, 0.6).normalize();
+    for (wi, alpha, fast, expect) in [
+        (Vec3::new(-0.3, 0.4, 0.5), 0.5, false, 0.13687859504981245),
+        (Vec3::new(0.6, 0.2, 0.3), 0.5, false, 0.10587707908764514),
+        (Vec3::new(0.6, 0.2, 0.3), 1.2, true, 0.09185513858446531),
+        (Vec3::new(0.2, -0.1, 0.9), 0.3, false, 0.21388375979688706),
+    ] {
+        let b = RoughDiffuse { reflectance: Color::splat(0.7), alpha, fast_approx: fast };
+        let f = b.eval(wo, wi.normalize()).x as f64;
+        assert!((f - expect).abs() < 2e-6, "α={alpha} fast={fast}: {f} vs {expect}");
+    }
+}
+
+#[test]
+fn roughdiffuse_chi2_consistency_reciprocity_and_albedo() {
+    for (name, rd) in rough_diffuses() {
+        let b = Bsdf::single(Bxdf::RoughDiffuse(rd));
+        check_chi2(&b, &name);
+        check_consistency(&b, &name);
+        let mut s = Sampler::new(16, 0, 0);
+        for _ in 0..200 {
+            let wo = square_to_cosine_hemisphere(s.next_2d());
+            let wi = square_to_cosine_hemisphere(s.next_2d());
+            // f is symmetric: f(wo, wi)·cos θi / cos θi = f(wi, wo)·cos θo / cos θo.
+            let (a, c) = (b.eval(wo, wi) / wi.z, b.eval(wi, wo) / wo.z);
+            assert!((a - c).abs().max_element() < 1e-4 * a.max_element().max(1.0), "{name}: not reciprocal");
+            if rd.alpha == 0.0 {
+                assert!((b.eval(wo, wi) - rd.reflectance * (wi.z * INV_PI)).abs().max_element() < 1e-6);
+            }
+        }
+        // The tabulated albedo against a Monte Carlo estimate of the mean sample weight (per
+        // channel, 4 SE, plus 2e-3 for the table's interpolation).
+        for (k, wo) in wo_set().into_iter().enumerate().filter(|(_, w)| w.z > 0.0) {
+            let mut s = Sampler::new(17, k as u64, 0);
+            let n = 200_000;
+            let (mut sum, mut sum2) = (Color::ZERO, Color::ZERO);
+            for _ in 0..n {
+                if let Some(bs) = b.sample(wo, 0.5, s.next_2d()) {
+                    sum += bs.weight;
+                    sum2 += bs.weight * bs.weight;
+                }
+            }
+            let mc = sum / n as f32;
+            let se = ((sum2 / n as f32 - mc * mc).max(Color::ZERO) / n as f32).powf(0.5);
+            let a = b.albedo(wo);
+            for c in 0..3 {
+                assert!((a[c] - mc[c]).abs() < 4.0 * se[c] + 2e-3, "{name} wo={wo}: albedo {a} vs MC {mc} ± {se}");
+            }
+        }
     }
 }

@@ -9,8 +9,8 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughPlastic, Side,
-    TexBinding, TexParam, ThinDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughDiffuse,
+    RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
@@ -926,7 +926,9 @@ fn nested_textures(
 /// The parameter a texture named `name` drives on a BSDF of type `ty`.
 fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
     Some(match (ty, name) {
-        ("diffuse", "reflectance") | ("plastic" | "roughplastic", "diffuse_reflectance") => TexParam::Reflectance,
+        ("diffuse" | "roughdiffuse", "reflectance")
+        | ("plastic" | "roughplastic" | "roughdiffuse", "diffuse_reflectance") => TexParam::Reflectance,
+        ("roughdiffuse", "alpha") => TexParam::Alpha,
         (
             "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "thindielectric",
             "specular_reflectance",
@@ -964,6 +966,23 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     let microfacet = |o: &Object| microfacet(o, &textured);
     let bxdf = match o.ty.as_str() {
         "diffuse" => Bxdf::Diffuse(Diffuse { reflectance: color_or(o, "reflectance", 0.5)? }),
+        "roughdiffuse" => {
+            // Mitsuba 0.6 (3.x has no roughdiffuse): `reflectance` or `diffuse_reflectance`.
+            let name = if o.has("diffuse_reflectance") || textured.contains(&"diffuse_reflectance") {
+                "diffuse_reflectance"
+            } else {
+                "reflectance"
+            };
+            let alpha = if textured.contains(&"alpha") { 0.2 } else { o.float("alpha", 0.2)? };
+            if !(alpha.is_finite() && alpha >= 0.0) {
+                return Err(SceneError::at(&o.loc_of("alpha"), format!("roughness must be a non-negative number, found {alpha}")));
+            }
+            Bxdf::RoughDiffuse(RoughDiffuse {
+                reflectance: color_or(o, name, 0.5)?,
+                alpha,
+                fast_approx: o.bool("use_fast_approx", false)?,
+            })
+        }
         "conductor" => Bxdf::Conductor(Conductor {
             specular_reflectance: color_or(o, "specular_reflectance", 1.0)?,
             eta_k: conductor_ior(o)?,
@@ -1015,7 +1034,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided, mask",
+                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided, mask",
             ))
         }
     };
@@ -1032,6 +1051,16 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
 /// RGB values, see `bsdf::conductors`), or `eta`/`k` (defaults 0 and 1), or with neither
 /// (`material="none"`, the default) a Fresnel factor of exactly 1 (None).
 fn conductor_ior(o: &Object) -> Result<Option<(Color, Color)>> {
+    // Mitsuba 0.x's `extEta` (the outside medium's index; 3.x rejects it): the conductor's
+    // relative index is (eta + ik) / ext_eta, as 0.x computes it.
+    let ext = o.float("ext_eta", 1.0)?;
+    if !(ext.is_finite() && ext > 0.0) {
+        return Err(SceneError::at(&o.loc_of("ext_eta"), format!("ext_eta must be positive, found {ext}")));
+    }
+    Ok(conductor_ior_abs(o)?.map(|(eta, k)| (eta / ext, k / ext)))
+}
+
+fn conductor_ior_abs(o: &Object) -> Result<Option<(Color, Color)>> {
     let material = o.string_opt("material")?;
     let explicit = o.has("eta") || o.has("k");
     match material {

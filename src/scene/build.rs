@@ -623,7 +623,7 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             }
             ShapeGeom::Mesh(mesh)
         }
-        "obj" | "ply" => {
+        "obj" | "ply" | "serialized" => {
             let (fname, loc) = o
                 .string_opt("filename")?
                 .ok_or_else(|| SceneError::at(&o.loc, format!("{} needs a 'filename'", o.describe())))?;
@@ -631,13 +631,23 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             if !path.is_file() {
                 return Err(SceneError::at(&loc, format!("mesh file '{}' does not exist", path.display())));
             }
-            let mut mesh = if o.ty == "obj" {
-                meshio::load_obj(&path, o.bool("flip_tex_coords", true)?)
-            } else {
-                meshio::load_ply(&path)
+            let mut file_face_normals = false;
+            let mut mesh = match o.ty.as_str() {
+                "obj" => meshio::load_obj(&path, o.bool("flip_tex_coords", true)?),
+                "ply" => meshio::load_ply(&path),
+                _ => {
+                    let index = o.int("shape_index", 0)?;
+                    if index < 0 {
+                        return Err(SceneError::at(&o.loc_of("shape_index"), "shape_index must not be negative"));
+                    }
+                    meshio::load_serialized(&path, index as usize).map(|(m, f)| {
+                        file_face_normals = f;
+                        m
+                    })
+                }
             }
             .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
-            let face_normals = o.bool("face_normals", false)?;
+            let face_normals = o.bool("face_normals", false)? || file_face_normals;
             let dropped = meshio::validate(&mut mesh)
                 .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
             if dropped > 0 {
@@ -663,7 +673,7 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             transform_mesh(&mut mesh, &xf, face_normals);
             ShapeGeom::Mesh(mesh)
         }
-        _ => return Err(unsupported(o, "obj, ply, sphere, rectangle, cube, disk")),
+        _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk")),
     };
     if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere") {
         o.touch("face_normals");

@@ -308,6 +308,28 @@ mod tests {
     }
 
     #[test]
+    fn serialized_shapes_read_as_mitsuba_reads_them() {
+        // reference/make_serialized_test.py wrote the file and checked it with Mitsuba 3.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/scenes/two-shapes.serialized");
+        let (quad, face) = load_serialized(&path, 0).unwrap();
+        assert!(!face);
+        assert_eq!(quad.positions[2], Vec3::new(1.0, 1.0, 0.0));
+        assert_eq!(quad.normals, vec![Vec3::Z; 4]);
+        assert_eq!(quad.uvs[3], Vec2::new(0.0, 1.0));
+        assert_eq!(quad.indices, vec![[0, 1, 2], [0, 2, 3]]);
+        let (tri, face) = load_serialized(&path, 1).unwrap();
+        assert!(face && tri.normals.is_empty() && tri.uvs.is_empty());
+        assert_eq!(tri.positions, vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 1.0), Vec3::new(0.0, 3.0, 1.0)]);
+        assert!(load_serialized(&path, 2).unwrap_err().contains("out of range: the file holds 2 shapes"));
+        // Truncated: the offset table is cut.
+        let bytes = std::fs::read(&path).unwrap();
+        let cut = std::env::temp_dir().join(format!("roulette-cut-{}.serialized", std::process::id()));
+        std::fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
+        assert!(load_serialized(&cut, 1).is_err());
+        std::fs::remove_file(&cut).ok();
+    }
+
+    #[test]
     fn obj_and_ply_texture_coordinates() {
         let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
         let p = tmp("a.obj", obj);
@@ -328,4 +350,91 @@ mod tests {
         assert!(m.uvs.is_empty());
         assert_eq!(m.uv_at(0, Vec2::new(0.3, 0.6)), Vec2::new(0.3, 0.6));
     }
+}
+
+/// Mitsuba's `serialized` format: shapes one after another, each a 2-byte identifier 0x041C,
+/// a 2-byte version (3 or 4) and a zlib stream holding flags, (version 4) a name, vertex and
+/// triangle counts, positions, optional normals, texture coordinates and colours, then indices;
+/// the file ends with each shape's offset (u64 in version 4, u32 in 3) and the shape count.
+/// Returns the mesh and whether the file asks for face normals.
+pub fn load_serialized(path: &Path, shape_index: usize) -> Result<(TriangleMesh, bool), String> {
+    const ID: u16 = 0x041C;
+    const HAS_NORMALS: u32 = 0x0001;
+    const HAS_TEXCOORDS: u32 = 0x0002;
+    const HAS_COLORS: u32 = 0x0008;
+    const FACE_NORMALS: u32 = 0x0010;
+    const DOUBLE: u32 = 0x2000;
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    let u16_at = |i: usize| bytes.get(i..i + 2).map(|b| u16::from_le_bytes([b[0], b[1]]));
+    if u16_at(0) != Some(ID) {
+        return Err("not a Mitsuba serialized mesh (bad file identifier)".into());
+    }
+    let version = u16_at(2).ok_or("truncated header")?;
+    if version != 3 && version != 4 {
+        return Err(format!("serialized format version {version} is not supported (3 or 4)"));
+    }
+    let n = bytes.len();
+    let count = bytes.get(n.saturating_sub(4)..).filter(|b| b.len() == 4).ok_or("truncated file")?;
+    let count = u32::from_le_bytes([count[0], count[1], count[2], count[3]]) as usize;
+    if shape_index >= count {
+        return Err(format!("shape_index {shape_index} is out of range: the file holds {count} shapes"));
+    }
+    let width = if version == 4 { 8 } else { 4 };
+    let table = n.checked_sub(4 + width * count).ok_or("truncated offset table")?;
+    let at = table + width * shape_index;
+    let offset = if version == 4 {
+        u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize
+    } else {
+        u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize
+    };
+    if offset + 4 > table || u16_at(offset) != Some(ID) {
+        return Err(format!("shape {shape_index}: bad offset {offset}"));
+    }
+    let mut z = flate2::read::ZlibDecoder::new(&bytes[offset + 4..table]);
+    let mut read = |k: usize| -> Result<Vec<u8>, String> {
+        let mut b = vec![0; k];
+        z.read_exact(&mut b).map_err(|e| format!("shape {shape_index}: corrupt compressed data ({e})"))?;
+        Ok(b)
+    };
+    let flags = u32::from_le_bytes(read(4)?.try_into().unwrap());
+    if version == 4 {
+        // The shape's name, NUL-terminated.
+        while read(1)?[0] != 0 {}
+    }
+    let nv = u64::from_le_bytes(read(8)?.try_into().unwrap());
+    let nt = u64::from_le_bytes(read(8)?.try_into().unwrap());
+    if nv > (1 << 31) || nt > (1 << 31) {
+        return Err(format!("shape {shape_index}: absurd counts ({nv} vertices, {nt} triangles)"));
+    }
+    let (nv, nt) = (nv as usize, nt as usize);
+    // Single precision unless flagged double (as Mitsuba reads it: some writers set neither).
+    let double = flags & DOUBLE != 0;
+    let mut floats = |k: usize| -> Result<Vec<f32>, String> {
+        Ok(if double {
+            read(8 * k)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap()) as f32).collect()
+        } else {
+            read(4 * k)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+        })
+    };
+    let p = floats(3 * nv)?;
+    let mut mesh = TriangleMesh {
+        positions: p.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+        ..Default::default()
+    };
+    if flags & HAS_NORMALS != 0 {
+        mesh.normals = floats(3 * nv)?.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+    }
+    if flags & HAS_TEXCOORDS != 0 {
+        mesh.uvs = floats(2 * nv)?.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])).collect();
+    }
+    if flags & HAS_COLORS != 0 {
+        floats(3 * nv)?;
+    }
+    let idx: Vec<u32> = if nv > u32::MAX as usize {
+        read(24 * nt)?.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap()) as u32).collect()
+    } else {
+        read(12 * nt)?.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect()
+    };
+    mesh.indices = idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok((mesh, flags & FACE_NORMALS != 0))
 }

@@ -297,61 +297,6 @@ pub fn validate(mesh: &mut TriangleMesh) -> Result<usize, String> {
     Ok(before - mesh.indices.len())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn tmp(name: &str, text: &str) -> std::path::PathBuf {
-        let p = std::env::temp_dir().join(format!("roulette-meshio-{}-{name}", std::process::id()));
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-
-    #[test]
-    fn serialized_shapes_read_as_mitsuba_reads_them() {
-        // reference/make_serialized_test.py wrote the file and checked it with Mitsuba 3.
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/scenes/two-shapes.serialized");
-        let (quad, face) = load_serialized(&path, 0).unwrap();
-        assert!(!face);
-        assert_eq!(quad.positions[2], Vec3::new(1.0, 1.0, 0.0));
-        assert_eq!(quad.normals, vec![Vec3::Z; 4]);
-        assert_eq!(quad.uvs[3], Vec2::new(0.0, 1.0));
-        assert_eq!(quad.indices, vec![[0, 1, 2], [0, 2, 3]]);
-        let (tri, face) = load_serialized(&path, 1).unwrap();
-        assert!(face && tri.normals.is_empty() && tri.uvs.is_empty());
-        assert_eq!(tri.positions, vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 1.0), Vec3::new(0.0, 3.0, 1.0)]);
-        assert!(load_serialized(&path, 2).unwrap_err().contains("out of range: the file holds 2 shapes"));
-        // Truncated: the offset table is cut.
-        let bytes = std::fs::read(&path).unwrap();
-        let cut = std::env::temp_dir().join(format!("roulette-cut-{}.serialized", std::process::id()));
-        std::fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
-        assert!(load_serialized(&cut, 1).is_err());
-        std::fs::remove_file(&cut).ok();
-    }
-
-    #[test]
-    fn obj_and_ply_texture_coordinates() {
-        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
-        let p = tmp("a.obj", obj);
-        let m = load_obj(&p, true).unwrap();
-        assert_eq!(m.uvs, vec![Vec2::new(0.25, 0.5), Vec2::new(1.0, 1.0), Vec2::new(0.0, 0.0)]);
-        let m = load_obj(&p, false).unwrap();
-        assert_eq!(m.uvs[1], Vec2::new(1.0, 0.0));
-        // Barycentrics (b1, b2) = (0.5, 0.25): uv = 0.25·uv0 + 0.5·uv1 + 0.25·uv2.
-        let uv = m.uv_at(0, Vec2::new(0.5, 0.25));
-        assert!((uv - Vec2::new(0.5625, 0.375)).length() < 1e-6, "{uv}");
-        let ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
-                   property float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
-                   0 0 0 0.1 0.2\n1 0 0 0.3 0.4\n0 1 0 0.5 0.6\n3 0 1 2\n";
-        let m = load_ply(&tmp("a.ply", ply)).unwrap();
-        assert_eq!(m.uvs, vec![Vec2::new(0.1, 0.2), Vec2::new(0.3, 0.4), Vec2::new(0.5, 0.6)]);
-        // Without texture coordinates a hit's uv is its barycentrics, as in Mitsuba.
-        let m = load_obj(&tmp("b.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"), true).unwrap();
-        assert!(m.uvs.is_empty());
-        assert_eq!(m.uv_at(0, Vec2::new(0.3, 0.6)), Vec2::new(0.3, 0.6));
-    }
-}
-
 /// Mitsuba's `serialized` format: shapes one after another, each a 2-byte identifier 0x041C,
 /// a 2-byte version (3 or 4) and a zlib stream holding flags, (version 4) a name, vertex and
 /// triangle counts, positions, optional normals, texture coordinates and colours, then indices;
@@ -437,4 +382,59 @@ pub fn load_serialized(path: &Path, shape_index: usize) -> Result<(TriangleMesh,
     };
     mesh.indices = idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok((mesh, flags & FACE_NORMALS != 0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str, text: &str) -> std::path::PathBuf {
+        let p = std::env::temp_dir().join(format!("roulette-meshio-{}-{name}", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn serialized_shapes_read_as_mitsuba_reads_them() {
+        // reference/make_serialized_test.py wrote the file and checked it with Mitsuba 3.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/scenes/two-shapes.serialized");
+        let (quad, face) = load_serialized(&path, 0).unwrap();
+        assert!(!face);
+        assert_eq!(quad.positions[2], Vec3::new(1.0, 1.0, 0.0));
+        assert_eq!(quad.normals, vec![Vec3::Z; 4]);
+        assert_eq!(quad.uvs[3], Vec2::new(0.0, 1.0));
+        assert_eq!(quad.indices, vec![[0, 1, 2], [0, 2, 3]]);
+        let (tri, face) = load_serialized(&path, 1).unwrap();
+        assert!(face && tri.normals.is_empty() && tri.uvs.is_empty());
+        assert_eq!(tri.positions, vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 1.0), Vec3::new(0.0, 3.0, 1.0)]);
+        assert!(load_serialized(&path, 2).unwrap_err().contains("out of range: the file holds 2 shapes"));
+        // Truncated: the offset table is cut.
+        let bytes = std::fs::read(&path).unwrap();
+        let cut = std::env::temp_dir().join(format!("roulette-cut-{}.serialized", std::process::id()));
+        std::fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
+        assert!(load_serialized(&cut, 1).is_err());
+        std::fs::remove_file(&cut).ok();
+    }
+
+    #[test]
+    fn obj_and_ply_texture_coordinates() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+        let p = tmp("a.obj", obj);
+        let m = load_obj(&p, true).unwrap();
+        assert_eq!(m.uvs, vec![Vec2::new(0.25, 0.5), Vec2::new(1.0, 1.0), Vec2::new(0.0, 0.0)]);
+        let m = load_obj(&p, false).unwrap();
+        assert_eq!(m.uvs[1], Vec2::new(1.0, 0.0));
+        // Barycentrics (b1, b2) = (0.5, 0.25): uv = 0.25·uv0 + 0.5·uv1 + 0.25·uv2.
+        let uv = m.uv_at(0, Vec2::new(0.5, 0.25));
+        assert!((uv - Vec2::new(0.5625, 0.375)).length() < 1e-6, "{uv}");
+        let ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+                   property float s\nproperty float t\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+                   0 0 0 0.1 0.2\n1 0 0 0.3 0.4\n0 1 0 0.5 0.6\n3 0 1 2\n";
+        let m = load_ply(&tmp("a.ply", ply)).unwrap();
+        assert_eq!(m.uvs, vec![Vec2::new(0.1, 0.2), Vec2::new(0.3, 0.4), Vec2::new(0.5, 0.6)]);
+        // Without texture coordinates a hit's uv is its barycentrics, as in Mitsuba.
+        let m = load_obj(&tmp("b.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"), true).unwrap();
+        assert!(m.uvs.is_empty());
+        assert_eq!(m.uv_at(0, Vec2::new(0.3, 0.6)), Vec2::new(0.3, 0.6));
+    }
 }

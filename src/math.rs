@@ -84,6 +84,18 @@ impl Frame {
         let t = Vec3::new(b, sign + n.y * n.y * a, -n.y);
         Frame { s, t, n }
     }
+    /// The frame around n whose first tangent is `dpdu` made orthogonal to n (Gram–Schmidt),
+    /// as Mitsuba builds its shading frame from ∂p/∂u; `from_normal` if that degenerates.
+    #[inline]
+    pub fn with_tangent(n: Vec3, dpdu: Vec3) -> Frame {
+        let s = dpdu - n * n.dot(dpdu);
+        let l2 = s.length_squared();
+        if !(l2 > 1e-20 && l2.is_finite()) {
+            return Frame::from_normal(n);
+        }
+        let s = s / l2.sqrt();
+        Frame { s, t: n.cross(s), n }
+    }
     #[inline]
     pub fn to_local(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))

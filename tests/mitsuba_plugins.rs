@@ -110,3 +110,12 @@ fn envmap_matches_mitsuba() {
 fn textures_match_mitsuba() {
     compare("textures", 128, 256);
 }
+
+#[test]
+fn roughdielectric_and_mask_match_mitsuba() {
+    // 1024 spp, not 256: the sun's caustics through rough glass (next-event estimation from
+    // inside the glass) make per-block means heavy-tailed, and at 256 spp their sample
+    // variances underestimate the spread (z skews negative, 2% of blocks beyond 3σ); four
+    // times the samples bring the block means close enough to normal for the z-test.
+    compare("roughdielectric", 128, 1024);
+}

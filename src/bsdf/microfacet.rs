@@ -245,6 +245,42 @@ pub fn erfinv(x: f32) -> f32 {
     p * x
 }
 
+/// Entries of the tables over cos θ (at i/(TABLE − 1)) of the rough coated and dielectric models.
+pub const TABLE: usize = 64;
+/// Quadrature resolution per dimension of the visible-normal integrals.
+pub const QUAD: usize = 48;
+
+/// E over normals visible from `wi` of `f(m)`, by a QUAD² product rule over the sampler's square.
+pub fn visible_mean(distr: &Microfacet, wi: Vec3, f: impl Fn(Vec3) -> f32) -> f32 {
+    // A midpoint rule after the smoothstep substitution u = t²(3 − 2t) in each dimension
+    // (weight 6t(1 − t)): it crowds the nodes towards the square's edges, which the sampler
+    // maps to the distribution's tails, where a plain midpoint rule loses percents of a GGX
+    // lobe's Fresnel-weighted mass.
+    let node = |i: usize| {
+        let t = (i as f64 + 0.5) / QUAD as f64;
+        ((t * t * (3.0 - 2.0 * t)) as f32, 6.0 * t * (1.0 - t))
+    };
+    let mut sum = 0.0f64;
+    for a in 0..QUAD {
+        let (ua, wa) = node(a);
+        for b in 0..QUAD {
+            let (ub, wb) = node(b);
+            let (m, pdf) = distr.sample(wi, Vec2::new(ua, ub));
+            if pdf > 0.0 {
+                sum += f(m) as f64 * wa * wb;
+            }
+        }
+    }
+    (sum / (QUAD * QUAD) as f64) as f32
+}
+
+pub fn lerp_table(t: &[f32; TABLE], mu: f32) -> f32 {
+    let x = mu.clamp(0.0, 1.0) * (TABLE - 1) as f32;
+    let i = (x as usize).min(TABLE - 2);
+    let f = x - i as f32;
+    t[i] * (1.0 - f) + t[i + 1] * f
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

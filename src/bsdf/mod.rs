@@ -16,6 +16,7 @@ mod flags;
 pub mod microfacet;
 mod plastic;
 mod roughconductor;
+mod roughdielectric;
 mod roughdiffuse;
 mod roughplastic;
 
@@ -25,6 +26,7 @@ pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
+pub use roughdielectric::RoughDielectric;
 pub use roughdiffuse::RoughDiffuse;
 pub use roughplastic::RoughPlastic;
 
@@ -72,6 +74,7 @@ pub enum Bxdf {
     Plastic(Plastic),
     RoughPlastic(RoughPlastic),
     Dielectric(Dielectric),
+    RoughDielectric(RoughDielectric),
     ThinDielectric(ThinDielectric),
 }
 
@@ -102,6 +105,7 @@ impl Bxdf {
             Bxdf::Plastic(_) => BsdfFlags::DELTA_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::RoughPlastic(_) => BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
+            Bxdf::RoughDielectric(_) => BsdfFlags::GLOSSY,
         }
     }
     fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
@@ -111,6 +115,7 @@ impl Bxdf {
             Bxdf::RoughConductor(b) => b.eval(wo, wi),
             Bxdf::Plastic(b) => b.eval(wo, wi),
             Bxdf::RoughPlastic(b) => b.eval(wo, wi),
+            Bxdf::RoughDielectric(b) => b.eval(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
@@ -121,6 +126,7 @@ impl Bxdf {
             Bxdf::RoughConductor(b) => b.pdf(wo, wi),
             Bxdf::Plastic(b) => b.pdf(wo, wi),
             Bxdf::RoughPlastic(b) => b.pdf(wo, wi),
+            Bxdf::RoughDielectric(b) => b.pdf(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
@@ -131,6 +137,7 @@ impl Bxdf {
             Bxdf::RoughConductor(b) => b.sample(wo, u2),
             Bxdf::Plastic(b) => b.sample(wo, u1, u2),
             Bxdf::RoughPlastic(b) => b.sample(wo, u1, u2),
+            Bxdf::RoughDielectric(b) => b.sample(wo, u1, u2),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
@@ -153,7 +160,8 @@ impl Bxdf {
             | Bxdf::RoughDiffuse(_)
             | Bxdf::RoughConductor(_)
             | Bxdf::Plastic(_)
-            | Bxdf::RoughPlastic(_) => [DeltaLobe::NONE; 2],
+            | Bxdf::RoughPlastic(_)
+            | Bxdf::RoughDielectric(_) => [DeltaLobe::NONE; 2],
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -172,6 +180,7 @@ impl Bxdf {
             Bxdf::RoughConductor(b) => b.albedo(wo),
             Bxdf::Plastic(b) => b.albedo(wo),
             Bxdf::RoughPlastic(b) => b.albedo(wo),
+            Bxdf::RoughDielectric(b) => b.albedo(wo),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);
@@ -377,6 +386,8 @@ impl Bxdf {
             (Bxdf::RoughConductor(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
             (Bxdf::Dielectric(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
             (Bxdf::ThinDielectric(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::RoughDielectric(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
+            (Bxdf::RoughDielectric(b), TexParam::SpecularTransmittance) => b.specular_transmittance = v,
             (Bxdf::Dielectric(b), TexParam::SpecularTransmittance) => b.specular_transmittance = v,
             (Bxdf::ThinDielectric(b), TexParam::SpecularTransmittance) => b.specular_transmittance = v,
             (Bxdf::RoughConductor(b), TexParam::Alpha) => alpha(&mut b.distr, true, true),
@@ -390,6 +401,7 @@ impl Bxdf {
                 | Bxdf::Plastic(_)
                 | Bxdf::RoughPlastic(_)
                 | Bxdf::Dielectric(_)
+                | Bxdf::RoughDielectric(_)
                 | Bxdf::ThinDielectric(_),
                 _,
             ) => return false,

@@ -14,15 +14,13 @@
 //! `rr:albedo`) comes from a third table, the specular lobe's. Sampling picks the specular lobe
 //! with probability ∝ (1 − T(cos θo))·w_s against T(cos θo)(1 − w_s); the pdf is the mixture's.
 
-use super::microfacet::Microfacet;
+use super::microfacet::{lerp_table, visible_mean, Microfacet};
 use super::{BsdfFlags, BsdfSample};
 use crate::math::{channel_mean, fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
 use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
 
-const TABLE: usize = 64;
-/// Quadrature resolution per dimension of the visible-normal integrals.
-const QUAD: usize = 48;
+use super::microfacet::TABLE;
 
 #[derive(Clone, Copy, Debug)]
 pub struct RoughPlastic {
@@ -55,28 +53,6 @@ fn refract(wi: Vec3, m: Vec3, eta: f32) -> Option<Vec3> {
         return None;
     }
     Some(-wi * inv + m * (inv * c - k.sqrt()))
-}
-
-/// E over normals visible from `wi` of `f(m)`, by a QUAD² midpoint rule of the sampler.
-fn visible_mean(distr: &Microfacet, wi: Vec3, f: impl Fn(Vec3) -> f32) -> f32 {
-    let mut sum = 0.0f64;
-    for a in 0..QUAD {
-        for b in 0..QUAD {
-            let u = Vec2::new((a as f32 + 0.5) / QUAD as f32, (b as f32 + 0.5) / QUAD as f32);
-            let (m, pdf) = distr.sample(wi, u);
-            if pdf > 0.0 {
-                sum += f(m) as f64;
-            }
-        }
-    }
-    (sum / (QUAD * QUAD) as f64) as f32
-}
-
-fn lerp_table(t: &[f32; TABLE], mu: f32) -> f32 {
-    let x = mu.clamp(0.0, 1.0) * (TABLE - 1) as f32;
-    let i = (x as usize).min(TABLE - 2);
-    let f = x - i as f32;
-    t[i] * (1.0 - f) + t[i + 1] * f
 }
 
 /// The tables of one (distribution, α, η), computed once and kept for the process.

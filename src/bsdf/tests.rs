@@ -190,6 +190,11 @@ fn roughconductor_chi2_and_consistency() {
 /// `grazing`: also at wo 84° from the normal (a lobe of α < 0.1 there is narrower than the
 /// grid's cells).
 fn check_chi2_partial(bsdf: &Bsdf, name: &str, grazing: bool) {
+    check_chi2_partial_sub(bsdf, name, grazing, 6)
+}
+
+/// As [`check_chi2_partial`], integrating the pdf over each cell with sub² midpoints.
+fn check_chi2_partial_sub(bsdf: &Bsdf, name: &str, grazing: bool, sub: usize) {
     for (k, wo) in wo_set().into_iter().enumerate() {
         if !grazing && wo.z.abs() < 0.2 {
             continue;
@@ -200,7 +205,7 @@ fn check_chi2_partial(bsdf: &Bsdf, name: &str, grazing: bool) {
             400_000,
             80,
             160,
-            6,
+            sub,
             |_| {
                 let u1 = s.next_1d();
                 bsdf.sample(wo, u1, s.next_2d()).map(|x| x.wi)
@@ -466,6 +471,72 @@ fn roughdiffuse_chi2_consistency_reciprocity_and_albedo() {
             for c in 0..3 {
                 assert!((a[c] - mc[c]).abs() < 4.0 * se[c] + 2e-3, "{name} wo={wo}: albedo {a} vs MC {mc} ± {se}");
             }
+        }
+    }
+}
+
+fn rough_dielectrics() -> Vec<(String, RoughDielectric)> {
+    use super::microfacet::{Distribution, Microfacet};
+    let mut v = Vec::new();
+    for d in [Distribution::Beckmann, Distribution::Ggx] {
+        for (au, av) in [(0.1, 0.1), (0.4, 0.4), (0.3, 0.1)] {
+            for vis in [true, false] {
+                for eta in [1.5, 1.0 / 1.33] {
+                    v.push((
+                        format!("{d:?} α=({au},{av}) visible={vis} η={eta}"),
+                        RoughDielectric::new(
+                            Microfacet::new(d, au, av, vis),
+                            eta,
+                            Color::new(1.0, 0.9, 0.8),
+                            Color::new(0.7, 0.8, 1.0),
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn roughdielectric_chi2_and_consistency() {
+    for (name, rd) in rough_dielectrics() {
+        let b = Bsdf::single(Bxdf::RoughDielectric(rd));
+        // Both hemispheres are sampled; reflections or refractions about a sampled normal that
+        // land on the wrong side fail, so the pdf integrates to the success rate. Refraction
+        // into the denser side narrows the lobe by η: the pdf is integrated over each cell
+        // with 12² midpoints (6² leaves 3e-3 of quadrature error at α = 0.1).
+        check_chi2_partial_sub(&b, &name, true, 12);
+        check_consistency(&b, &name);
+    }
+}
+
+#[test]
+fn roughdielectric_albedo_table_matches_monte_carlo() {
+    // The tabulated energy against the mean sample weight with the transmitted 1/η² undone
+    // (an unbiased estimate of the energy leaving), from outside and from inside: within 4 SE
+    // plus 1% for isotropic roughness (the tables' interpolation and quadrature), 5% for
+    // anisotropic (tabulated at the geometric-mean roughness).
+    for (name, rd) in rough_dielectrics() {
+        for mu in [0.95f32, 0.6, 0.25, -0.5, -0.9] {
+            let wo = Vec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+            let mut s = Sampler::new(32, 0, 0);
+            let n = 200_000;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let u1 = s.next_1d();
+                if let Some(bs) = rd.sample(wo, u1, s.next_2d()) {
+                    let e = (bs.weight * (bs.eta * bs.eta)).x as f64;
+                    sum += e;
+                    sum2 += e * e;
+                }
+            }
+            let mc = sum / n as f64;
+            let se = ((sum2 / n as f64 - mc * mc).max(0.0) / n as f64).sqrt();
+            let table = rd.albedo(wo).x as f64;
+            let rel = if rd.distr.alpha_u == rd.distr.alpha_v { 0.01 } else { 0.05 };
+            assert!((table - mc).abs() < 4.0 * se + rel * mc, "{name} μ={mu}: table {table} vs MC {mc} ± {se}");
+            assert!(table <= 1.0 + 1e-3, "{name}: more energy out than in");
         }
     }
 }

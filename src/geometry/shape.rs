@@ -58,7 +58,10 @@ impl Shape {
                 let (p, p_error, n) = s.surface(p_ray);
                 let uv = if with_uv { Sphere::uv(n) } else { Vec2::ZERO };
                 let n = if self.flip_normals { -n } else { n };
-                SurfaceInteraction { p, p_error, ng: n, frame: Frame::from_normal(n), uv, t, shape: shape_index }
+                // Mitsuba's ∂p/∂u of a sphere is azimuthal: (−y, x, 0) about the centre.
+                let d = p - s.center;
+                let frame = Frame::with_tangent(n, Vec3::new(-d.y, d.x, 0.0));
+                SurfaceInteraction { p, p_error, ng: n, frame, uv, t, shape: shape_index }
             }
         }
     }

@@ -9,8 +9,8 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughDiffuse,
-    RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughDielectric,
+    RoughDiffuse, RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
@@ -943,7 +943,9 @@ fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
             "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "thindielectric",
             "specular_reflectance",
         ) => TexParam::SpecularReflectance,
-        ("dielectric" | "thindielectric", "specular_transmittance") => TexParam::SpecularTransmittance,
+        ("dielectric" | "roughdielectric" | "thindielectric", "specular_transmittance") => {
+            TexParam::SpecularTransmittance
+        }
         ("roughconductor", "alpha") => TexParam::Alpha,
         ("roughconductor", "alpha_u") => TexParam::AlphaU,
         ("roughconductor", "alpha_v") => TexParam::AlphaV,
@@ -1030,6 +1032,16 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 o.bool("nonlinear", false)?,
             ))
         }
+        "roughdielectric" => {
+            let int = ior(o, "int_ior", 1.5046)?;
+            let ext = ior(o, "ext_ior", 1.000277)?;
+            Bxdf::RoughDielectric(RoughDielectric::new(
+                microfacet(o)?,
+                int / ext,
+                color_or(o, "specular_reflectance", 1.0)?,
+                color_or(o, "specular_transmittance", 1.0)?,
+            ))
+        }
         "dielectric" | "thindielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
             let ext = ior(o, "ext_ior", 1.000277)?;
@@ -1044,7 +1056,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric, twosided, mask",
+                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask",
             ))
         }
     };
@@ -1156,7 +1168,7 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
             ));
         }
         let b = build_bxdf(c, cache, warnings)?;
-        if matches!(b.0, Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_)) {
+        if matches!(b.0, Bxdf::Dielectric(_) | Bxdf::RoughDielectric(_) | Bxdf::ThinDielectric(_)) {
             return Err(SceneError::at(&c.loc, "twosided cannot wrap a dielectric (it is two-sided already)"));
         }
         Ok(b)

@@ -119,3 +119,8 @@ fn roughdielectric_and_mask_match_mitsuba() {
     // times the samples bring the block means close enough to normal for the z-test.
     compare("roughdielectric", 128, 1024);
 }
+
+#[test]
+fn cylinder_instances_serialized_and_spot_match_mitsuba() {
+    compare("shapes", 128, 256);
+}

@@ -44,6 +44,53 @@ pub enum Light {
     },
     /// Mitsuba's `envmap` ([`envmap`]).
     EnvMap(std::sync::Arc<envmap::EnvMap>),
+    /// Mitsuba's `spot` ([`Spot`]).
+    Spot(Spot),
+}
+
+/// Mitsuba's `spot`: a point light at `to_world`'s origin shining along its +z, with
+/// `intensity` inside `beam_width` falling off linearly in angle to zero at `cutoff_angle`
+/// (Mitsuba 3's falloff curve; defaults 20° and ¾ of the cutoff).
+#[derive(Clone, Copy, Debug)]
+pub struct Spot {
+    pub position: Vec3,
+    /// World to the light's local frame (the inverse of to_world's linear part).
+    pub to_local: crate::math::Mat3,
+    pub intensity: Color,
+    pub cutoff: f32,
+    pub beam_width: f32,
+}
+
+impl Spot {
+    /// The falloff (0 to 1) toward world direction `d` from the light.
+    #[inline]
+    pub fn falloff(&self, d: Vec3) -> f32 {
+        let l = (self.to_local * d).normalize_or_zero();
+        let cos = l.z;
+        if cos <= self.cutoff.cos() {
+            return 0.0;
+        }
+        if cos >= self.beam_width.cos() {
+            return 1.0;
+        }
+        ((self.cutoff - cos.clamp(-1.0, 1.0).acos()) / (self.cutoff - self.beam_width)).clamp(0.0, 1.0)
+    }
+
+    /// Emitted power ∫ I·falloff dω (midpoint rule over the transition ring).
+    pub fn power(&self) -> f32 {
+        let mean = crate::math::channel_mean(self.intensity);
+        let core = 2.0 * PI * (1.0 - self.beam_width.cos());
+        let n = 256;
+        let ring: f32 = (0..n)
+            .map(|i| {
+                let w = (self.cutoff - self.beam_width) / n as f32;
+                let t = self.beam_width + (i as f32 + 0.5) * w;
+                let f = (self.cutoff - t) / (self.cutoff - self.beam_width);
+                2.0 * PI * t.sin() * f * w
+            })
+            .sum();
+        mean * (core + ring)
+    }
 }
 
 /// The point that light is sampled for (pbrt's `LightSampleContext`).
@@ -93,6 +140,7 @@ impl Light {
             Light::Area { radiance, area, .. } => PI * area * mean(*radiance),
             Light::Constant { radiance } => 4.0 * PI * PI * scene_radius * scene_radius * mean(*radiance),
             Light::Point { intensity, .. } => 4.0 * PI * mean(*intensity),
+            Light::Spot(s) => s.power(),
             Light::Directional { irradiance, .. } => PI * scene_radius * scene_radius * mean(*irradiance),
             Light::EnvMap(e) => 4.0 * PI * PI * scene_radius * scene_radius * e.mean_radiance(),
         }
@@ -102,7 +150,7 @@ impl Light {
     pub fn is_infinite(&self) -> bool {
         match self {
             Light::Constant { .. } | Light::EnvMap(_) => true,
-            Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => false,
+            Light::Area { .. } | Light::Point { .. } | Light::Spot(_) | Light::Directional { .. } => false,
         }
     }
 
@@ -114,6 +162,7 @@ impl Light {
             Light::Area { .. }
             | Light::Constant { .. }
             | Light::Point { .. }
+            | Light::Spot(_)
             | Light::Directional { .. }
             | Light::EnvMap(_) => Color::ZERO,
         }
@@ -125,7 +174,7 @@ impl Light {
         match self {
             Light::Constant { radiance } => *radiance,
             Light::EnvMap(e) => e.eval(ray.d),
-            Light::Area { .. } | Light::Point { .. } | Light::Directional { .. } => Color::ZERO,
+            Light::Area { .. } | Light::Point { .. } | Light::Spot(_) | Light::Directional { .. } => Color::ZERO,
         }
     }
 
@@ -156,6 +205,24 @@ impl Light {
                 n: Vec3::ZERO,
                 infinite: true,
             }),
+            Light::Spot(s) => {
+                let d = s.position - p_ref;
+                let d2 = d.length_squared();
+                let f = s.falloff(-d);
+                if d2 == 0.0 || f == 0.0 {
+                    return None;
+                }
+                Some(LightSample {
+                    wi: d / d2.sqrt(),
+                    li: s.intensity * (f / d2),
+                    pdf: 1.0,
+                    delta: true,
+                    p: s.position,
+                    p_error: Vec3::ZERO,
+                    n: Vec3::ZERO,
+                    infinite: false,
+                })
+            }
             Light::Point { position, intensity } => {
                 let d = *position - p_ref;
                 let d2 = d.length_squared();
@@ -244,7 +311,7 @@ impl Light {
     pub fn pdf_li(&self, shapes: &[Shape], ctx: &LightCtx, wi: Vec3, at: Option<(Vec3, Vec3)>) -> f32 {
         let p_ref = ctx.p;
         match self {
-            Light::Point { .. } | Light::Directional { .. } => 0.0,
+            Light::Point { .. } | Light::Spot(_) | Light::Directional { .. } => 0.0,
             Light::EnvMap(e) => e.pdf(wi),
             Light::Constant { .. } => INV_4PI,
             Light::Area { shape, area, .. } => {

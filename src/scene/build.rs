@@ -134,6 +134,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut area_radiance = Vec::new();
     let mut environment = None;
     let mut point_lights = Vec::new();
+    let mut spot_lights = Vec::new();
     let mut directional_lights = Vec::new();
     let mut envmap = None;
     let mut integrators = 0;
@@ -153,6 +154,22 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     continue;
                 }
                 sensor = Some(build_sensor(c)?);
+            }
+            "shape" if c.ty == "shapegroup" => {
+                // Built where instances reference it.
+                if std::rc::Rc::strong_count(c) == 1 {
+                    warnings.push(format!("{}: warning: shapegroup is not instanced and is ignored", c.loc));
+                    c.touch_all();
+                }
+            }
+            "shape" if c.ty == "instance" => {
+                for (shape, material) in build_instance(c, &cache, &mut warnings)? {
+                    let mut shape = shape;
+                    shape.material = materials.len() as u32;
+                    materials.push(material);
+                    shapes.push(shape);
+                    area_radiance.push(None);
+                }
             }
             "shape" => {
                 let (parts, w) = build_shape(c, shapes.len(), &cache)?;
@@ -180,6 +197,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     };
                     point_lights.push((pos, intensity));
                 }
+                "spot" => spot_lights.push(build_spot(c)?),
                 "envmap" => {
                     if environment.is_some() || envmap.is_some() {
                         return Err(SceneError::at(&c.loc, "more than one environment emitter"));
@@ -219,7 +237,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                         "an area emitter must be nested inside a <shape> or have an id that shapes reference",
                     ))
                 }
-                _ => return Err(unsupported(c, "area (inside a shape), constant, envmap, point, directional")),
+                _ => return Err(unsupported(c, "area (inside a shape), constant, envmap, point, spot, directional")),
             },
             // Declared for reference by id; built where they are used.
             // Declared for reference by id and built where they are used. One that nothing uses is
@@ -257,6 +275,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         && environment.is_none()
         && envmap.is_none()
         && point_lights.is_empty()
+        && spot_lights.is_empty()
         && directional_lights.is_empty()
     {
         warnings.push(format!("{}: warning: the scene is empty", root.loc));
@@ -277,10 +296,95 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
         area_radiance,
         environment,
         point_lights,
+        spot_lights,
         directional_lights,
         envmap,
         warnings,
         content_hash: 0,
+    })
+}
+
+/// Mitsuba's `instance` of a `shapegroup`: the group's shapes under the instance's
+/// `to_world` (after their own). The shapes are copied into the scene (roulette's BVH has no
+/// instancing yet), so memory grows with the number of instances.
+fn build_instance(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Vec<(Shape, Material)>> {
+    let groups: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "shape").collect();
+    let [group] = groups.as_slice() else {
+        return Err(SceneError::at(&o.loc, "an instance needs exactly one referenced shapegroup"));
+    };
+    if group.ty != "shapegroup" {
+        return Err(SceneError::at(&o.loc, format!("an instance references {}, not a shapegroup", group.describe())));
+    }
+    let m = o.transform("to_world")?;
+    let xf = Transform::new(m);
+    if !m.is_finite() || !xf.inv.is_finite() {
+        return Err(SceneError::at(&o.loc_of("to_world"), "the instance's to_world is singular"));
+    }
+    let mut out = Vec::new();
+    for (k, c) in group.children.iter().enumerate() {
+        if c.tag != "shape" || matches!(c.ty.as_str(), "shapegroup" | "instance") {
+            return Err(SceneError::at(&c.loc, format!("a shapegroup holds shapes, not {}", c.describe())));
+        }
+        let (parts, w) = build_shape(c, k, cache)?;
+        warnings.extend(w);
+        let Some((mut shape, material, emitter)) = parts else { continue };
+        if emitter.is_some() {
+            return Err(SceneError::at(&c.loc, "shapes in a shapegroup cannot emit light (as in Mitsuba)"));
+        }
+        shape.rect = None;
+        match &mut shape.geom {
+            ShapeGeom::Mesh(mesh) => {
+                let flat = mesh.normals.is_empty();
+                transform_mesh(mesh, &xf, flat);
+            }
+            ShapeGeom::Sphere(sp) => {
+                let (sx, sy, sz) =
+                    (m.x_axis.truncate().length(), m.y_axis.truncate().length(), m.z_axis.truncate().length());
+                if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
+                    return Err(SceneError::at(&o.loc_of("to_world"), "an instance of a sphere must scale uniformly"));
+                }
+                sp.center = m.transform_point3(sp.center);
+                sp.radius *= sx;
+            }
+        }
+        shape.name = format!("{} (instance at {})", shape.name, o.loc);
+        out.push((shape, material));
+    }
+    Ok(out)
+}
+
+/// Mitsuba's `spot`: `to_world` (position and orientation: it shines along +z), `intensity`,
+/// `cutoff_angle` (20°) and `beam_width` (¾ of the cutoff), in degrees.
+fn build_spot(o: &Object) -> Result<crate::lights::Spot> {
+    let intensity = non_negative(o, "intensity", o.color("intensity", Color::ONE)?)?;
+    let m = o.transform("to_world")?;
+    let lin = crate::math::Mat3::from_mat4(m);
+    if !m.is_finite() || lin.determinant() == 0.0 {
+        return Err(SceneError::at(&o.loc_of("to_world"), "the spot light's to_world is singular"));
+    }
+    let cutoff = o.float("cutoff_angle", 20.0)?;
+    let beam = o.float("beam_width", cutoff * 0.75)?;
+    if !(cutoff > 0.0 && cutoff <= 180.0) {
+        return Err(SceneError::at(
+            &o.loc_of("cutoff_angle"),
+            format!("cutoff_angle must be in (0, 180] degrees, found {cutoff}"),
+        ));
+    }
+    if !(beam > 0.0 && beam <= cutoff) {
+        return Err(SceneError::at(
+            &o.loc_of("beam_width"),
+            format!("beam_width must be in (0, cutoff_angle], found {beam}"),
+        ));
+    }
+    if o.has("texture") || o.children.iter().any(|c| c.tag == "texture") {
+        return Err(SceneError::at(&o.loc, "a spot light's texture (a projected image) is not supported"));
+    }
+    Ok(crate::lights::Spot {
+        position: m.transform_point3(Vec3::ZERO),
+        to_local: lin.inverse(),
+        intensity,
+        cutoff: cutoff.to_radians(),
+        beam_width: beam.to_radians(),
     })
 }
 
@@ -599,10 +703,11 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             }
             ShapeGeom::Sphere(Sphere { center: m.transform_point3(c), radius: r * sx })
         }
-        "rectangle" | "cube" | "disk" => {
+        "rectangle" | "cube" | "disk" | "cylinder" => {
             let mut mesh = match o.ty.as_str() {
                 "rectangle" => rectangle(),
                 "cube" => cube(),
+                "cylinder" => cylinder(o, 512)?,
                 _ => disk(256),
             };
             // Mitsuba transforms these shapes' normals with to_world; a mirroring transform
@@ -612,7 +717,8 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
                     t.swap(1, 2);
                 }
             }
-            transform_mesh(&mut mesh, &xf, true);
+            // Flat shapes take their faces' normals; the cylinder keeps its smooth ones.
+            transform_mesh(&mut mesh, &xf, o.ty != "cylinder");
             if o.ty == "rectangle" {
                 let p = &mesh.positions;
                 let (c, ex, ey) = (p[0], p[1] - p[0], p[3] - p[0]);
@@ -673,9 +779,9 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             transform_mesh(&mut mesh, &xf, face_normals);
             ShapeGeom::Mesh(mesh)
         }
-        _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk")),
+        _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk, cylinder")),
     };
-    if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere") {
+    if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere" | "cylinder") {
         o.touch("face_normals");
     }
     let mut bsdf = None;
@@ -763,6 +869,42 @@ fn cube() -> TriangleMesh {
         m.indices.push([b + 3, b, b + 2]);
     }
     m
+}
+
+/// Mitsuba's `cylinder` (`p0` (0, 0, 0), `p1` (0, 0, 1), `radius` 1; open, normals outward)
+/// in object space, before `to_world`: `n` flat segments around the axis with the exact
+/// normals at their edges (smooth shading) and Mitsuba's uv (φ/2π in the frame Mitsuba builds
+/// around p1 − p0, and the fraction along the axis). The chord's sagitta is r(1 − cos π/n).
+fn cylinder(o: &Object, n: u32) -> Result<TriangleMesh> {
+    let p0 = o.point_opt("p0")?.unwrap_or(Vec3::ZERO);
+    let p1 = o.point_opt("p1")?.unwrap_or(Vec3::Z);
+    let r = o.float("radius", 1.0)?;
+    let axis = p1 - p0;
+    let len = axis.length();
+    if !(r > 0.0 && r.is_finite()) {
+        return Err(SceneError::at(&o.loc_of("radius"), "cylinder radius must be positive"));
+    }
+    if !(len > 0.0 && len.is_finite()) {
+        return Err(SceneError::at(&o.loc_of("p1"), "a cylinder needs p0 and p1 apart"));
+    }
+    let f = crate::math::Frame::from_normal(axis / len);
+    let mut m = TriangleMesh::default();
+    for i in 0..=n {
+        let phi = 2.0 * std::f32::consts::PI * i as f32 / n as f32;
+        let radial = f.s * phi.cos() + f.t * phi.sin();
+        for v in [0.0f32, 1.0] {
+            m.positions.push(p0 + radial * r + axis * v);
+            m.normals.push(radial);
+            m.uvs.push(Vec2::new(i as f32 / n as f32, v));
+        }
+    }
+    for i in 0..n {
+        let (a, b) = (2 * i, 2 * i + 2);
+        // Counter-clockwise seen from outside.
+        m.indices.push([a, b, b + 1]);
+        m.indices.push([a, b + 1, a + 1]);
+    }
+    Ok(m)
 }
 
 /// The unit disk in z = 0 facing +z, as a fan of `n` triangles.

@@ -55,6 +55,7 @@ pub struct SceneDesc {
     pub area_radiance: Vec<Option<Color>>,
     pub environment: Option<Color>,
     pub point_lights: Vec<(Vec3, Color)>,
+    pub spot_lights: Vec<crate::lights::Spot>,
     /// An image environment (at most one environment emitter in all).
     pub envmap: Option<std::sync::Arc<crate::lights::envmap::EnvMap>>,
     /// Directional lights: (direction of travel, unit; irradiance).
@@ -103,6 +104,7 @@ impl Scene {
             area_radiance,
             environment,
             point_lights,
+            spot_lights,
             directional_lights,
             envmap,
             content_hash,
@@ -161,6 +163,9 @@ impl Scene {
         }
         for (position, intensity) in point_lights {
             lights.push(Light::Point { position, intensity });
+        }
+        for s in spot_lights {
+            lights.push(Light::Spot(s));
         }
         for (direction, irradiance) in directional_lights {
             lights.push(Light::Directional { direction, irradiance });

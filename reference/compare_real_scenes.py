@@ -7,7 +7,10 @@ A development tool (needs `pip install mitsuba numpy` and a release build):
 Default scenes: those of ../shared/scenes/real that both renderers load. Each is loaded by
 Mitsuba with res=/resx=/resy= and integrator=path where the file has such parameters, and
 rendered by roulette with the same -D values; both use the file's own camera, filter and
-max_depth.
+max_depth. Files without a resolution parameter are rendered from a copy (in a temporary
+folder, with a <path> back to the scene's own) whose film is --res wide; the same copy
+applies the edits of EDITS (shapes whose files are missing from our copies of the scenes,
+and what Mitsuba 3 cannot load), the same for both renderers.
 """
 import argparse
 import os
@@ -29,7 +32,65 @@ DEFAULT = [
     "bitterli-veach-bidir/scene.xml",
     "mitsuba-data/scenes/cbox/cbox.xml",
     "mitsuba-data/scenes/cbox/cbox-rgb.xml",
+    "bitterli-torus/scene.xml",
+    "bitterli-veach-ajar/scene.xml",
+    "bitterli-living-room/scene.xml",
+    "mitsuba-data/scenes/matpreview/matpreview.xml",
+    "mitsuba-data/tests/scenes/instancing/test_instancing_path.xml",
 ]
+
+# Per scene: (regex, replacement) applied to the copy both renderers read.
+EDITS = {
+    # The two teapot meshes are missing from our copy (SOURCES.md).
+    "bitterli-veach-ajar/scene.xml": [
+        (r'<shape type="obj"[^>]*>\s*<string name="filename" value="models/Mesh00[09].obj"\s*/>.*?</shape>', ""),
+    ],
+    # Mitsuba 3 has no roughdiffuse (a 0.6 plugin): diffuse in both; and it rejects the
+    # photon-mapping properties of the file's $method integrator when it is path.
+    "bitterli-living-room/scene.xml": [
+        (r'<bsdf type="roughdiffuse"\s*>(.*?)<float name="alpha" value="[^"]*"\s*/>', r'<bsdf type="diffuse">\1'),
+        (r'<(integer|boolean) name="(photonCount|maxPasses|stepSnapshot|kNN|dualBuffer)"[^>]*/>', ""),
+        # 0.x no-ops that Mitsuba 3 rejects (roulette accepts them): extEta 1 on a conductor,
+        # the film's gamma, and trilinear filtering (roulette renders it as bilinear).
+        (r'<float name="extEta" value="1"\s*/>', ""),
+        (r'<float name="gamma" value="2.2"\s*/>', ""),
+        (r'<string name="filterType" value="trilinear"\s*/>', ""),
+    ],
+}
+
+
+def shrunk_copy(path, res, edits, tmpdir):
+    """A copy of the scene file with its film `res` wide (same aspect) and `edits` applied,
+    in `tmpdir`, with a <path> back to the scene's folder for its relative files."""
+    text = open(path).read()
+    for pat, rep in edits:
+        text, n = re.subn(pat, rep, text, flags=re.S)
+        if n == 0:
+            raise ValueError(f"{path}: edit {pat!r} matched nothing")
+    # A film size given through parameters: their defaults are the numbers.
+    for dim in ["width", "height"]:
+        m = re.search(rf'<integer name="{dim}" value="\$(\w+)"\s*/>', text)
+        d = m and re.search(rf'<default name="{m.group(1)}" value="(\d+)"\s*/>', text)
+        if d:
+            text = text.replace(m.group(0), f'<integer name="{dim}" value="{d.group(1)}"/>')
+    w = re.search(r'<integer name="width" value="(\d+)"', text)
+    h = re.search(r'<integer name="height" value="(\d+)"', text)
+    if w and h:
+        W, H = int(w.group(1)), int(h.group(1))
+        nh = max(1, round(res * H / W))
+        text = text.replace(w.group(0), f'<integer name="width" value="{res}"')
+        text = text.replace(h.group(0), f'<integer name="height" value="{nh}"')
+    # Relative <path> folders are relative to the original file.
+    base = os.path.dirname(os.path.abspath(path))
+    text = re.sub(
+        r'<path value="([^"/][^"]*)"',
+        lambda m: f'<path value="{os.path.normpath(os.path.join(base, m.group(1)))}"',
+        text,
+    )
+    text = re.sub(r"(<scene[^>]*>)", lambda m: m.group(1) + f'\n<path value="{os.path.dirname(os.path.abspath(path))}"/>', text, count=1)
+    out = os.path.join(tmpdir, os.path.basename(path))
+    open(out, "w").write(text)
+    return out
 
 
 def params_of(path):
@@ -50,9 +111,14 @@ def main():
     for rel in a.scenes or DEFAULT:
         path = rel if os.path.isabs(rel) else os.path.join(REAL, rel)
         ps = params_of(path)
+        tmpdir = tempfile.mkdtemp()
+        if not {"res", "resx", "resy"} & ps or rel in EDITS:
+            path = shrunk_copy(path, a.res, EDITS.get(rel, []), tmpdir)
         defs = {}
         if "integrator" in ps:
             defs["integrator"] = "path"
+        if "method" in ps:
+            defs["method"] = "path"
         for k in ["res", "resx", "resy"]:
             if k in ps:
                 defs[k] = str(a.res)

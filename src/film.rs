@@ -4,6 +4,10 @@
 //! is drawn from the separable filter about its pixel centre and carries weight
 //! f(x)/(p(x)·∫f), so every sample belongs to exactly one pixel (no locks, no splatting),
 //! and the expected pixel value is the filter-weighted average of radiance, as in Mitsuba.
+//! Near the image's edges the filter is restricted to the image (positions outside are drawn
+//! again), as Mitsuba's film only sees samples taken inside the image (its `sample_border`
+//! is off by default): an edge pixel is the average over the part of its filter that lies in
+//! the image.
 
 use crate::math::{Color, Distribution1D, Vec2};
 
@@ -53,6 +57,26 @@ impl Filter {
             Filter::Tent { radius } => *radius,
             Filter::Gaussian { stddev, .. } => 4.0 * stddev,
         }
+    }
+
+    /// Offset from the pixel centre and the sample weight, restricted to offsets in
+    /// [lo, hi] (the image, relative to the pixel centre): positions outside are drawn again
+    /// with `more()`. The conditional density is the filter's restricted and renormalised, so
+    /// E[w·L] is the average of L over the filter's part inside the image, weighted by the
+    /// filter (for the tabulated Gaussian, whose pdf is the filter's up to its 1024-bin
+    /// quadrature, to about 1e-4; tested).
+    #[inline]
+    pub fn sample_within(&self, u: Vec2, lo: Vec2, hi: Vec2, mut more: impl FnMut() -> Vec2) -> (Vec2, f32) {
+        let (mut o, mut w) = self.sample(u);
+        // Bounded: a pixel centre lies inside the image, so at least a quarter of any
+        // symmetric filter's mass is inside; 64 misses in a row have probability < 1e-8.
+        for _ in 0..64 {
+            if o.x >= lo.x && o.x <= hi.x && o.y >= lo.y && o.y <= hi.y {
+                break;
+            }
+            (o, w) = self.sample(more());
+        }
+        (o.clamp(lo, hi), w)
     }
 
     /// Offset from the pixel centre and the sample weight.
@@ -204,6 +228,31 @@ impl FilmTile {
 mod tests {
     use super::*;
     use crate::sampler::Sampler;
+
+    #[test]
+    fn restricted_filters_keep_unit_mean_weight() {
+        // At an edge pixel (image starting 0.5 pixel left of the centre) and at a corner pixel
+        // one in from the edge, E[w] over the restricted density is 1 (5 SE + 1e-4, the
+        // Gaussian table's quadrature), and no offset leaves the image.
+        for filter in [Filter::Box, Filter::Tent { radius: 1.0 }, Filter::gaussian(0.5)] {
+            for (lo, hi) in [(Vec2::new(-0.5, -2.0), Vec2::new(2.0, 2.0)), (Vec2::new(-1.5, -0.5), Vec2::new(0.5, 9.0))]
+            {
+                let n = 200_000;
+                let mut s = Sampler::new(10, 0, 0);
+                let (mut sw, mut sw2) = (0.0f64, 0.0f64);
+                for _ in 0..n {
+                    let u = s.next_2d();
+                    let (o, w) = filter.sample_within(u, lo, hi, || s.next_2d());
+                    assert!(o.x >= lo.x && o.x <= hi.x && o.y >= lo.y && o.y <= hi.y);
+                    sw += w as f64;
+                    sw2 += (w as f64).powi(2);
+                }
+                let mean = sw / n as f64;
+                let se = ((sw2 / n as f64 - mean * mean).max(1e-12) / n as f64).sqrt();
+                assert!((mean - 1.0).abs() < 5.0 * se + 1e-4, "{filter:?} {lo} {hi}: E[w] = {mean}");
+            }
+        }
+    }
 
     #[test]
     fn filter_weights_have_unit_mean_and_right_spread() {

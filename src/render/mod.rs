@@ -103,9 +103,13 @@ fn render_tile(
                 return (tile, stats, records);
             }
             let pixel = y as u64 * cam.width as u64 + x as u64;
+            // The image relative to this pixel's centre (the filter stays inside it).
+            let lo = Vec2::new(-(x as f32 + 0.5), -(y as f32 + 0.5));
+            let hi = Vec2::new(cam.width as f32 - x as f32 - 0.5, cam.height as f32 - y as f32 - 0.5);
             for s in job.samples.clone() {
                 let mut sampler = Sampler::new(job.seed, pixel, s as u64);
-                let (offset, fw) = scene.filter.sample(sampler.next_2d());
+                let u = sampler.next_2d();
+                let (offset, fw) = scene.filter.sample_within(u, lo, hi, || sampler.next_2d());
                 let pos = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;
                 let (ray, tmax) = cam.generate_ray(pos);
                 let mut cx = SampleCtx {

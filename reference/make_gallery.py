@@ -1,0 +1,83 @@
+"""The gallery in docs/gallery: the real scenes of ../shared/scenes/real as roulette renders
+them, beside Mitsuba 3's (scalar_rgb) rendering of the same file, as small sRGB PNGs.
+A development tool (pip install mitsuba numpy; a release build):
+
+    python3 reference/make_gallery.py [--res 320] [--spp 256]
+
+Each scene is prepared as reference/compare_real_scenes.py prepares it (film --res wide,
+integrator=path, the same EDITS for both renderers) and rendered once by each with --spp
+samples per pixel. docs/gallery/README.md lists the images, image means and commands.
+"""
+import argparse
+import importlib.util
+import os
+import subprocess
+import tempfile
+import time
+
+import mitsuba as mi
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+spec = importlib.util.spec_from_file_location("compare", os.path.join(HERE, "compare_real_scenes.py"))
+compare = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(compare)
+OUT = os.path.join(HERE, "..", "docs", "gallery")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*")
+    ap.add_argument("--res", type=int, default=320)
+    ap.add_argument("--spp", type=int, default=256)
+    ap.add_argument("--roulette", default=os.path.join(HERE, "..", "target", "release", "roulette"))
+    a = ap.parse_args()
+    mi.set_variant("scalar_rgb")
+    mi.set_log_level(mi.LogLevel.Error)
+    os.makedirs(OUT, exist_ok=True)
+    rows = []
+    for rel in a.scenes or compare.DEFAULT:
+        src = os.path.join(compare.REAL, rel)
+        ps = compare.params_of(src)
+        tmp = tempfile.mkdtemp()
+        path = compare.shrunk_copy(src, a.res, compare.EDITS.get(rel, []), tmp)
+        defs = {k: "path" for k in ["integrator", "method"] if k in ps}
+        for k in ["res", "resx", "resy"]:
+            if k in ps:
+                defs[k] = str(a.res)
+        name = rel.replace("/", "-").replace(".xml", "")
+        t0 = time.time()
+        scene = mi.load_file(path, **defs)
+        theirs = np.array(mi.render(scene, spp=a.spp, seed=1), dtype=np.float32)
+        t_m = time.time() - t0
+        out = os.path.join(tmp, "r.exr")
+        cmd = [a.roulette, "render", path, "--spp", str(a.spp), "--quiet", "-o", out]
+        for k, v in defs.items():
+            cmd += ["-D", f"{k}={v}"]
+        t0 = time.time()
+        subprocess.run(cmd, check=True, capture_output=True)
+        t_r = time.time() - t0
+        ours = np.array(mi.Bitmap(out), dtype=np.float32)[..., :3]
+        gap = np.ones((ours.shape[0], 4, 3), dtype=np.float32)
+        side = np.concatenate([ours, gap, theirs], axis=1)
+        mi.util.write_bitmap(os.path.join(OUT, f"{name}.png"), np.clip(side, 0, None))
+        rows.append((rel, name, ours.shape[1], ours.shape[0], ours.mean((0, 1)), theirs.mean((0, 1)), t_r, t_m, defs))
+        print(rel, "done", flush=True)
+    with open(os.path.join(OUT, "README.md"), "w") as f:
+        f.write("# Gallery: real scenes, roulette (left) and Mitsuba 3.9.1 scalar_rgb (right)\n\n")
+        f.write(f"Made by `python3 reference/make_gallery.py --res {a.res} --spp {a.spp}`: each scene of\n")
+        f.write("`../shared/scenes/real` prepared as `reference/compare_real_scenes.py` prepares it (film\n")
+        f.write(f"{a.res} pixels wide, `integrator=path`, its EDITS for missing files and what Mitsuba 3 cannot\n")
+        f.write(f"load), {a.spp} spp in each renderer, linear RGB to 8-bit sRGB without tone mapping. One\n")
+        f.write("render each: the means differ by noise (`compare_real_scenes.py` measures the agreement).\n")
+        f.write("Times are wall-clock on this 2-core machine, including loading.\n\n")
+        for rel, name, w, h, mo, mm, tr, tm, defs in rows:
+            d = " ".join(f"-D {k}={v}" for k, v in defs.items())
+            f.write(f"## {rel}\n\n![{name}]({name}.png)\n\n")
+            f.write(f"{w}×{h}; image mean roulette {np.round(mo, 4).tolist()}, Mitsuba {np.round(mm, 4).tolist()}; ")
+            f.write(f"time roulette {tr:.1f} s, Mitsuba {tm:.1f} s. Roulette's command on the prepared copy: ")
+            f.write(f"`roulette render scene.xml --spp {a.spp} {d}`\n\n")
+
+
+if __name__ == "__main__":
+    main()

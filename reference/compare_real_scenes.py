@@ -112,7 +112,8 @@ def main():
         path = rel if os.path.isabs(rel) else os.path.join(REAL, rel)
         ps = params_of(path)
         tmpdir = tempfile.mkdtemp()
-        if not {"res", "resx", "resy"} & ps or rel in EDITS:
+        copied = not {"res", "resx", "resy"} & ps or rel in EDITS
+        if copied:
             path = shrunk_copy(path, a.res, EDITS.get(rel, []), tmpdir)
         defs = {}
         if "integrator" in ps:
@@ -120,7 +121,8 @@ def main():
         if "method" in ps:
             defs["method"] = "path"
         for k in ["res", "resx", "resy"]:
-            if k in ps:
+            # A copy has its film size written in (its size parameters may be unused).
+            if k in ps and not copied:
                 defs[k] = str(a.res)
         try:
             scene = mi.load_file(path, **defs)
@@ -128,7 +130,8 @@ def main():
             print(f"{rel}: Mitsuba cannot load it: {str(e).splitlines()[0][:120]}")
             continue
         # Mitsuba: K runs.
-        mit = [np.array(mi.render(scene, seed=k, spp=a.spp), dtype=np.float64) for k in range(a.runs)]
+        # The first three channels (a `moment` integrator adds its own).
+        mit = [np.array(mi.render(scene, seed=k, spp=a.spp), dtype=np.float64)[..., :3] for k in range(a.runs)]
         h, w, _ = mit[0].shape
         with tempfile.TemporaryDirectory() as tmp:
             ours = []

@@ -42,13 +42,10 @@ def main():
         tmp = tempfile.mkdtemp()
         path = compare.shrunk_copy(src, a.res, compare.EDITS.get(rel, []), tmp)
         defs = {k: "path" for k in ["integrator", "method"] if k in ps}
-        for k in ["res", "resx", "resy"]:
-            if k in ps:
-                defs[k] = str(a.res)
         name = rel.replace("/", "-").replace(".xml", "")
         t0 = time.time()
         scene = mi.load_file(path, **defs)
-        theirs = np.array(mi.render(scene, spp=a.spp, seed=1), dtype=np.float32)
+        theirs = np.array(mi.render(scene, spp=a.spp, seed=1), dtype=np.float32)[..., :3]
         t_m = time.time() - t0
         out = os.path.join(tmp, "r.exr")
         cmd = [a.roulette, "render", path, "--spp", str(a.spp), "--quiet", "-o", out]

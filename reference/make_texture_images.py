@@ -33,3 +33,11 @@ mi.Bitmap((g[..., None] * 255).astype(np.uint8), mi.Bitmap.PixelFormat.Y).write(
 # roulette's decoder (zune-jpeg) against it.
 dec = np.array(mi.Bitmap(os.path.join(HERE, "tex-gradient.jpg")))
 mi.Bitmap(dec).write(os.path.join(HERE, "tex-gradient-libjpeg.png"))
+
+# 32×32 tangent-space normal map of sinusoidal ridges along u (tilts up to ~35°), stored as
+# 8-bit 0.5·(n + 1), read with raw=true (reference/scenes/normalmap.xml).
+yy, xx = np.mgrid[0:32, 0:32]
+tilt = 0.7 * np.sin(2 * np.pi * xx / 16)
+n = np.stack([tilt, 0.3 * np.cos(2 * np.pi * yy / 32), np.ones_like(tilt)], axis=-1)
+n /= np.linalg.norm(n, axis=-1, keepdims=True)
+mi.Bitmap(np.round((n * 0.5 + 0.5) * 255).astype(np.uint8)).write(os.path.join(HERE, "tex-normals.png"))

@@ -204,7 +204,10 @@ pub fn stem_of(source: &str) -> String {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<()> {
+    // Loading counts from here: parsing, meshes, images, and (below) the BVH.
+    let load_start = std::time::Instant::now();
     let (mut desc, mut settings) = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
+    let parse_secs = load_start.elapsed().as_secs_f64();
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(|e| user(format!("--spp {spp}: {e}")))?;
     }
@@ -235,9 +238,9 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         }
     };
     let (spp, seed) = (desc.spp, desc.seed);
-    let load_start = std::time::Instant::now();
+    let bvh_start = std::time::Instant::now();
     let scene = Scene::new(desc);
-    let load_secs = load_start.elapsed().as_secs_f64();
+    let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
     let integrator = PathIntegrator::new(settings);
     install_interrupt(
         "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",

@@ -124,3 +124,8 @@ fn roughdielectric_and_mask_match_mitsuba() {
 fn cylinder_instances_serialized_and_spot_match_mitsuba() {
     compare("shapes", 128, 256);
 }
+
+#[test]
+fn normalmap_matches_mitsuba() {
+    compare("normalmap", 128, 256);
+}

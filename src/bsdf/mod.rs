@@ -95,6 +95,34 @@ pub enum Sides {
 pub struct Bsdf {
     pub sides: Sides,
     pub opacity: f32,
+    /// Under a normal map ([`Perturbed`]).
+    pub guard: Option<Perturbed>,
+}
+
+/// What a BSDF under a normal map keeps of the unperturbed frame: directions wi on different
+/// sides of the two normals are refused (eval, pdf 0; no sample), and the response is scaled
+/// by the shadowing term of Estevez et al. (2019) for wi, as Mitsuba 3's `normalmap` does.
+#[derive(Clone, Copy, Debug)]
+pub struct Perturbed {
+    /// The unperturbed shading normal in the perturbed frame.
+    pub n0: Vec3,
+    /// The shadowing term's α² = min(tan²θ(perturbed normal)/8, 1); None without it.
+    pub alpha2: Option<f32>,
+}
+
+impl Perturbed {
+    /// The shadowing term for wi (cos θ measured against the unperturbed normal).
+    #[inline]
+    fn shadowing(&self, wi: Vec3) -> f32 {
+        let Some(a2) = self.alpha2 else { return 1.0 };
+        let c = self.n0.dot(wi);
+        let c2 = c * c;
+        if c2 <= 0.0 {
+            return 0.0;
+        }
+        let tan2 = ((1.0 - c2) / c2).max(0.0);
+        2.0 / (1.0 + (1.0 + a2 * tan2).sqrt())
+    }
 }
 impl Bxdf {
     fn flags(&self) -> BsdfFlags {
@@ -217,11 +245,11 @@ impl Bsdf {
     }
 
     pub fn single(b: Bxdf) -> Bsdf {
-        Bsdf { sides: Sides::Single(b), opacity: 1.0 }
+        Bsdf { sides: Sides::Single(b), opacity: 1.0, guard: None }
     }
 
     pub fn two_sided(front: Bxdf, back: Bxdf) -> Bsdf {
-        Bsdf { sides: Sides::TwoSided { front, back }, opacity: 1.0 }
+        Bsdf { sides: Sides::TwoSided { front, back }, opacity: 1.0, guard: None }
     }
 
     /// Whether some rays pass through (a mask with opacity below 1 here).
@@ -230,11 +258,26 @@ impl Bsdf {
         self.opacity < 1.0
     }
 
+    /// Whether wi is on the same side of the unperturbed and the perturbed normal.
+    #[inline]
+    fn guarded(&self, wi: Vec3) -> bool {
+        self.guard.is_none_or(|g| g.n0.dot(wi) * wi.z > 0.0)
+    }
+
+    #[inline]
+    fn shadowing(&self, wi: Vec3) -> f32 {
+        self.guard.map_or(1.0, |g| g.shadowing(wi))
+    }
+
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
+        if !self.guarded(wi) {
+            return Color::ZERO;
+        }
         let f = match self.side(wo) {
             (b, false) => b.eval(wo, wi),
             (b, true) => b.eval(flip(wo), flip(wi)),
         };
+        let f = f * self.shadowing(wi);
         if self.masked() {
             f * self.opacity
         } else {
@@ -243,6 +286,9 @@ impl Bsdf {
     }
 
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        if !self.guarded(wi) {
+            return 0.0;
+        }
         let p = match self.side(wo) {
             (b, false) => b.pdf(wo, wi),
             (b, true) => b.pdf(flip(wo), flip(wi)),
@@ -280,6 +326,10 @@ impl Bsdf {
         if self.masked() {
             s.pdf *= a;
         }
+        if !self.guarded(s.wi) {
+            return None;
+        }
+        s.weight *= self.shadowing(s.wi);
         Some(s)
     }
 
@@ -440,11 +490,21 @@ pub struct Material {
     pub textures: Vec<TexBinding>,
     /// A `mask`'s textured opacity (a constant one is `bsdf.opacity`).
     pub opacity: Option<crate::texture::Texture>,
+    /// A `normalmap` ([`Material::shade`]).
+    pub normal_map: Option<NormalMap>,
+}
+
+/// Mitsuba's `normalmap`: tangent-space normals 2·rgb − 1 in the shading frame.
+#[derive(Clone, Debug)]
+pub struct NormalMap {
+    pub texture: crate::texture::Texture,
+    pub flip_invalid: bool,
+    pub shadowing: bool,
 }
 
 impl Material {
     pub fn constant(bsdf: Bsdf) -> Material {
-        Material { bsdf, textures: Vec::new(), opacity: None }
+        Material { bsdf, textures: Vec::new(), opacity: None, normal_map: None }
     }
 
     #[inline]
@@ -460,9 +520,42 @@ impl Material {
         b
     }
 
+    /// The BSDF at a hit seen from world direction `wo` and, under a normal map, the hit's
+    /// shading frame perturbed as Mitsuba 3.9's `normalmap` perturbs it: the normal 2·rgb − 1
+    /// in the shading frame, mirrored about the unperturbed normal ((x, y, z) → (−x, −y, z))
+    /// when wo lies behind it (`flip_invalid_normals`), its first tangent (1, 0, 0) made
+    /// orthogonal to it; the shadowing term unless `use_shadowing_function` is false.
+    #[inline]
+    pub fn shade(&self, si: &mut crate::geometry::SurfaceInteraction, wo: Vec3) -> Bsdf {
+        let mut b = self.bsdf_at(si);
+        if let Some(nm) = &self.normal_map {
+            let base = si.frame;
+            let wo_l = base.to_local(wo);
+            let mut n = nm.texture.eval(si.uv) * 2.0 - Color::ONE;
+            if nm.flip_invalid && wo_l.z * wo_l.dot(n) <= 0.0 {
+                n = Vec3::new(-n.x, -n.y, n.z);
+            }
+            let n = n.try_normalize().unwrap_or(Vec3::Z);
+            let s = (Vec3::X - n * n.x).try_normalize().unwrap_or(Vec3::Y);
+            let t = n.cross(s);
+            si.frame = crate::math::Frame { s: base.to_world(s), t: base.to_world(t), n: base.to_world(n) };
+            let alpha2 = nm.shadowing.then(|| {
+                let c2 = n.z * n.z;
+                if c2 > 0.0 {
+                    (0.125 * (1.0 - c2) / c2).min(1.0)
+                } else {
+                    1.0
+                }
+            });
+            // The unperturbed normal in the perturbed frame: the third row of [s t n].
+            b.guard = Some(Perturbed { n0: Vec3::new(s.z, t.z, n.z), alpha2 });
+        }
+        b
+    }
+
     /// Whether `bsdf_at` reads the interaction's uv (then hits on its shapes compute it).
     pub fn reads_uv(&self) -> bool {
-        !self.textures.is_empty() || self.opacity.is_some()
+        !self.textures.is_empty() || self.opacity.is_some() || self.normal_map.is_some()
     }
 }
 

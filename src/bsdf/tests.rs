@@ -540,3 +540,25 @@ fn roughdielectric_albedo_table_matches_monte_carlo() {
         }
     }
 }
+
+#[test]
+fn perturbed_bsdf_refuses_leaks_and_stays_consistent() {
+    // Under a normal map: the unperturbed normal tilted 30° in the perturbed frame. Samples
+    // on the wrong side of it are refused, the shadowing term scales eval and weight alike.
+    let n0 = Vec3::new(0.5, 0.0, 0.75f32.sqrt());
+    let mut b = Bsdf::single(diffuse());
+    b.guard = Some(Perturbed { n0, alpha2: Some(0.04) });
+    check_consistency(&b, "perturbed diffuse");
+    check_chi2_partial(&b, "perturbed diffuse", false);
+    let wo = Vec3::new(0.0, 0.0, 1.0);
+    // Below the unperturbed surface (n0·wi < 0) though above the perturbed one: refused.
+    let wi = Vec3::new(-0.9, 0.0, 0.3).normalize();
+    assert!(n0.dot(wi) < 0.0 && wi.z > 0.0);
+    assert_eq!(b.eval(wo, wi), Color::ZERO);
+    assert_eq!(b.pdf(wo, wi), 0.0);
+    // A flat map (the unperturbed normal, no tilt: α² = 0) changes nothing.
+    let mut flat = Bsdf::single(diffuse());
+    flat.guard = Some(Perturbed { n0: Vec3::Z, alpha2: Some(0.0) });
+    let wi = Vec3::new(0.3, -0.2, 0.9).normalize();
+    assert_eq!(flat.eval(wo, wi), Bsdf::single(diffuse()).eval(wo, wi));
+}

@@ -253,7 +253,8 @@ impl PathIntegrator {
                 return result;
             }
 
-            let bsdf = scene.bsdf_at(&si);
+            let mut si = si;
+            let bsdf = scene.shade(&mut si, wo);
             let flags = bsdf.flags();
             let wo_local = si.frame.to_local(wo);
             if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {

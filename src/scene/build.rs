@@ -1198,7 +1198,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask",
+                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap",
             ))
         }
     };
@@ -1294,16 +1294,23 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     if o.ty == "mask" {
         return build_mask(o, cache, warnings);
     }
+    if o.ty == "normalmap" {
+        return build_normalmap(o, cache, warnings);
+    }
     if o.ty != "twosided" {
         if !o.children.is_empty() && o.children.iter().any(|c| c.tag == "bsdf") {
             return Err(SceneError::at(&o.loc, format!("{} cannot contain a nested bsdf", o.describe())));
         }
         let (b, t) = build_bxdf(o, cache, warnings)?;
-        return Ok(Material { bsdf: Bsdf::single(b), textures: bind(Side::Front, t).collect(), opacity: None });
+        return Ok(Material {
+            bsdf: Bsdf::single(b),
+            textures: bind(Side::Front, t).collect(),
+            ..Material::constant(Bsdf::single(b))
+        });
     }
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
     let mut make = |c: &Object| -> Result<BxdfParts> {
-        if c.ty == "twosided" || c.ty == "mask" {
+        if matches!(c.ty.as_str(), "twosided" | "mask" | "normalmap") {
             return Err(SceneError::at(
                 &c.loc,
                 format!("a twosided bsdf cannot contain a {} (put a mask around the twosided)", c.ty),
@@ -1318,7 +1325,11 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     match nested.as_slice() {
         [one] => {
             let (b, t) = make(one)?;
-            Ok(Material { bsdf: Bsdf::two_sided(b, b), textures: bind(Side::Both, t).collect(), opacity: None })
+            Ok(Material {
+                bsdf: Bsdf::two_sided(b, b),
+                textures: bind(Side::Both, t).collect(),
+                ..Material::constant(Bsdf::single(b))
+            })
         }
         [front, back] => {
             let (f, tf) = make(front)?;
@@ -1327,10 +1338,36 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 bsdf: Bsdf::two_sided(f, b),
                 textures: bind(Side::Front, tf).chain(bind(Side::Back, tb)).collect(),
                 opacity: None,
+                normal_map: None,
             })
         }
         _ => Err(SceneError::at(&o.loc, "twosided needs one or two nested bsdfs")),
     }
+}
+
+/// Mitsuba's `normalmap`: a texture named `normalmap` (tangent-space normals, usually a raw
+/// bitmap) over one nested BSDF.
+fn build_normalmap(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Material> {
+    let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
+    let [inner] = nested.as_slice() else {
+        return Err(SceneError::at(&o.loc, "a normalmap needs exactly one nested bsdf"));
+    };
+    if matches!(inner.ty.as_str(), "normalmap" | "bumpmap") {
+        return Err(SceneError::at(&inner.loc, format!("a normalmap cannot contain a {}", inner.ty)));
+    }
+    let mut m = build_bsdf(inner, cache, warnings)?;
+    let textures = nested_textures(o, cache, warnings)?;
+    match textures.as_slice() {
+        [(name, tex, _)] if name == "normalmap" => {
+            m.normal_map = Some(crate::bsdf::NormalMap {
+                texture: tex.clone(),
+                flip_invalid: o.bool("flip_invalid_normals", true)?,
+                shadowing: o.bool("use_shadowing_function", true)?,
+            })
+        }
+        _ => return Err(SceneError::at(&o.loc, "a normalmap needs one texture named 'normalmap'")),
+    }
+    Ok(m)
 }
 
 /// Mitsuba's `mask`: `opacity` (a float or a texture, default 0.5) over one nested BSDF.
@@ -1341,6 +1378,9 @@ fn build_mask(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     };
     if inner.ty == "mask" {
         return Err(SceneError::at(&inner.loc, "a mask cannot contain another mask"));
+    }
+    if inner.ty == "normalmap" {
+        return Err(SceneError::at(&inner.loc, "put the mask inside the normalmap, not the normalmap inside the mask"));
     }
     let mut m = build_bsdf(inner, cache, warnings)?;
     let textures = nested_textures(o, cache, warnings)?;

@@ -222,4 +222,11 @@ impl Scene {
     pub fn bsdf_at(&self, si: &SurfaceInteraction) -> Bsdf {
         self.materials[self.shapes[si.shape as usize].material as usize].bsdf_at(si)
     }
+
+    /// The BSDF at a hit, with the hit's shading frame perturbed by a normal map if the
+    /// material has one ([`Material::shade`]); what the integrator uses.
+    #[inline]
+    pub fn shade(&self, si: &mut SurfaceInteraction, wo: Vec3) -> Bsdf {
+        self.materials[self.shapes[si.shape as usize].material as usize].shade(si, wo)
+    }
 }

@@ -67,12 +67,13 @@ def main():
         f.write(f"{a.res} pixels wide, `integrator=path`, its EDITS for missing files and what Mitsuba 3 cannot\n")
         f.write(f"load), {a.spp} spp in each renderer, linear RGB to 8-bit sRGB without tone mapping. One\n")
         f.write("render each: the means differ by noise (`compare_real_scenes.py` measures the agreement).\n")
-        f.write("Times are wall-clock on this 2-core machine, including loading.\n\n")
+        f.write("No timings here: speed is measured by the benchmarks (BENCHMARKS.md).\n\n")
         for rel, name, w, h, mo, mm, tr, tm, defs in rows:
             d = " ".join(f"-D {k}={v}" for k, v in defs.items())
             f.write(f"## {rel}\n\n![{name}]({name}.png)\n\n")
-            f.write(f"{w}×{h}; image mean roulette {np.round(mo, 4).tolist()}, Mitsuba {np.round(mm, 4).tolist()}; ")
-            f.write(f"time roulette {tr:.1f} s, Mitsuba {tm:.1f} s. Roulette's command on the prepared copy: ")
+            fmt = lambda v: "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
+            f.write(f"{w}×{h}; image mean roulette {fmt(mo)}, Mitsuba {fmt(mm)}. ")
+            f.write("Roulette's command on the prepared copy: ")
             f.write(f"`roulette render scene.xml --spp {a.spp} {d}`\n\n")
 
 

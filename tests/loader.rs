@@ -123,6 +123,14 @@ fn integrators_unreferenced_objects_and_degenerate_meshes() {
     std::fs::write(d.join("bdpt.xml"), scene(r#"<integrator type="bdpt"/>"#, "")).unwrap();
     let e = load(&d.join("bdpt.xml")).unwrap_err();
     assert!(e.contains("bdpt.xml:") && e.contains("-D integrator=path"), "{e}");
+    // Chosen through a parameter (as Bitterli's files do with $method): that parameter is named.
+    std::fs::write(
+        d.join("sppm.xml"),
+        scene(r#"<default name="method" value="sppm"/><integrator type="$method"/>"#, ""),
+    )
+    .unwrap();
+    let e = load(&d.join("sppm.xml")).unwrap_err();
+    assert!(e.contains("'sppm' (from $method)") && e.contains("pass -D method=path"), "{e}");
     // An unreferenced top-level bsdf is ignored with a warning (even one roulette can't build);
     // a plugin no Mitsuba knows is an error.
     let desc = desc_from_xml(

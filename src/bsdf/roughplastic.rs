@@ -69,35 +69,45 @@ fn tables_for(distr: &Microfacet, eta: f32) -> &'static Tables {
     let mut transmittance = [0.0; TABLE];
     let mut specular_albedo = [0.0; TABLE];
     let mut internal = 0.0f64;
-    for (i, t) in transmittance.iter_mut().enumerate() {
-        let mu = (i as f32 / (TABLE - 1) as f32).max(1e-6);
-        let wi = Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
-        *t = visible_mean(&vis, wi, |m| {
-            let (f, ..) = fresnel_dielectric(wi.dot(m), eta);
-            match refract(wi, m, eta) {
-                Some(wt) if wt.z < 0.0 => vis.g1(wt, m) * (1.0 - f),
-                _ => 0.0,
-            }
-        });
-        let r = visible_mean(&vis, wi, |m| {
-            let (f, ..) = fresnel_dielectric(wi.dot(m), 1.0 / eta);
-            let wr = 2.0 * wi.dot(m) * m - wi;
-            if wr.z > 0.0 {
-                vis.g1(wr, m) * f
-            } else {
-                0.0
-            }
-        });
-        internal += (r * mu) as f64;
-        specular_albedo[i] = visible_mean(&vis, wi, |m| {
-            let (f, ..) = fresnel_dielectric(wi.dot(m), eta);
-            let wr = 2.0 * wi.dot(m) * m - wi;
-            if wr.z > 0.0 {
-                vis.g1(wr, m) * f
-            } else {
-                0.0
-            }
-        });
+    // The 64 rows in parallel (the scene is being loaded: nothing else runs), summed in order.
+    use rayon::prelude::*;
+    let rows: Vec<(f32, f32, f32)> = (0..TABLE)
+        .into_par_iter()
+        .map(|i| {
+            let mu = (i as f32 / (TABLE - 1) as f32).max(1e-6);
+            let wi = Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
+            let t = visible_mean(&vis, wi, |m| {
+                let (f, ..) = fresnel_dielectric(wi.dot(m), eta);
+                match refract(wi, m, eta) {
+                    Some(wt) if wt.z < 0.0 => vis.g1(wt, m) * (1.0 - f),
+                    _ => 0.0,
+                }
+            });
+            let r = visible_mean(&vis, wi, |m| {
+                let (f, ..) = fresnel_dielectric(wi.dot(m), 1.0 / eta);
+                let wr = 2.0 * wi.dot(m) * m - wi;
+                if wr.z > 0.0 {
+                    vis.g1(wr, m) * f
+                } else {
+                    0.0
+                }
+            });
+            let spec = visible_mean(&vis, wi, |m| {
+                let (f, ..) = fresnel_dielectric(wi.dot(m), eta);
+                let wr = 2.0 * wi.dot(m) * m - wi;
+                if wr.z > 0.0 {
+                    vis.g1(wr, m) * f
+                } else {
+                    0.0
+                }
+            });
+            (t, r * mu, spec)
+        })
+        .collect();
+    for (i, &(t, rmu, spec)) in rows.iter().enumerate() {
+        transmittance[i] = t;
+        internal += rmu as f64;
+        specular_albedo[i] = spec;
     }
     let t: &'static Tables = Box::leak(Box::new(Tables {
         transmittance,

@@ -139,6 +139,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut envmap = None;
     let mut integrators = 0;
     let cache = ImageCache::default();
+    cache.prefetch(root);
     for c in &root.children {
         match c.tag.as_str() {
             "integrator" => {
@@ -467,11 +468,18 @@ fn integrator_as_path(o: &Object, warnings: &mut Vec<String>) -> Result<Option<u
         }
         other => Err(SceneError::at(
             &o.loc,
-            format!(
-                "integrator '{other}' is not supported: roulette renders 'path' (termination rules are its \
-                 --termination option); if the file names its integrator through a parameter, pass \
-                 -D integrator=path, otherwise change the file's <integrator type=\"{other}\">"
-            ),
+            match &o.ty_param {
+                // The file chooses its integrator through a parameter: name that one.
+                Some(p) => format!(
+                    "integrator '{other}' (from ${p}) is not supported: roulette renders 'path' \
+                     (termination rules are its --termination option); pass -D {p}=path"
+                ),
+                None => format!(
+                    "integrator '{other}' is not supported: roulette renders 'path' (termination rules are its \
+                     --termination option); if the file names its integrator through a parameter, pass \
+                     -D integrator=path, otherwise change the file's <integrator type=\"{other}\">"
+                ),
+            },
         )),
     }
 }
@@ -737,22 +745,18 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             if !path.is_file() {
                 return Err(SceneError::at(&loc, format!("mesh file '{}' does not exist", path.display())));
             }
-            let mut file_face_normals = false;
-            let mut mesh = match o.ty.as_str() {
-                "obj" => meshio::load_obj(&path, o.bool("flip_tex_coords", true)?),
-                "ply" => meshio::load_ply(&path),
-                _ => {
-                    let index = o.int("shape_index", 0)?;
-                    if index < 0 {
-                        return Err(SceneError::at(&o.loc_of("shape_index"), "shape_index must not be negative"));
-                    }
-                    meshio::load_serialized(&path, index as usize).map(|(m, f)| {
-                        file_face_normals = f;
-                        m
-                    })
-                }
+            let key = match o.ty.as_str() {
+                "obj" => o.bool("flip_tex_coords", true)? as i64,
+                "serialized" => o.int("shape_index", 0)?,
+                _ => 0,
+            };
+            if key < 0 {
+                return Err(SceneError::at(&o.loc_of("shape_index"), "shape_index must not be negative"));
             }
-            .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
+            let cached = cache.take_mesh(&path, key);
+            let (mut mesh, file_face_normals) = cached
+                .unwrap_or_else(|| read_mesh(&path, &o.ty, key))
+                .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
             let face_normals = o.bool("face_normals", false)? || file_face_normals;
             let dropped = meshio::validate(&mut mesh)
                 .map_err(|e| SceneError::at(&loc, format!("mesh '{}': {e}", path.display())))?;
@@ -946,6 +950,11 @@ fn ior(o: &Object, name: &str, default: f32) -> Result<f32> {
 #[derive(Default)]
 pub struct ImageCache {
     images: RefCell<HashMap<(PathBuf, bool), Arc<Image>>>,
+    /// Mesh files decoded ahead of the build, by (path, obj flip_tex_coords or serialized
+    /// shape_index).
+    /// With the number of shapes that will ask for each (the last one takes it).
+    #[allow(clippy::type_complexity)]
+    meshes: RefCell<HashMap<(PathBuf, i64), (usize, std::result::Result<(TriangleMesh, bool), String>)>>,
 }
 
 impl ImageCache {
@@ -962,9 +971,103 @@ impl ImageCache {
         Ok(img)
     }
 
+    /// Decodes, in parallel, every image that the scene's bitmaps and environment maps name
+    /// (what the sequential build will then find here). Failures are left for the build to
+    /// report with their location.
+    fn prefetch(&self, root: &Object) {
+        fn walk(o: &Object, out: &mut Vec<(PathBuf, bool)>) {
+            let image = (o.tag == "texture" && o.ty == "bitmap") || (o.tag == "emitter" && o.ty == "envmap");
+            if image && o.has("filename") {
+                if let Ok(Some((f, _))) = o.string_opt("filename") {
+                    let raw = o.tag == "texture"
+                        && (o.bool("raw", false).unwrap_or(false) || o.float_opt("gamma").ok().flatten() == Some(1.0));
+                    out.push((o.resolve(&f), raw));
+                }
+            }
+            for c in &o.children {
+                walk(c, out);
+            }
+        }
+        // Mesh files, keyed as `load_mesh` looks them up.
+        fn walk_meshes(o: &Object, out: &mut Vec<(PathBuf, String, i64)>) {
+            if o.tag == "shape" && matches!(o.ty.as_str(), "obj" | "ply" | "serialized") {
+                if let Ok(Some((f, _))) = o.string_opt("filename") {
+                    let key = match o.ty.as_str() {
+                        "obj" => o.bool("flip_tex_coords", true).unwrap_or(true) as i64,
+                        "serialized" => o.int("shape_index", 0).unwrap_or(0),
+                        _ => 0,
+                    };
+                    out.push((o.resolve(&f), o.ty.clone(), key));
+                }
+            }
+            for c in &o.children {
+                walk_meshes(c, out);
+            }
+        }
+        let mut meshes = Vec::new();
+        walk_meshes(root, &mut meshes);
+        meshes.sort();
+        let mut uses: HashMap<(PathBuf, i64), usize> = HashMap::new();
+        for (p, _, k) in &meshes {
+            *uses.entry((p.clone(), *k)).or_default() += 1;
+        }
+        meshes.dedup();
+        let loaded: Vec<_> = {
+            use rayon::prelude::*;
+            meshes
+                .into_par_iter()
+                .filter(|(p, _, _)| p.is_file())
+                .map(|(p, ty, key)| {
+                    let m = read_mesh(&p, &ty, key);
+                    let n = uses[&(p.clone(), key)];
+                    ((p, key), (n, m))
+                })
+                .collect()
+        };
+        self.meshes.borrow_mut().extend(loaded);
+        let mut wanted = Vec::new();
+        walk(root, &mut wanted);
+        wanted.sort();
+        wanted.dedup();
+        use rayon::prelude::*;
+        let decoded: Vec<_> = wanted
+            .into_par_iter()
+            .filter(|(p, _)| p.is_file())
+            .filter_map(|(p, raw)| crate::texture::load::load(&p, raw).ok().map(|img| ((p, raw), Arc::new(img))))
+            .collect();
+        self.images.borrow_mut().extend(decoded);
+    }
+
+    /// A prefetched mesh: a copy while other shapes will ask for it, else the mesh itself.
+    fn take_mesh(&self, path: &Path, key: i64) -> Option<std::result::Result<(TriangleMesh, bool), String>> {
+        let mut meshes = self.meshes.borrow_mut();
+        let k = (path.to_path_buf(), key);
+        let (n, m) = meshes.get_mut(&k)?;
+        if *n > 1 {
+            *n -= 1;
+            return Some(m.clone());
+        }
+        meshes.remove(&k).map(|(_, m)| m)
+    }
+
     /// Bytes of decoded texels held.
     pub fn bytes(&self) -> usize {
         self.images.borrow().values().map(|i| i.bytes()).sum()
+    }
+}
+
+/// Reads a mesh file: OBJ (`key`: flip_tex_coords), PLY, or shape `key` of a serialized file;
+/// with whether the file asks for face normals.
+fn read_mesh(path: &Path, ty: &str, key: i64) -> std::result::Result<(TriangleMesh, bool), String> {
+    match ty {
+        "obj" => meshio::load_obj(path, key != 0).map(|m| (m, false)),
+        "ply" => meshio::load_ply(path).map(|m| (m, false)),
+        _ => {
+            if key < 0 {
+                return Err("shape_index must not be negative".into());
+            }
+            meshio::load_serialized(path, key as usize)
+        }
     }
 }
 

@@ -61,6 +61,8 @@ pub struct Object {
     pub id: Option<String>,
     /// The `name` attribute of a nested object (e.g. twosided's `bsdf`), if any.
     pub name: Option<String>,
+    /// The parameter that gave the `type` (`type="$integrator"`), for error messages.
+    pub ty_param: Option<String>,
     pub loc: Loc,
     pub props: Vec<Prop>,
     pub children: Vec<Rc<Object>>,
@@ -444,6 +446,7 @@ impl Parser<'_> {
         let mut scene = Object {
             tag: "scene".into(),
             ty: "scene".into(),
+            ty_param: None,
             id: None,
             name: None,
             loc,
@@ -589,6 +592,7 @@ impl Parser<'_> {
                         Rc::new(Object {
                             tag: FORWARD_REF.into(),
                             ty: String::new(),
+                            ty_param: None,
                             id: Some(id.clone()),
                             name: None,
                             loc: loc.clone(),
@@ -613,6 +617,11 @@ impl Parser<'_> {
                 }
                 t if OBJECT_TAGS.contains(&t) => {
                     let ty = self.req_attr(doc, &child, file, "type")?;
+                    let ty_param = child
+                        .attribute("type")
+                        .and_then(|t| t.strip_prefix('$'))
+                        .filter(|p| p.chars().all(|c| c.is_alphanumeric() || c == '_'))
+                        .map(str::to_string);
                     let id = self.attr(doc, &child, file, "id")?;
                     let mut name = self.attr(doc, &child, file, "name")?;
                     if self.upgrade {
@@ -621,6 +630,7 @@ impl Parser<'_> {
                     let mut o = Object {
                         tag: t.into(),
                         ty,
+                        ty_param,
                         id: id.clone(),
                         name,
                         loc,

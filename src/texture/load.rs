@@ -62,7 +62,7 @@ fn from_ints(width: usize, height: usize, vals: &[u32], samples: usize, max: f32
             });
         }
     }
-    Image { width, height, channels: used, data }
+    Image::new(width, height, used, data)
 }
 
 fn load_png(bytes: &[u8], raw: bool) -> Result<Image, String> {
@@ -104,7 +104,7 @@ fn load_jpeg(bytes: &[u8], raw: bool) -> Result<Image, String> {
 fn load_exr(path: &Path) -> Result<Image, String> {
     let (w, h, px) = crate::image::read_exr(path).map_err(|e| format!("{e:#}"))?;
     let data = px.iter().flat_map(|c| [c.x, c.y, c.z]).collect();
-    Ok(Image { width: w as usize, height: h as usize, channels: 3, data })
+    Ok(Image::new(w as usize, h as usize, 3, data))
 }
 
 /// Radiance RGBE (`.hdr`): a text header, a `-Y h +X w` resolution line, then scanlines, each
@@ -195,7 +195,7 @@ pub fn load_rgbe(bytes: &[u8]) -> Result<Image, String> {
             data.extend([p[0] as f32 * f, p[1] as f32 * f, p[2] as f32 * f]);
         }
     }
-    Ok(Image { width: w, height: h, channels: 3, data })
+    Ok(Image::new(w, h, 3, data))
 }
 
 #[cfg(test)]

@@ -26,9 +26,15 @@ pub struct Image {
     /// 1 (grey) or 3 (RGB).
     pub channels: usize,
     pub data: Vec<f32>,
+    /// The mean luminance, computed once (every texture of the image asks for it).
+    mean: std::sync::OnceLock<f32>,
 }
 
 impl Image {
+    pub fn new(width: usize, height: usize, channels: usize, data: Vec<f32>) -> Image {
+        Image { width, height, channels, data, mean: std::sync::OnceLock::new() }
+    }
+
     #[inline]
     fn texel(&self, x: usize, y: usize) -> Color {
         let i = (y * self.width + x) * self.channels;
@@ -41,6 +47,10 @@ impl Image {
 
     /// Mean luminance over all texels (Mitsuba's `mean()` in its RGB variants).
     pub fn mean_luminance(&self) -> f32 {
+        *self.mean.get_or_init(|| self.compute_mean())
+    }
+
+    fn compute_mean(&self) -> f32 {
         let n = self.width * self.height;
         let sum: f64 = (0..n).map(|i| luminance(self.texel(i % self.width, i / self.width)) as f64).sum();
         (sum / n.max(1) as f64) as f32
@@ -191,7 +201,7 @@ mod tests {
     /// A 2×2 RGB image: red, green on the top row; blue, white below.
     fn quad() -> Arc<Image> {
         let px = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
-        Arc::new(Image { width: 2, height: 2, channels: 3, data: px.concat() })
+        Arc::new(Image::new(2, 2, 3, px.concat()))
     }
 
     // The expected values below were printed by Mitsuba 3.9.1 (scalar_rgb) for the same

@@ -83,8 +83,8 @@ fn missing_files() {
 #[test]
 fn unknown_plugin_and_unknown_element() {
     let d = tmpdir("plugin");
-    let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="blendbsdf"/></shape>"#);
-    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"blendbsdf\">"]);
+    let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="hair"/></shape>"#);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"hair\">"]);
     let s = scene_with(&d, r#"<shape type="teapot"/>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "<shape type=\"teapot\">"]);
     let s = scene_with(&d, r#"<sphere/>"#);

@@ -129,3 +129,8 @@ fn cylinder_instances_serialized_and_spot_match_mitsuba() {
 fn normalmap_matches_mitsuba() {
     compare("normalmap", 128, 256);
 }
+
+#[test]
+fn blendbsdf_matches_mitsuba() {
+    compare("blend", 128, 256);
+}

@@ -492,6 +492,18 @@ pub struct Material {
     pub opacity: Option<crate::texture::Texture>,
     /// A `normalmap` ([`Material::shade`]).
     pub normal_map: Option<NormalMap>,
+    /// Mitsuba's `blendbsdf`: the two halves, shown with probabilities 1 − weight and weight
+    /// ([`Material::choose`]); the material's own fields are then unused.
+    pub blend: Option<Box<Blend>>,
+}
+
+/// The halves of a `blendbsdf` and its weight (a float or a texture's scalar).
+#[derive(Clone, Debug)]
+pub struct Blend {
+    pub first: Material,
+    pub second: Material,
+    pub weight: f32,
+    pub weight_texture: Option<crate::texture::Texture>,
 }
 
 /// Mitsuba's `normalmap`: tangent-space normals 2·rgb − 1 in the shading frame.
@@ -504,7 +516,34 @@ pub struct NormalMap {
 
 impl Material {
     pub fn constant(bsdf: Bsdf) -> Material {
-        Material { bsdf, textures: Vec::new(), opacity: None, normal_map: None }
+        Material { bsdf, textures: Vec::new(), opacity: None, normal_map: None, blend: None }
+    }
+
+    /// Whether shading a hit needs a random number ([`Material::choose`]).
+    #[inline]
+    pub fn needs_choice(&self) -> bool {
+        self.blend.is_some()
+    }
+
+    /// The material that a hit shows: for a `blendbsdf`, one of its two halves chosen with
+    /// probability (1 − weight, weight) by `u`. Choosing per hit, as pbrt-v4's MixMaterial does,
+    /// has the expectation of Mitsuba's blend (f = (1 − w) f0 + w f1, pdf the same mixture):
+    /// next-event estimation and BSDF sampling of the chosen half are each unbiased for it,
+    /// and the choice's weights cancel the probabilities. `u` is used up: nested blends get a
+    /// rescaled copy.
+    pub fn choose(&self, si: &crate::geometry::SurfaceInteraction, mut u: f32) -> &Material {
+        let mut m = self;
+        while let Some(b) = &m.blend {
+            let w = b.weight_texture.as_ref().map_or(b.weight, |t| t.eval_1(si.uv)).clamp(0.0, 1.0);
+            if u < w {
+                u /= w;
+                m = &b.second;
+            } else {
+                u = if w < 1.0 { (u - w) / (1.0 - w) } else { 0.0 };
+                m = &b.first;
+            }
+        }
+        m
     }
 
     #[inline]
@@ -555,7 +594,13 @@ impl Material {
 
     /// Whether `bsdf_at` reads the interaction's uv (then hits on its shapes compute it).
     pub fn reads_uv(&self) -> bool {
-        !self.textures.is_empty() || self.opacity.is_some() || self.normal_map.is_some()
+        !self.textures.is_empty()
+            || self.opacity.is_some()
+            || self.normal_map.is_some()
+            || self
+                .blend
+                .as_ref()
+                .is_some_and(|b| b.weight_texture.is_some() || b.first.reads_uv() || b.second.reads_uv())
     }
 }
 

@@ -1301,7 +1301,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap",
+                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, blendbsdf",
             ))
         }
     };
@@ -1400,6 +1400,9 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     if o.ty == "normalmap" {
         return build_normalmap(o, cache, warnings);
     }
+    if o.ty == "blendbsdf" {
+        return build_blend(o, cache, warnings);
+    }
     if o.ty != "twosided" {
         if !o.children.is_empty() && o.children.iter().any(|c| c.tag == "bsdf") {
             return Err(SceneError::at(&o.loc, format!("{} cannot contain a nested bsdf", o.describe())));
@@ -1413,7 +1416,7 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     }
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
     let mut make = |c: &Object| -> Result<BxdfParts> {
-        if matches!(c.ty.as_str(), "twosided" | "mask" | "normalmap") {
+        if matches!(c.ty.as_str(), "twosided" | "mask" | "normalmap" | "blendbsdf") {
             return Err(SceneError::at(
                 &c.loc,
                 format!("a twosided bsdf cannot contain a {} (put a mask around the twosided)", c.ty),
@@ -1442,10 +1445,40 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 textures: bind(Side::Front, tf).chain(bind(Side::Back, tb)).collect(),
                 opacity: None,
                 normal_map: None,
+                blend: None,
             })
         }
         _ => Err(SceneError::at(&o.loc, "twosided needs one or two nested bsdfs")),
     }
+}
+
+/// Mitsuba's `blendbsdf`: `weight` (a float or a texture, default 0.5) and two nested BSDFs
+/// (the second shown with probability weight).
+fn build_blend(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Material> {
+    let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
+    let [a, b] = nested.as_slice() else {
+        return Err(SceneError::at(&o.loc, "a blendbsdf needs exactly two nested bsdfs"));
+    };
+    let first = build_bsdf(a, cache, warnings)?;
+    let second = build_bsdf(b, cache, warnings)?;
+    let textures = nested_textures(o, cache, warnings)?;
+    let (weight, weight_texture) = match textures.as_slice() {
+        [] => {
+            let w = o.float("weight", 0.5)?;
+            if !(0.0..=1.0).contains(&w) {
+                return Err(SceneError::at(&o.loc_of("weight"), format!("weight must be in [0, 1], found {w}")));
+            }
+            (w, None)
+        }
+        [(name, tex, _)] if name == "weight" => (0.5, Some(tex.clone())),
+        [(name, _, loc), ..] => {
+            return Err(SceneError::at(loc, format!("a blendbsdf takes a texture only for 'weight', not '{name}'")))
+        }
+    };
+    Ok(Material {
+        blend: Some(Box::new(crate::bsdf::Blend { first: first.clone(), second, weight, weight_texture })),
+        ..first
+    })
 }
 
 /// Mitsuba's `normalmap`: a texture named `normalmap` (tangent-space normals, usually a raw
@@ -1455,8 +1488,11 @@ fn build_normalmap(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -
     let [inner] = nested.as_slice() else {
         return Err(SceneError::at(&o.loc, "a normalmap needs exactly one nested bsdf"));
     };
-    if matches!(inner.ty.as_str(), "normalmap" | "bumpmap") {
-        return Err(SceneError::at(&inner.loc, format!("a normalmap cannot contain a {}", inner.ty)));
+    if matches!(inner.ty.as_str(), "normalmap" | "bumpmap" | "blendbsdf") {
+        return Err(SceneError::at(
+            &inner.loc,
+            format!("a normalmap cannot contain a {} (blend normal-mapped bsdfs instead)", inner.ty),
+        ));
     }
     let mut m = build_bsdf(inner, cache, warnings)?;
     let textures = nested_textures(o, cache, warnings)?;
@@ -1484,6 +1520,9 @@ fn build_mask(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     }
     if inner.ty == "normalmap" {
         return Err(SceneError::at(&inner.loc, "put the mask inside the normalmap, not the normalmap inside the mask"));
+    }
+    if inner.ty == "blendbsdf" {
+        return Err(SceneError::at(&inner.loc, "a mask over a blendbsdf is not supported: blend two masks instead"));
     }
     let mut m = build_bsdf(inner, cache, warnings)?;
     let textures = nested_textures(o, cache, warnings)?;

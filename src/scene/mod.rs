@@ -227,6 +227,12 @@ impl Scene {
     /// material has one ([`Material::shade`]); what the integrator uses.
     #[inline]
     pub fn shade(&self, si: &mut SurfaceInteraction, wo: Vec3) -> Bsdf {
-        self.materials[self.shapes[si.shape as usize].material as usize].shade(si, wo)
+        self.material(si).shade(si, wo)
+    }
+
+    /// The material of the shape hit.
+    #[inline]
+    pub fn material(&self, si: &SurfaceInteraction) -> &Material {
+        &self.materials[self.shapes[si.shape as usize].material as usize]
     }
 }

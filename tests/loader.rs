@@ -168,3 +168,34 @@ fn integrators_unreferenced_objects_and_degenerate_meshes() {
     assert_eq!(desc.shapes.len(), 1, "only the sphere");
     assert!(desc.warnings.iter().any(|w| w.contains("no non-degenerate triangles")), "{:?}", desc.warnings);
 }
+
+#[test]
+fn spectrum_files_and_srgb_colours() {
+    // A .spd file gives the same colour as the same pairs inline; 0.x <srgb> is decoded.
+    let d = tmpdir("spd");
+    std::fs::write(d.join("r.spd"), "# a reflectance\n400 0.1\n500 0.5\n\n600 0.9  # peak\n700 0.3\n").unwrap();
+    let file = format!(
+        r##"<scene version="3.0.0">{SENSOR}
+      <shape type="sphere"><bsdf type="diffuse"><spectrum name="reflectance" filename="r.spd"/></bsdf></shape>
+      <shape type="sphere"><bsdf type="diffuse"><srgb name="reflectance" value="#ff8000"/></bsdf></shape>
+      <shape type="sphere"><bsdf type="diffuse"><srgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf></shape>
+    </scene>"##
+    );
+    std::fs::write(d.join("s.xml"), &file).unwrap();
+    let desc = load(&d.join("s.xml")).unwrap();
+    let r = desc.materials[0].bsdf.albedo(roulette::math::Vec3::Z);
+    // The values of the inline test above (Mitsuba 3.9.1 scalar_rgb).
+    assert!((r - roulette::math::Vec3::new(0.854797, 0.68754, 0.265015)).abs().max_element() < 2e-5, "{r}");
+    let s = desc.materials[1].bsdf.albedo(roulette::math::Vec3::Z);
+    // sRGB 0x80 = 128/255 decodes to 0.21586.
+    assert!((s - roulette::math::Vec3::new(1.0, 0.21586, 0.0)).abs().max_element() < 1e-5, "{s}");
+    let g = desc.materials[2].bsdf.albedo(roulette::math::Vec3::Z);
+    assert!((g.x - 0.21404).abs() < 1e-5, "{g}");
+    // A bad file names the file and the line.
+    std::fs::write(d.join("r.spd"), "400 0.1\n390 0.5\n").unwrap();
+    let e = load(&d.join("s.xml")).unwrap_err();
+    assert!(e.contains("r.spd', line 2") && e.contains("increasing"), "{e}");
+    std::fs::remove_file(d.join("r.spd")).unwrap();
+    let e = load(&d.join("s.xml")).unwrap_err();
+    assert!(e.contains("cannot read") && e.contains("r.spd"), "{e}");
+}

@@ -401,7 +401,7 @@ pub fn parse_file(path: &Path, params: &HashMap<String, String>) -> Result<Docum
 }
 
 const PROPERTY_TAGS: &[&str] =
-    &["integer", "float", "boolean", "string", "rgb", "spectrum", "point", "vector", "transform"];
+    &["integer", "float", "boolean", "string", "rgb", "srgb", "spectrum", "point", "vector", "transform"];
 const OBJECT_TAGS: &[&str] = &[
     "integrator",
     "sensor",
@@ -698,8 +698,24 @@ impl Parser<'_> {
                 }
             }
             "spectrum" => {
-                if n.attribute("filename").is_some() {
-                    return Err(SceneError::at(&loc, format!("spectrum property '{name}': spectra from files (filename=) are not supported yet; give wavelength:value pairs")));
+                if let Some(f) = self.attr(doc, n, file, "filename")? {
+                    // A spectrum file (.spd): "wavelength value" per line, '#' comments.
+                    let own = Path::new(&**file).parent().unwrap_or(Path::new(".")).join(&f);
+                    let path = if Path::new(&f).is_absolute() || own.exists() {
+                        own
+                    } else {
+                        self.search.borrow().iter().map(|d| d.join(&f)).find(|p| p.exists()).unwrap_or(own)
+                    };
+                    let text = std::fs::read_to_string(&path).map_err(|e| {
+                        SceneError::at(
+                            &loc,
+                            format!("spectrum property '{name}': cannot read '{}': {e}", path.display()),
+                        )
+                    })?;
+                    let pairs = parse_spd(&text).map_err(|(line, e)| {
+                        SceneError::at(&loc, format!("spectrum file '{}', line {line}: {e}", path.display()))
+                    })?;
+                    return Ok(Value::Spectrum(pairs));
                 }
                 let v = value(self)?;
                 if v.contains(':') {
@@ -739,6 +755,32 @@ impl Parser<'_> {
                     }
                     Value::UniformSpectrum(f[0] as f64)
                 }
+            }
+            // Mitsuba 0.x: an sRGB-encoded colour, "#rrggbb" or three values in [0, 1].
+            "srgb" => {
+                let v = value(self)?;
+                let enc = if let Some(hex) = v.trim().strip_prefix('#') {
+                    let ok = hex.len() == 6 && hex.chars().all(|c| c.is_ascii_hexdigit());
+                    if !ok {
+                        return Err(SceneError::at(&loc, format!("srgb property '{name}': '{v}' is not #rrggbb")));
+                    }
+                    let byte = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16).unwrap_or(0) as f32 / 255.0;
+                    Vec3::new(byte(0), byte(2), byte(4))
+                } else {
+                    let f = parse_floats(&v, &loc, name)?;
+                    match f.len() {
+                        1 => Vec3::splat(f[0]),
+                        3 => Vec3::new(f[0], f[1], f[2]),
+                        k => {
+                            return Err(SceneError::at(
+                                &loc,
+                                format!("srgb property '{name}' needs 3 values, found {k}"),
+                            ))
+                        }
+                    }
+                };
+                let lin = |c: f32| crate::texture::load::srgb_to_linear(c.clamp(0.0, 1.0));
+                Value::Rgb(Vec3::new(lin(enc.x), lin(enc.y), lin(enc.z)))
             }
             "point" | "vector" => {
                 let v = if let Some(v) = self.attr(doc, n, file, "value")? {
@@ -849,6 +891,33 @@ impl Parser<'_> {
 }
 
 /// Mitsuba's look-at: camera +z toward the target, +y up, +x to the left.
+/// The (wavelength, value) pairs of a spectrum file, or the failing line and why.
+pub fn parse_spd(text: &str) -> std::result::Result<Vec<(f64, f64)>, (usize, String)> {
+    let mut pairs: Vec<(f64, f64)> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split_whitespace().collect();
+        let [w, v] = f.as_slice() else {
+            return Err((i + 1, format!("expected 'wavelength value', found '{line}'")));
+        };
+        let (w, v): (f64, f64) = match (w.parse(), v.parse()) {
+            (Ok(w), Ok(v)) => (w, v),
+            _ => return Err((i + 1, format!("'{line}' is not two numbers"))),
+        };
+        if !(w.is_finite() && v.is_finite()) || pairs.last().is_some_and(|&(p, _)| w <= p) {
+            return Err((i + 1, "wavelengths must be finite and increasing".into()));
+        }
+        pairs.push((w, v));
+    }
+    if pairs.is_empty() {
+        return Err((0, "no values".into()));
+    }
+    Ok(pairs)
+}
+
 pub fn lookat(origin: Vec3, target: Vec3, up: Vec3) -> Option<Mat4> {
     let dir = (target - origin).try_normalize()?;
     let left = up.normalize().cross(dir).try_normalize()?;

@@ -41,3 +41,7 @@ tilt = 0.7 * np.sin(2 * np.pi * xx / 16)
 n = np.stack([tilt, 0.3 * np.cos(2 * np.pi * yy / 32), np.ones_like(tilt)], axis=-1)
 n /= np.linalg.norm(n, axis=-1, keepdims=True)
 mi.Bitmap(np.round((n * 0.5 + 0.5) * 255).astype(np.uint8)).write(os.path.join(HERE, "tex-normals.png"))
+
+# 32×32 grey height field of smooth bumps (raw, bilinear) for reference/scenes/bumpmap.xml.
+hgt = 0.5 + 0.25 * np.sin(2 * np.pi * xx / 16) * np.cos(2 * np.pi * yy / 16) + 0.2 * np.sin(2 * np.pi * (xx + yy) / 32)
+mi.Bitmap((np.clip(hgt, 0, 1)[..., None] * 255).round().astype(np.uint8), mi.Bitmap.PixelFormat.Y).write(os.path.join(HERE, "tex-height.png"))

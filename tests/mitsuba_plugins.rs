@@ -134,3 +134,8 @@ fn normalmap_matches_mitsuba() {
 fn blendbsdf_matches_mitsuba() {
     compare("blend", 128, 256);
 }
+
+#[test]
+fn bumpmap_matches_mitsuba() {
+    compare("bumpmap", 128, 256);
+}

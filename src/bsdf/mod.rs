@@ -490,8 +490,8 @@ pub struct Material {
     pub textures: Vec<TexBinding>,
     /// A `mask`'s textured opacity (a constant one is `bsdf.opacity`).
     pub opacity: Option<crate::texture::Texture>,
-    /// A `normalmap` ([`Material::shade`]).
-    pub normal_map: Option<NormalMap>,
+    /// A `normalmap` or `bumpmap` ([`Material::shade`]).
+    pub perturb: Option<Perturbation>,
     /// Mitsuba's `blendbsdf`: the two halves, shown with probabilities 1 − weight and weight
     /// ([`Material::choose`]); the material's own fields are then unused.
     pub blend: Option<Box<Blend>>,
@@ -506,17 +506,25 @@ pub struct Blend {
     pub weight_texture: Option<crate::texture::Texture>,
 }
 
-/// Mitsuba's `normalmap`: tangent-space normals 2·rgb − 1 in the shading frame.
+/// Mitsuba's `normalmap` and `bumpmap`, with their two options.
 #[derive(Clone, Debug)]
-pub struct NormalMap {
-    pub texture: crate::texture::Texture,
+pub struct Perturbation {
+    pub kind: PerturbKind,
     pub flip_invalid: bool,
     pub shadowing: bool,
 }
 
+#[derive(Clone, Debug)]
+pub enum PerturbKind {
+    /// Tangent-space normals 2·rgb − 1 in the shading frame.
+    Normal(crate::texture::Texture),
+    /// A height field (its scalar) times `scale`.
+    Bump { texture: crate::texture::Texture, scale: f32 },
+}
+
 impl Material {
     pub fn constant(bsdf: Bsdf) -> Material {
-        Material { bsdf, textures: Vec::new(), opacity: None, normal_map: None, blend: None }
+        Material { bsdf, textures: Vec::new(), opacity: None, perturb: None, blend: None }
     }
 
     /// Whether shading a hit needs a random number ([`Material::choose`]).
@@ -559,36 +567,57 @@ impl Material {
         b
     }
 
-    /// The BSDF at a hit seen from world direction `wo` and, under a normal map, the hit's
-    /// shading frame perturbed as Mitsuba 3.9's `normalmap` perturbs it: the normal 2·rgb − 1
-    /// in the shading frame, mirrored about the unperturbed normal ((x, y, z) → (−x, −y, z))
-    /// when wo lies behind it (`flip_invalid_normals`), its first tangent (1, 0, 0) made
-    /// orthogonal to it; the shadowing term unless `use_shadowing_function` is false.
+    /// The BSDF at a hit seen from world direction `wo` and, under a normal or bump map, the
+    /// hit's shading frame perturbed as Mitsuba 3.9's `normalmap` and `bumpmap` perturb it
+    /// (`shape` gives a bump map its surface derivatives).
+    ///
+    /// The perturbed normal n (in the shading frame: 2·rgb − 1 for a normal map; for a bump
+    /// map the normal of ∂p/∂u + n₀(s·∂h/∂u − n₀·∂p/∂u) and its v twin, h the height texture
+    /// and s its `scale`, turned to the geometric normal's side) is mirrored about the
+    /// unperturbed one ((x, y, z) → (−x, −y, z)) when wo lies behind it (`flip_invalid_normals`);
+    /// the frame's first tangent is (1, 0, 0) made orthogonal to it; the shadowing term applies
+    /// unless `use_shadowing_function` is false.
     #[inline]
-    pub fn shade(&self, si: &mut crate::geometry::SurfaceInteraction, wo: Vec3) -> Bsdf {
+    pub fn shade(
+        &self,
+        si: &mut crate::geometry::SurfaceInteraction,
+        wo: Vec3,
+        shape: &crate::geometry::shape::Shape,
+    ) -> Bsdf {
         let mut b = self.bsdf_at(si);
-        if let Some(nm) = &self.normal_map {
-            let base = si.frame;
-            let wo_l = base.to_local(wo);
-            let mut n = nm.texture.eval(si.uv) * 2.0 - Color::ONE;
-            if nm.flip_invalid && wo_l.z * wo_l.dot(n) <= 0.0 {
-                n = Vec3::new(-n.x, -n.y, n.z);
-            }
-            let n = n.try_normalize().unwrap_or(Vec3::Z);
-            let s = (Vec3::X - n * n.x).try_normalize().unwrap_or(Vec3::Y);
-            let t = n.cross(s);
-            si.frame = crate::math::Frame { s: base.to_world(s), t: base.to_world(t), n: base.to_world(n) };
-            let alpha2 = nm.shadowing.then(|| {
-                let c2 = n.z * n.z;
-                if c2 > 0.0 {
-                    (0.125 * (1.0 - c2) / c2).min(1.0)
-                } else {
-                    1.0
+        let Some(pm) = &self.perturb else { return b };
+        let base = si.frame;
+        let n = match &pm.kind {
+            PerturbKind::Normal(t) => t.eval(si.uv) * 2.0 - Color::ONE,
+            PerturbKind::Bump { texture, scale } => {
+                let g = texture.eval_1_grad(si.uv) * *scale;
+                let (du, dv) = shape.dp_duv(si.prim, si.p);
+                let n0 = base.n;
+                let du = du + n0 * (g.x - n0.dot(du));
+                let dv = dv + n0 * (g.y - n0.dot(dv));
+                let mut c = du.cross(dv);
+                if si.ng.dot(c) < 0.0 {
+                    c = -c;
                 }
-            });
-            // The unperturbed normal in the perturbed frame: the third row of [s t n].
-            b.guard = Some(Perturbed { n0: Vec3::new(s.z, t.z, n.z), alpha2 });
-        }
+                base.to_local(c)
+            }
+        };
+        let wo_l = base.to_local(wo);
+        let n = if pm.flip_invalid && wo_l.z * wo_l.dot(n) <= 0.0 { Vec3::new(-n.x, -n.y, n.z) } else { n };
+        let n = n.try_normalize().unwrap_or(Vec3::Z);
+        let s = (Vec3::X - n * n.x).try_normalize().unwrap_or(Vec3::Y);
+        let t = n.cross(s);
+        si.frame = crate::math::Frame { s: base.to_world(s), t: base.to_world(t), n: base.to_world(n) };
+        let alpha2 = pm.shadowing.then(|| {
+            let c2 = n.z * n.z;
+            if c2 > 0.0 {
+                (0.125 * (1.0 - c2) / c2).min(1.0)
+            } else {
+                1.0
+            }
+        });
+        // The unperturbed normal in the perturbed frame: the third row of [s t n].
+        b.guard = Some(Perturbed { n0: Vec3::new(s.z, t.z, n.z), alpha2 });
         b
     }
 
@@ -596,7 +625,7 @@ impl Material {
     pub fn reads_uv(&self) -> bool {
         !self.textures.is_empty()
             || self.opacity.is_some()
-            || self.normal_map.is_some()
+            || self.perturb.is_some()
             || self
                 .blend
                 .as_ref()

@@ -52,6 +52,24 @@ impl TriangleMesh {
         (p, e, ng, Frame::with_tangent(ns, self.dp_du(i)))
     }
 
+    /// ∂p/∂u and ∂p/∂v of triangle `i` from its texture coordinates; without them (or with
+    /// degenerate ones) the geometric normal's coordinate system, as Mitsuba does.
+    pub fn dp_duv(&self, i: usize) -> (Vec3, Vec3) {
+        let [a, b, c] = self.triangle(i);
+        let (dp0, dp1) = (b - a, c - a);
+        if !self.uvs.is_empty() {
+            let [ia, ib, ic] = self.indices[i];
+            let t0 = self.uvs[ia as usize];
+            let (duv0, duv1) = (self.uvs[ib as usize] - t0, self.uvs[ic as usize] - t0);
+            let det = duv0.x * duv1.y - duv0.y * duv1.x;
+            if det != 0.0 {
+                return ((dp0 * duv1.y - dp1 * duv0.y) / det, (dp1 * duv0.x - dp0 * duv1.x) / det);
+            }
+        }
+        let f = Frame::from_normal(dp0.cross(dp1).normalize());
+        (f.s, f.t)
+    }
+
     /// ∂p/∂u of triangle `i` from its texture coordinates; without them (or with degenerate
     /// ones) the first tangent of the geometric normal's coordinate system, as Mitsuba does.
     #[inline]

@@ -52,6 +52,8 @@ pub struct SurfaceInteraction {
     pub uv: Vec2,
     pub t: f32,
     pub shape: u32,
+    /// The primitive hit within the shape (a mesh's triangle; 0 for a sphere).
+    pub prim: u32,
 }
 
 /// Offsets `p` along the normal by the error bound, to the side of `w`, rounding outward.

@@ -39,6 +39,23 @@ impl Shape {
     /// is computed only `with_uv` (for spheres it costs an atan2 and an acos); otherwise it
     /// is zero.
     #[inline]
+    /// ∂p/∂u and ∂p/∂v at a hit, as Mitsuba defines them: from a triangle's texture
+    /// coordinates (the geometric normal's coordinate system without them); on a sphere
+    /// 2πr(−y, x, 0) and πr(z cos φ, z sin φ, −sin θ) at the unit point (x, y, z).
+    pub fn dp_duv(&self, prim: u32, p: Vec3) -> (Vec3, Vec3) {
+        match &self.geom {
+            ShapeGeom::Mesh(m) => m.dp_duv(prim as usize),
+            ShapeGeom::Sphere(s) => {
+                let l = (p - s.center) / s.radius;
+                let rxy = (l.x * l.x + l.y * l.y).sqrt();
+                let (sin_phi, cos_phi) = if rxy > 0.0 { (l.y / rxy, l.x / rxy) } else { (0.0, 1.0) };
+                let tau = 2.0 * std::f32::consts::PI * s.radius;
+                let dv = Vec3::new(l.z * cos_phi, l.z * sin_phi, -rxy) * (std::f32::consts::PI * s.radius);
+                (Vec3::new(-l.y, l.x, 0.0) * tau, dv)
+            }
+        }
+    }
+
     pub fn interaction(
         &self,
         shape_index: u32,
@@ -52,7 +69,7 @@ impl Shape {
             ShapeGeom::Mesh(m) => {
                 let (p, p_error, ng, frame) = m.surface(sub as usize, b, self.flip_normals);
                 let uv = if with_uv { m.uv_at(sub as usize, b) } else { Vec2::ZERO };
-                SurfaceInteraction { p, p_error, ng, frame, uv, t, shape: shape_index }
+                SurfaceInteraction { p, p_error, ng, frame, uv, t, shape: shape_index, prim: sub }
             }
             ShapeGeom::Sphere(s) => {
                 let (p, p_error, n) = s.surface(p_ray);
@@ -61,7 +78,7 @@ impl Shape {
                 // Mitsuba's ∂p/∂u of a sphere is azimuthal: (−y, x, 0) about the centre.
                 let d = p - s.center;
                 let frame = Frame::with_tangent(n, Vec3::new(-d.y, d.x, 0.0));
-                SurfaceInteraction { p, p_error, ng: n, frame, uv, t, shape: shape_index }
+                SurfaceInteraction { p, p_error, ng: n, frame, uv, t, shape: shape_index, prim: 0 }
             }
         }
     }

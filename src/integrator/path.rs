@@ -257,7 +257,8 @@ impl PathIntegrator {
             let material = scene.material(&si);
             // A blend shows one of its halves, chosen here (a random number only for blends).
             let material = if material.needs_choice() { material.choose(&si, b.sampler.next_1d()) } else { material };
-            let bsdf = material.shade(&mut si, wo);
+            let shape = &scene.shapes[si.shape as usize];
+            let bsdf = material.shade(&mut si, wo, shape);
             let flags = bsdf.flags();
             let wo_local = si.frame.to_local(wo);
             if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {

@@ -1164,7 +1164,9 @@ fn nested_textures(
         if c.tag != "texture" {
             continue;
         }
-        let name = name.clone().or_else(|| c.name.clone()).ok_or_else(|| {
+        // A bumpmap's one texture may go unnamed (Mitsuba takes it whatever its name).
+        let unnamed = (o.ty == "bumpmap").then(|| "height".to_string());
+        let name = name.clone().or_else(|| c.name.clone()).or(unnamed).ok_or_else(|| {
             SceneError::at(
                 &c.loc,
                 format!("{} inside {} needs a name (the parameter it sets)", c.describe(), o.describe()),
@@ -1301,7 +1303,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, blendbsdf",
+                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
             ))
         }
     };
@@ -1397,7 +1399,7 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     if o.ty == "mask" {
         return build_mask(o, cache, warnings);
     }
-    if o.ty == "normalmap" {
+    if o.ty == "normalmap" || o.ty == "bumpmap" {
         return build_normalmap(o, cache, warnings);
     }
     if o.ty == "blendbsdf" {
@@ -1416,7 +1418,7 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     }
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
     let mut make = |c: &Object| -> Result<BxdfParts> {
-        if matches!(c.ty.as_str(), "twosided" | "mask" | "normalmap" | "blendbsdf") {
+        if matches!(c.ty.as_str(), "twosided" | "mask" | "normalmap" | "bumpmap" | "blendbsdf") {
             return Err(SceneError::at(
                 &c.loc,
                 format!("a twosided bsdf cannot contain a {} (put a mask around the twosided)", c.ty),
@@ -1444,7 +1446,7 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 bsdf: Bsdf::two_sided(f, b),
                 textures: bind(Side::Front, tf).chain(bind(Side::Back, tb)).collect(),
                 opacity: None,
-                normal_map: None,
+                perturb: None,
                 blend: None,
             })
         }
@@ -1481,31 +1483,41 @@ fn build_blend(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Re
     })
 }
 
-/// Mitsuba's `normalmap`: a texture named `normalmap` (tangent-space normals, usually a raw
-/// bitmap) over one nested BSDF.
+/// Mitsuba's `normalmap` (a texture named `normalmap`: tangent-space normals, usually a raw
+/// bitmap) and `bumpmap` (one texture of any name: a height field, times `scale`), over one
+/// nested BSDF, with `flip_invalid_normals` and `use_shadowing_function` (both true).
 fn build_normalmap(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Material> {
     let nested: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "bsdf").collect();
     let [inner] = nested.as_slice() else {
-        return Err(SceneError::at(&o.loc, "a normalmap needs exactly one nested bsdf"));
+        return Err(SceneError::at(&o.loc, format!("a {} needs exactly one nested bsdf", o.ty)));
     };
     if matches!(inner.ty.as_str(), "normalmap" | "bumpmap" | "blendbsdf") {
         return Err(SceneError::at(
             &inner.loc,
-            format!("a normalmap cannot contain a {} (blend normal-mapped bsdfs instead)", inner.ty),
+            format!("a {} cannot contain a {} (blend perturbed bsdfs instead)", o.ty, inner.ty),
         ));
     }
     let mut m = build_bsdf(inner, cache, warnings)?;
     let textures = nested_textures(o, cache, warnings)?;
-    match textures.as_slice() {
-        [(name, tex, _)] if name == "normalmap" => {
-            m.normal_map = Some(crate::bsdf::NormalMap {
-                texture: tex.clone(),
-                flip_invalid: o.bool("flip_invalid_normals", true)?,
-                shadowing: o.bool("use_shadowing_function", true)?,
-            })
+    let kind = match (o.ty.as_str(), textures.as_slice()) {
+        ("normalmap", [(name, tex, _)]) if name == "normalmap" => crate::bsdf::PerturbKind::Normal(tex.clone()),
+        ("normalmap", _) => {
+            return Err(SceneError::at(&o.loc, "a normalmap needs one texture named 'normalmap'"));
         }
-        _ => return Err(SceneError::at(&o.loc, "a normalmap needs one texture named 'normalmap'")),
-    }
+        (_, [(_, tex, _)]) => {
+            let scale = o.float("scale", 1.0)?;
+            if !scale.is_finite() {
+                return Err(SceneError::at(&o.loc_of("scale"), "bumpmap scale must be finite"));
+            }
+            crate::bsdf::PerturbKind::Bump { texture: tex.clone(), scale }
+        }
+        _ => return Err(SceneError::at(&o.loc, "a bumpmap needs exactly one nested texture (the height field)")),
+    };
+    m.perturb = Some(crate::bsdf::Perturbation {
+        kind,
+        flip_invalid: o.bool("flip_invalid_normals", true)?,
+        shadowing: o.bool("use_shadowing_function", true)?,
+    });
     Ok(m)
 }
 
@@ -1518,8 +1530,8 @@ fn build_mask(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
     if inner.ty == "mask" {
         return Err(SceneError::at(&inner.loc, "a mask cannot contain another mask"));
     }
-    if inner.ty == "normalmap" {
-        return Err(SceneError::at(&inner.loc, "put the mask inside the normalmap, not the normalmap inside the mask"));
+    if inner.ty == "normalmap" || inner.ty == "bumpmap" {
+        return Err(SceneError::at(&inner.loc, format!("put the mask inside the {}, not the other way", inner.ty)));
     }
     if inner.ty == "blendbsdf" {
         return Err(SceneError::at(&inner.loc, "a mask over a blendbsdf is not supported: blend two masks instead"));

@@ -227,7 +227,8 @@ impl Scene {
     /// material has one ([`Material::shade`]); what the integrator uses.
     #[inline]
     pub fn shade(&self, si: &mut SurfaceInteraction, wo: Vec3) -> Bsdf {
-        self.material(si).shade(si, wo)
+        let shape = &self.shapes[si.shape as usize];
+        self.material(si).shade(si, wo, shape)
     }
 
     /// The material of the shape hit.

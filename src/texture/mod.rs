@@ -175,6 +175,40 @@ impl Texture {
         }
     }
 
+    /// The gradient of [`Texture::eval_1`] with respect to uv, as Mitsuba's `eval_1_grad`:
+    /// the derivative of the bilinear interpolation (zero for nearest filtering and for the
+    /// checkerboard), through `to_uv`.
+    pub fn eval_1_grad(&self, uv: Vec2) -> Vec2 {
+        match self {
+            Texture::Bitmap { image, filter: FilterType::Bilinear, wrap, to_uv, .. } => {
+                let q = to_uv.apply(uv);
+                let (w, h) = (image.width, image.height);
+                let px = q.x * w as f32 - 0.5;
+                let py = q.y * h as f32 - 0.5;
+                let (fx, fy) = (px.floor(), py.floor());
+                let (tx, ty) = (px - fx, py - fy);
+                let (x0, y0) = (fx as i64, fy as i64);
+                let (xa, xb) = (wrap.apply(x0, w), wrap.apply(x0 + 1, w));
+                let (ya, yb) = (wrap.apply(y0, h), wrap.apply(y0 + 1, h));
+                let v = |x, y| {
+                    let c = image.texel(x, y);
+                    if image.channels == 1 {
+                        c.x
+                    } else {
+                        luminance(c)
+                    }
+                };
+                let (f00, f10, f01, f11) = (v(xa, ya), v(xb, ya), v(xa, yb), v(xb, yb));
+                // In the texture's own uv, then back through to_uv's linear part.
+                let gx = ((1.0 - ty) * (f10 - f00) + ty * (f11 - f01)) * w as f32;
+                let gy = ((1.0 - tx) * (f01 - f00) + tx * (f11 - f10)) * h as f32;
+                let m = &to_uv.0;
+                Vec2::new(m[0] * gx + m[3] * gy, m[1] * gx + m[4] * gy)
+            }
+            Texture::Bitmap { .. } | Texture::Checkerboard { .. } => Vec2::ZERO,
+        }
+    }
+
     /// The texture's mean, as Mitsuba's `Texture::mean` (what the plastics' lobe choice uses).
     pub fn mean(&self) -> f32 {
         match self {

@@ -264,6 +264,7 @@ mod tests {
             uv: crate::math::Vec2::ZERO,
             t: 1.0,
             shape: 0,
+            prim: 0,
         }
     }
 

@@ -621,6 +621,31 @@ impl Material {
         b
     }
 
+    /// Whether the shading frame's orientation about the normal matters: an anisotropic lobe
+    /// (or a textured roughness along one axis), a normal or bump map. Otherwise hits may use
+    /// any frame around the shading normal.
+    pub fn needs_tangent(&self) -> bool {
+        let aniso = |b: &Bxdf| match b {
+            Bxdf::RoughConductor(r) => r.distr.alpha_u != r.distr.alpha_v,
+            Bxdf::RoughDielectric(r) => r.distr.alpha_u != r.distr.alpha_v,
+            Bxdf::Diffuse(_)
+            | Bxdf::RoughDiffuse(_)
+            | Bxdf::Conductor(_)
+            | Bxdf::Plastic(_)
+            | Bxdf::RoughPlastic(_)
+            | Bxdf::Dielectric(_)
+            | Bxdf::ThinDielectric(_) => false,
+        };
+        let sides = match &self.bsdf.sides {
+            Sides::Single(b) => aniso(b),
+            Sides::TwoSided { front, back } => aniso(front) || aniso(back),
+        };
+        sides
+            || self.perturb.is_some()
+            || self.textures.iter().any(|t| matches!(t.param, TexParam::AlphaU | TexParam::AlphaV))
+            || self.blend.as_ref().is_some_and(|b| b.first.needs_tangent() || b.second.needs_tangent())
+    }
+
     /// Whether `bsdf_at` reads the interaction's uv (then hits on its shapes compute it).
     pub fn reads_uv(&self) -> bool {
         !self.textures.is_empty()

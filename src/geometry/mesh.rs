@@ -47,9 +47,10 @@ impl TriangleMesh {
 
     /// Point, error bound, geometric normal and shading normal at barycentrics (b1, b2).
     #[inline]
-    pub fn surface(&self, i: usize, uv: Vec2, flip: bool) -> (Vec3, Vec3, Vec3, Frame) {
+    pub fn surface(&self, i: usize, uv: Vec2, flip: bool, with_tangent: bool) -> (Vec3, Vec3, Vec3, Frame) {
         let (p, e, ng, ns) = self.surface_normals(i, uv, flip);
-        (p, e, ng, Frame::with_tangent(ns, self.dp_du(i)))
+        let frame = if with_tangent { Frame::with_tangent(ns, self.dp_du(i)) } else { Frame::from_normal(ns) };
+        (p, e, ng, frame)
     }
 
     /// ∂p/∂u and ∂p/∂v of triangle `i` from its texture coordinates; without them (or with

@@ -35,10 +35,6 @@ impl Shape {
         }
     }
 
-    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres). The uv
-    /// is computed only `with_uv` (for spheres it costs an atan2 and an acos); otherwise it
-    /// is zero.
-    #[inline]
     /// ∂p/∂u and ∂p/∂v at a hit, as Mitsuba defines them: from a triangle's texture
     /// coordinates (the geometric normal's coordinate system without them); on a sphere
     /// 2πr(−y, x, 0) and πr(z cos φ, z sin φ, −sin θ) at the unit point (x, y, z).
@@ -56,6 +52,13 @@ impl Shape {
         }
     }
 
+    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres). The uv
+    /// is computed only `with_uv` (for spheres it costs an atan2 and an acos); otherwise it
+    /// is zero. The shading frame's tangent follows Mitsuba's ∂p/∂u only `with_tangent` (the
+    /// material is anisotropic or perturbs the frame); otherwise any frame around the
+    /// shading normal serves, and the cheapest is taken.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub fn interaction(
         &self,
         shape_index: u32,
@@ -64,10 +67,11 @@ impl Shape {
         p_ray: Vec3,
         t: f32,
         with_uv: bool,
+        with_tangent: bool,
     ) -> SurfaceInteraction {
         match &self.geom {
             ShapeGeom::Mesh(m) => {
-                let (p, p_error, ng, frame) = m.surface(sub as usize, b, self.flip_normals);
+                let (p, p_error, ng, frame) = m.surface(sub as usize, b, self.flip_normals, with_tangent);
                 let uv = if with_uv { m.uv_at(sub as usize, b) } else { Vec2::ZERO };
                 SurfaceInteraction { p, p_error, ng, frame, uv, t, shape: shape_index, prim: sub }
             }
@@ -76,8 +80,12 @@ impl Shape {
                 let uv = if with_uv { Sphere::uv(n) } else { Vec2::ZERO };
                 let n = if self.flip_normals { -n } else { n };
                 // Mitsuba's ∂p/∂u of a sphere is azimuthal: (−y, x, 0) about the centre.
-                let d = p - s.center;
-                let frame = Frame::with_tangent(n, Vec3::new(-d.y, d.x, 0.0));
+                let frame = if with_tangent {
+                    let d = p - s.center;
+                    Frame::with_tangent(n, Vec3::new(-d.y, d.x, 0.0))
+                } else {
+                    Frame::from_normal(n)
+                };
                 SurfaceInteraction { p, p_error, ng: n, frame, uv, t, shape: shape_index, prim: 0 }
             }
         }

@@ -79,6 +79,8 @@ pub struct Scene {
     pub infinite_lights: Vec<u32>,
     /// Per shape: hits compute uv (its material reads it).
     uv_shapes: Vec<bool>,
+    /// Per shape: hits orient the shading frame by ∂p/∂u (its material needs the tangent).
+    tangent_shapes: Vec<bool>,
     accel: Box<dyn Accel>,
     pub triangle_count: usize,
     /// Rectangle lights are sampled by solid angle.
@@ -172,6 +174,7 @@ impl Scene {
         }
         let infinite_lights = (0..lights.len() as u32).filter(|&l| lights[l as usize].is_infinite()).collect();
         let uv_shapes = shapes.iter().map(|s| materials[s.material as usize].reads_uv()).collect();
+        let tangent_shapes = shapes.iter().map(|s| materials[s.material as usize].needs_tangent()).collect();
         let powers: Vec<f32> = lights.iter().map(|l| l.power(scene_radius)).collect();
         let light_distr = Distribution1D::new(&powers);
         Scene {
@@ -183,6 +186,7 @@ impl Scene {
             light_distr,
             infinite_lights,
             uv_shapes,
+            tangent_shapes,
             accel,
             triangle_count,
             rect_solid_angle,
@@ -196,14 +200,32 @@ impl Scene {
     pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<SurfaceInteraction> {
         let hit: Hit = self.accel.intersect(ray, tmax)?;
         let s = hit.shape as usize;
-        Some(self.shapes[s].interaction(hit.shape, hit.prim, hit.uv, ray.at(hit.t), hit.t, self.uv_shapes[s]))
+        let shape = &self.shapes[s];
+        Some(shape.interaction(
+            hit.shape,
+            hit.prim,
+            hit.uv,
+            ray.at(hit.t),
+            hit.t,
+            self.uv_shapes[s],
+            self.tangent_shapes[s],
+        ))
     }
 
     /// The full interaction at a hit, with its uv whatever the material (for tests, AOVs and
     /// tools).
     pub fn intersect_with_uv(&self, ray: &Ray, tmax: f32) -> Option<SurfaceInteraction> {
         let hit: Hit = self.accel.intersect(ray, tmax)?;
-        Some(self.shapes[hit.shape as usize].interaction(hit.shape, hit.prim, hit.uv, ray.at(hit.t), hit.t, true))
+        let s = hit.shape as usize;
+        Some(self.shapes[s].interaction(
+            hit.shape,
+            hit.prim,
+            hit.uv,
+            ray.at(hit.t),
+            hit.t,
+            true,
+            self.tangent_shapes[s],
+        ))
     }
 
     #[inline]

@@ -527,6 +527,13 @@ impl Material {
         Material { bsdf, textures: Vec::new(), opacity: None, perturb: None, blend: None }
     }
 
+    /// Whether every hit shows `bsdf` as it is (nothing textured, masked by a texture,
+    /// perturbed or blended): then [`Material::shade`] need not run.
+    #[inline]
+    pub fn is_constant(&self) -> bool {
+        self.textures.is_empty() && self.opacity.is_none() && self.perturb.is_none() && self.blend.is_none()
+    }
+
     /// Whether shading a hit needs a random number ([`Material::choose`]).
     #[inline]
     pub fn needs_choice(&self) -> bool {

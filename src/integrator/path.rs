@@ -258,12 +258,19 @@ impl PathIntegrator {
             // A blend shows one of its halves, chosen here (a random number only for blends).
             let material = if material.needs_choice() { material.choose(&si, b.sampler.next_1d()) } else { material };
             let shape = &scene.shapes[si.shape as usize];
-            let bsdf = material.shade(&mut si, wo, shape);
+            // A constant material's BSDF is used where it lies; others are evaluated here.
+            let shaded;
+            let bsdf: &Bsdf = if material.is_constant() {
+                &material.bsdf
+            } else {
+                shaded = material.shade(&mut si, wo, shape);
+                &shaded
+            };
             let flags = bsdf.flags();
             let wo_local = si.frame.to_local(wo);
             if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {
                 let rays = cx.stats.rays;
-                let c = b.throughput * self.direct(scene, &si, &bsdf, wo_local, &mut b.sampler, cx.stats);
+                let c = b.throughput * self.direct(scene, &si, bsdf, wo_local, &mut b.sampler, cx.stats);
                 if b.record != NO_RECORD {
                     cx.scratch.records[b.record as usize].rec.rays += (cx.stats.rays - rays) as u32;
                 }
@@ -272,7 +279,7 @@ impl PathIntegrator {
 
             // Delta lobes traced by count instead of chosen at random (`--dielectric split`).
             if flags.is_delta_only() {
-                let at = Scatter { si: &si, wo, flags, sampled: BsdfFlags::NONE, bsdf: &bsdf, wo_local };
+                let at = Scatter { si: &si, wo, flags, sampled: BsdfFlags::NONE, bsdf, wo_local };
                 if let Some(counts) = self.termination.lobe_counts(&at, b.depth, b.lobe_splits) {
                     let lobes = at.delta_lobes();
                     let mut children = 0u32;
@@ -327,7 +334,7 @@ impl PathIntegrator {
             b.ray = si.spawn_ray(wi);
             b.tmax = f32::INFINITY;
             b.depth += 1;
-            let from = Scatter { si: &si, wo, flags, sampled: bs.flags, bsdf: &bsdf, wo_local };
+            let from = Scatter { si: &si, wo, flags, sampled: bs.flags, bsdf, wo_local };
             match self.decide(scene, &mut b, Some(from), cx) {
                 Some(a) => arrival = a,
                 None => return result,

@@ -239,7 +239,9 @@ impl Scene {
         self.light_distr.as_ref().map_or(0.0, |d| d.pmf(l as usize))
     }
 
-    /// The BSDF at a hit: the shape's material evaluated there.
+    /// The BSDF at a hit: the shape's material's textured parameters evaluated there (without
+    /// a normal or bump map's frame, and for a blend its first half: what the integrator uses
+    /// is `shade`, after `Material::choose`).
     #[inline]
     pub fn bsdf_at(&self, si: &SurfaceInteraction) -> Bsdf {
         self.materials[self.shapes[si.shape as usize].material as usize].bsdf_at(si)

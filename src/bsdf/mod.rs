@@ -269,6 +269,7 @@ impl Bsdf {
         self.guard.map_or(1.0, |g| g.shadowing(wi))
     }
 
+    #[inline]
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
         if !self.guarded(wi) {
             return Color::ZERO;
@@ -285,6 +286,7 @@ impl Bsdf {
         }
     }
 
+    #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         if !self.guarded(wi) {
             return 0.0;
@@ -301,6 +303,7 @@ impl Bsdf {
     }
 
     /// Samples a direction with u1 choosing a lobe and u2 the direction within it.
+    #[inline]
     pub fn sample(&self, wo: Vec3, mut u1: f32, u2: Vec2) -> Option<BsdfSample> {
         let a = self.opacity;
         if self.masked() {

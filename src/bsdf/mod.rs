@@ -14,6 +14,7 @@ mod dielectric;
 mod diffuse;
 mod flags;
 pub mod microfacet;
+mod phong;
 mod plastic;
 mod roughconductor;
 mod roughdielectric;
@@ -24,6 +25,7 @@ pub use conductor::Conductor;
 pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
+pub use phong::Phong;
 pub use plastic::Plastic;
 pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;
@@ -69,6 +71,7 @@ pub struct DeltaLobe {
 pub enum Bxdf {
     Diffuse(Diffuse),
     RoughDiffuse(RoughDiffuse),
+    Phong(Phong),
     Conductor(Conductor),
     RoughConductor(RoughConductor),
     Plastic(Plastic),
@@ -131,7 +134,7 @@ impl Bxdf {
             Bxdf::Conductor(_) => BsdfFlags::DELTA_REFLECTION,
             Bxdf::RoughConductor(_) => BsdfFlags::GLOSSY_REFLECTION,
             Bxdf::Plastic(_) => BsdfFlags::DELTA_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
-            Bxdf::RoughPlastic(_) => BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
+            Bxdf::RoughPlastic(_) | Bxdf::Phong(_) => BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
             Bxdf::RoughDielectric(_) => BsdfFlags::GLOSSY,
         }
@@ -140,6 +143,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.eval(wo, wi),
             Bxdf::RoughDiffuse(b) => b.eval(wo, wi),
+            Bxdf::Phong(b) => b.eval(wo, wi),
             Bxdf::RoughConductor(b) => b.eval(wo, wi),
             Bxdf::Plastic(b) => b.eval(wo, wi),
             Bxdf::RoughPlastic(b) => b.eval(wo, wi),
@@ -151,6 +155,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.pdf(wo, wi),
             Bxdf::RoughDiffuse(b) => b.pdf(wo, wi),
+            Bxdf::Phong(b) => b.pdf(wo, wi),
             Bxdf::RoughConductor(b) => b.pdf(wo, wi),
             Bxdf::Plastic(b) => b.pdf(wo, wi),
             Bxdf::RoughPlastic(b) => b.pdf(wo, wi),
@@ -162,6 +167,7 @@ impl Bxdf {
         match self {
             Bxdf::Diffuse(b) => b.sample(wo, u2),
             Bxdf::RoughDiffuse(b) => b.sample(wo, u2),
+            Bxdf::Phong(b) => b.sample(wo, u1, u2),
             Bxdf::RoughConductor(b) => b.sample(wo, u2),
             Bxdf::Plastic(b) => b.sample(wo, u1, u2),
             Bxdf::RoughPlastic(b) => b.sample(wo, u1, u2),
@@ -186,6 +192,7 @@ impl Bxdf {
             // Mixed lobes are never split by lobe: their delta part is sampled.
             Bxdf::Diffuse(_)
             | Bxdf::RoughDiffuse(_)
+            | Bxdf::Phong(_)
             | Bxdf::RoughConductor(_)
             | Bxdf::Plastic(_)
             | Bxdf::RoughPlastic(_)
@@ -205,6 +212,7 @@ impl Bxdf {
                 }
             }
             Bxdf::RoughDiffuse(b) => b.albedo(wo),
+            Bxdf::Phong(b) => b.albedo(wo),
             Bxdf::RoughConductor(b) => b.albedo(wo),
             Bxdf::Plastic(b) => b.albedo(wo),
             Bxdf::RoughPlastic(b) => b.albedo(wo),
@@ -430,6 +438,8 @@ impl Bxdf {
         match (self, p) {
             (Bxdf::Diffuse(b), TexParam::Reflectance) => b.reflectance = v,
             (Bxdf::RoughDiffuse(b), TexParam::Reflectance) => b.reflectance = v,
+            (Bxdf::Phong(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
+            (Bxdf::Phong(b), TexParam::SpecularReflectance) => b.specular_reflectance = v,
             (Bxdf::RoughDiffuse(b), TexParam::Alpha) => b.alpha = v.x.max(0.0),
             (Bxdf::Plastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
             (Bxdf::RoughPlastic(b), TexParam::Reflectance) => b.diffuse_reflectance = v,
@@ -449,6 +459,7 @@ impl Bxdf {
             (
                 Bxdf::Diffuse(_)
                 | Bxdf::RoughDiffuse(_)
+                | Bxdf::Phong(_)
                 | Bxdf::Conductor(_)
                 | Bxdf::RoughConductor(_)
                 | Bxdf::Plastic(_)
@@ -640,6 +651,7 @@ impl Material {
             Bxdf::RoughDielectric(r) => r.distr.alpha_u != r.distr.alpha_v,
             Bxdf::Diffuse(_)
             | Bxdf::RoughDiffuse(_)
+            | Bxdf::Phong(_)
             | Bxdf::Conductor(_)
             | Bxdf::Plastic(_)
             | Bxdf::RoughPlastic(_)

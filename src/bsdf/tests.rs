@@ -562,3 +562,41 @@ fn perturbed_bsdf_refuses_leaks_and_stays_consistent() {
     let wi = Vec3::new(0.3, -0.2, 0.9).normalize();
     assert_eq!(flat.eval(wo, wi), Bsdf::single(diffuse()).eval(wo, wi));
 }
+
+#[test]
+fn phong_matches_mitsuba_0_6_and_samples_its_pdf() {
+    let wo = Vec3::new(0.3, -0.2, 0.9).normalize();
+    for (d, s, n) in [(0.5, 0.2, 30.0), (0.2, 0.7, 5.0), (0.6, 0.6, 80.0)] {
+        let p = Phong::new(Color::splat(d), Color::splat(s), n);
+        let b = Bsdf::single(Bxdf::Phong(p));
+        let name = format!("phong ρd={d} ρs={s} n={n}");
+        check_chi2_partial(&b, &name, n < 50.0);
+        check_consistency(&b, &name);
+        // 0.6's energy check: ρd + ρs = 1.2 scales both by 1/1.2.
+        let k = if d + s > 1.0 { 1.0 / (d + s) } else { 1.0 };
+        // The formula of 0.6's eval, written out, at a direction near the mirror one.
+        let wi = Vec3::new(-0.25, 0.25, 0.93).normalize();
+        let a = Vec3::new(-wo.x, -wo.y, wo.z).dot(wi);
+        let expect = ((s * k) * (n + 2.0) / (2.0 * std::f32::consts::PI) * a.powf(n) + d * k * INV_PI) * wi.z;
+        assert!((b.eval(wo, wi).x - expect).abs() < 1e-5 * expect.max(1.0), "{name}: {} vs {expect}", b.eval(wo, wi).x);
+        // Albedo ρd + ρs·cos θo is exact while the lobe stays above the horizon (n large, wo
+        // near the normal): against the mean sample weight, 4 SE.
+        if n >= 30.0 {
+            let wo = Vec3::new(0.1, 0.0, 0.995).normalize();
+            let mut smp = Sampler::new(40, 0, 0);
+            let m = 200_000;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for _ in 0..m {
+                let u1 = smp.next_1d();
+                if let Some(bs) = b.sample(wo, u1, smp.next_2d()) {
+                    sum += bs.weight.x as f64;
+                    sum2 += (bs.weight.x as f64).powi(2);
+                }
+            }
+            let mc = sum / m as f64;
+            let se = ((sum2 / m as f64 - mc * mc).max(0.0) / m as f64).sqrt();
+            let alb = b.albedo(wo).x as f64;
+            assert!((alb - mc).abs() < 4.0 * se + 1e-3, "{name}: albedo {alb} vs MC {mc} ± {se}");
+        }
+    }
+}

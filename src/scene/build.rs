@@ -9,7 +9,7 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Plastic, RoughConductor, RoughDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Phong, Plastic, RoughConductor, RoughDielectric,
     RoughDiffuse, RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
@@ -1184,7 +1184,7 @@ fn nested_textures(
 fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
     Some(match (ty, name) {
         ("diffuse" | "roughdiffuse", "reflectance")
-        | ("plastic" | "roughplastic" | "roughdiffuse", "diffuse_reflectance") => TexParam::Reflectance,
+        | ("plastic" | "roughplastic" | "roughdiffuse" | "phong", "diffuse_reflectance") => TexParam::Reflectance,
         ("roughdiffuse", "alpha") => TexParam::Alpha,
         (
             "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "thindielectric",
@@ -1279,6 +1279,14 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 o.bool("nonlinear", false)?,
             ))
         }
+        "phong" => {
+            // Mitsuba 0.6 (3.x has no phong).
+            let n = o.float("exponent", 30.0)?;
+            if !(n.is_finite() && n >= 0.0) {
+                return Err(SceneError::at(&o.loc_of("exponent"), format!("exponent must be a non-negative number, found {n}")));
+            }
+            Bxdf::Phong(Phong::new(color_or(o, "diffuse_reflectance", 0.5)?, color_or(o, "specular_reflectance", 0.2)?, n))
+        }
         "roughdielectric" => {
             let int = ior(o, "int_ior", 1.5046)?;
             let ext = ior(o, "ext_ior", 1.000277)?;
@@ -1303,7 +1311,7 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
+                "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
             ))
         }
     };

@@ -85,6 +85,13 @@ fn unknown_plugin_and_unknown_element() {
     let d = tmpdir("plugin");
     let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="hair"/></shape>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"hair\">"]);
+    // An unsupported BSDF with a texture is still reported as unsupported (not as a texture
+    // it cannot take).
+    let s = scene_with(
+        &d,
+        r#"<shape type="sphere"><bsdf type="principled"><texture type="checkerboard" name="base_color"/></bsdf></shape>"#,
+    );
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"principled\">"]);
     let s = scene_with(&d, r#"<shape type="teapot"/>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "<shape type=\"teapot\">"]);
     let s = scene_with(&d, r#"<sphere/>"#);

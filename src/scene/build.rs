@@ -1203,7 +1203,28 @@ fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
 /// A BSDF model and the textures that drive its parameters.
 type BxdfParts = (Bxdf, Vec<(TexParam, Texture)>);
 
+/// The BSDF models `build_bxdf` builds (wrappers are built by `build_bsdf`).
+const BXDF_TYPES: &[&str] = &[
+    "diffuse",
+    "roughdiffuse",
+    "phong",
+    "conductor",
+    "roughconductor",
+    "plastic",
+    "roughplastic",
+    "dielectric",
+    "roughdielectric",
+    "thindielectric",
+];
+
 fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<BxdfParts> {
+    // An unsupported type is said so before its parameters are looked at.
+    if !BXDF_TYPES.contains(&o.ty.as_str()) {
+        return Err(unsupported(
+            o,
+            "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
+        ));
+    }
     let textures = nested_textures(o, cache, warnings)?;
     let mut bound = Vec::new();
     for (name, tex, loc) in &textures {

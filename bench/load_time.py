@@ -40,10 +40,7 @@ def main():
 
     compare = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compare)
-    src = os.path.join(compare.REAL, a.scene)
-    ps = compare.params_of(src)
-    path = compare.shrunk_copy(src, 1, compare.EDITS.get(a.scene, []), tempfile.mkdtemp())
-    defs = {k: "path" for k in ["integrator", "method"] if k in ps}
+    path, defs = compare.prepare(a.scene, 1, always_copy=True)
     mit_code = (
         "import time, mitsuba as mi; mi.set_variant('scalar_rgb'); mi.set_log_level(mi.LogLevel.Error); "
         f"t = time.time(); s = mi.load_file({path!r}, **{defs!r}); print('LOAD', time.time() - t)"

@@ -93,6 +93,24 @@ def shrunk_copy(path, res, edits, tmpdir):
     return out
 
 
+def prepare(rel, res, always_copy=False):
+    """The file both renderers read for scene `rel` at `res` pixels wide, and the -D values
+    they get: integrator=path (or method=path) where the file has such a parameter; a
+    shrunk, edited copy (EDITS) unless the file has its own size parameters and no edits
+    (then res/resx/resy are passed instead)."""
+    path = rel if os.path.isabs(rel) else os.path.join(REAL, rel)
+    ps = params_of(path)
+    copied = always_copy or not {"res", "resx", "resy"} & ps or rel in EDITS
+    if copied:
+        path = shrunk_copy(path, res, EDITS.get(rel, []), tempfile.mkdtemp())
+    defs = {k: "path" for k in ["integrator", "method"] if k in ps}
+    for k in ["res", "resx", "resy"]:
+        # A copy has its film size written in (its size parameters may be unused).
+        if k in ps and not copied:
+            defs[k] = str(res)
+    return path, defs
+
+
 def params_of(path):
     text = open(path).read()
     return set(re.findall(r'<default\s+name="(\w+)"', text))
@@ -109,21 +127,7 @@ def main():
     mi.set_variant("scalar_rgb")
     mi.set_log_level(mi.LogLevel.Error)
     for rel in a.scenes or DEFAULT:
-        path = rel if os.path.isabs(rel) else os.path.join(REAL, rel)
-        ps = params_of(path)
-        tmpdir = tempfile.mkdtemp()
-        copied = not {"res", "resx", "resy"} & ps or rel in EDITS
-        if copied:
-            path = shrunk_copy(path, a.res, EDITS.get(rel, []), tmpdir)
-        defs = {}
-        if "integrator" in ps:
-            defs["integrator"] = "path"
-        if "method" in ps:
-            defs["method"] = "path"
-        for k in ["res", "resx", "resy"]:
-            # A copy has its film size written in (its size parameters may be unused).
-            if k in ps and not copied:
-                defs[k] = str(a.res)
+        path, defs = prepare(rel, a.res)
         try:
             scene = mi.load_file(path, **defs)
         except Exception as e:

@@ -37,11 +37,8 @@ def main():
     os.makedirs(OUT, exist_ok=True)
     rows = []
     for rel in a.scenes or compare.DEFAULT:
-        src = os.path.join(compare.REAL, rel)
-        ps = compare.params_of(src)
+        path, defs = compare.prepare(rel, a.res, always_copy=True)
         tmp = tempfile.mkdtemp()
-        path = compare.shrunk_copy(src, a.res, compare.EDITS.get(rel, []), tmp)
-        defs = {k: "path" for k in ["integrator", "method"] if k in ps}
         name = rel.replace("/", "-").replace(".xml", "")
         t0 = time.time()
         scene = mi.load_file(path, **defs)

@@ -71,22 +71,10 @@ impl TriangleMesh {
         (f.s, f.t)
     }
 
-    /// ∂p/∂u of triangle `i` from its texture coordinates; without them (or with degenerate
-    /// ones) the first tangent of the geometric normal's coordinate system, as Mitsuba does.
+    /// ∂p/∂u of triangle `i` (the first half of [`dp_duv`](Self::dp_duv)).
     #[inline]
     pub fn dp_du(&self, i: usize) -> Vec3 {
-        let [a, b, c] = self.triangle(i);
-        let (dp0, dp1) = (b - a, c - a);
-        if !self.uvs.is_empty() {
-            let [ia, ib, ic] = self.indices[i];
-            let t0 = self.uvs[ia as usize];
-            let (duv0, duv1) = (self.uvs[ib as usize] - t0, self.uvs[ic as usize] - t0);
-            let det = duv0.x * duv1.y - duv0.y * duv1.x;
-            if det != 0.0 {
-                return (dp0 * duv1.y - dp1 * duv0.y) / det;
-            }
-        }
-        Frame::from_normal(dp0.cross(dp1).normalize()).s
+        self.dp_duv(i).0
     }
 
     /// As [`surface`](Self::surface), with the shading normal alone instead of a frame.

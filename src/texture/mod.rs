@@ -115,6 +115,34 @@ impl UvTransform {
     }
 }
 
+/// The four texels around uv·res − ½ (wrapped) and the bilinear weights between them.
+struct Footprint {
+    xa: usize,
+    xb: usize,
+    ya: usize,
+    yb: usize,
+    tx: f32,
+    ty: f32,
+}
+
+impl Footprint {
+    #[inline]
+    fn at(uv: Vec2, w: usize, h: usize, wrap: WrapMode) -> Footprint {
+        let px = uv.x * w as f32 - 0.5;
+        let py = uv.y * h as f32 - 0.5;
+        let (fx, fy) = (px.floor(), py.floor());
+        let (x0, y0) = (fx as i64, fy as i64);
+        Footprint {
+            xa: wrap.apply(x0, w),
+            xb: wrap.apply(x0 + 1, w),
+            ya: wrap.apply(y0, h),
+            yb: wrap.apply(y0 + 1, h),
+            tx: px - fx,
+            ty: py - fy,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub enum Texture {
     Bitmap { image: Arc<Image>, filter: FilterType, wrap: WrapMode, to_uv: UvTransform, mean: f32 },
@@ -140,13 +168,7 @@ impl Texture {
                         image.texel(x, y)
                     }
                     FilterType::Bilinear => {
-                        let px = uv.x * w as f32 - 0.5;
-                        let py = uv.y * h as f32 - 0.5;
-                        let (fx, fy) = (px.floor(), py.floor());
-                        let (tx, ty) = (px - fx, py - fy);
-                        let (x0, y0) = (fx as i64, fy as i64);
-                        let (xa, xb) = (wrap.apply(x0, w), wrap.apply(x0 + 1, w));
-                        let (ya, yb) = (wrap.apply(y0, h), wrap.apply(y0 + 1, h));
+                        let Footprint { xa, xb, ya, yb, tx, ty } = Footprint::at(uv, w, h, *wrap);
                         let top = image.texel(xa, ya) * (1.0 - tx) + image.texel(xb, ya) * tx;
                         let bottom = image.texel(xa, yb) * (1.0 - tx) + image.texel(xb, yb) * tx;
                         top * (1.0 - ty) + bottom * ty
@@ -181,15 +203,8 @@ impl Texture {
     pub fn eval_1_grad(&self, uv: Vec2) -> Vec2 {
         match self {
             Texture::Bitmap { image, filter: FilterType::Bilinear, wrap, to_uv, .. } => {
-                let q = to_uv.apply(uv);
                 let (w, h) = (image.width, image.height);
-                let px = q.x * w as f32 - 0.5;
-                let py = q.y * h as f32 - 0.5;
-                let (fx, fy) = (px.floor(), py.floor());
-                let (tx, ty) = (px - fx, py - fy);
-                let (x0, y0) = (fx as i64, fy as i64);
-                let (xa, xb) = (wrap.apply(x0, w), wrap.apply(x0 + 1, w));
-                let (ya, yb) = (wrap.apply(y0, h), wrap.apply(y0 + 1, h));
+                let Footprint { xa, xb, ya, yb, tx, ty } = Footprint::at(to_uv.apply(uv), w, h, *wrap);
                 let v = |x, y| {
                     let c = image.texel(x, y);
                     if image.channels == 1 {

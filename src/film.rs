@@ -160,6 +160,29 @@ impl Film {
         self.count[i]
     }
 
+    /// Pixel `i`'s sums: Σ value and Σ value² per channel, and the sample count.
+    pub fn sums(&self, i: usize) -> ([f64; 3], [f64; 3], u32) {
+        (self.sum[i], self.sum_sq[i], self.count[i])
+    }
+
+    /// A film holding given estimates: per pixel the mean, the variance of that mean and the
+    /// number of samples behind it (so that [`Film::mean`] and [`Film::variance_of_mean`] give
+    /// them back), for images combined from several renders with weights.
+    pub fn from_estimates(width: u32, height: u32, mean: &[Color], var_of_mean: &[Color], count: &[u32]) -> Film {
+        let mut f = Film::new(width, height);
+        for i in 0..f.count.len() {
+            let n = count[i] as f64;
+            f.count[i] = count[i];
+            for c in 0..3 {
+                let m = mean[i][c] as f64;
+                f.sum[i][c] = m * n;
+                // variance_of_mean = (Σx²/n − m²)/(n − 1).
+                f.sum_sq[i][c] = n * (m * m + var_of_mean[i][c] as f64 * (n - 1.0).max(0.0));
+            }
+        }
+        f
+    }
+
     pub fn mean(&self, i: usize) -> Color {
         let n = self.count[i].max(1) as f64;
         let s = self.sum[i];

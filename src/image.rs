@@ -20,6 +20,19 @@ pub fn write_exr(
     variance: Option<&[Color]>,
     meta: &ExrMeta,
 ) -> Result<()> {
+    write_exr_with(path, w, h, mean, variance, &[], meta)
+}
+
+/// [`write_exr`] with extra single-channel layers (name, one value per pixel).
+pub fn write_exr_with(
+    path: &Path,
+    w: u32,
+    h: u32,
+    mean: &[Color],
+    variance: Option<&[Color]>,
+    extra: &[(&str, &[f32])],
+    meta: &ExrMeta,
+) -> Result<()> {
     let (w, h) = (w as usize, h as usize);
     let plane = |img: &[Color], c: usize| FlatSamples::F32(img.iter().map(|p| p[c]).collect());
     let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
@@ -30,6 +43,9 @@ pub fn write_exr(
         for (c, name) in ["variance.R", "variance.G", "variance.B"].iter().enumerate() {
             list.push(AnyChannel::new(*name, plane(var, c)));
         }
+    }
+    for (name, values) in extra {
+        list.push(AnyChannel::new(*name, FlatSamples::F32(values.to_vec())));
     }
     let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
     let mut image = Image::from_layer(layer);

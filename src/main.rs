@@ -4,8 +4,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use roulette::image::{write_exr, write_png, ExrMeta};
+use roulette::image::{write_exr_with, write_png, ExrMeta};
+use roulette::integrator::termination::learned::{LearnedPolicy, LearnedSpec};
+use roulette::integrator::termination::Classic;
 use roulette::integrator::{PathIntegrator, PathSettings};
+use roulette::render::learned::{render_learned, LearnedBudget, LearnedRender};
 use roulette::render::{render_image, RenderOutput};
 use roulette::scene::{build, Scene, SceneDesc};
 use std::collections::HashMap;
@@ -71,8 +74,16 @@ struct RenderArgs {
     sampling: Option<String>,
     /// Path termination: cutoff:N, rr:constant:P, rr:albedo[:max|:lum], rr:throughput, rr:mitsuba (default),
     /// rr:cycles, with ,start=D ,min=P ,max=P ,depth=N; prefix split:K+ for primary-hit splitting.
+    /// Learned: ears, ears:rr, ears:nosplit-primary, adrrs, adrrs:rr (see the README).
     #[arg(long)]
     termination: Option<String>,
+    /// Render for this many seconds instead of a sample count (learned terminations).
+    #[arg(long, value_name = "SECONDS")]
+    time: Option<f64>,
+    /// Extra EXR channels: splitting (learned terminations: the mean factor of the decisions
+    /// at the first bounce, channel `splitting`).
+    #[arg(long, value_parser = ["splitting"])]
+    aov: Option<String>,
     /// At smooth dielectrics: select (one lobe by its Fresnel probability) or split[:K] (both lobes for the
     /// first K dielectric events, default K = 2, then select).
     #[arg(long)]
@@ -206,7 +217,29 @@ pub fn stem_of(source: &str) -> String {
 fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
-    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, a.termination.as_deref(), a.dielectric.as_deref())?;
+    let learned = match a.termination.as_deref() {
+        Some(t) if LearnedSpec::is_learned(t) => {
+            Some(t.parse::<LearnedSpec>().map_err(|e| user(format!("--termination {e}")))?)
+        }
+        _ => None,
+    };
+    if let Some(t) = a.time {
+        if learned.is_none() {
+            return Err(user("--time needs a learned termination (--termination ears or adrrs); use --spp otherwise"));
+        }
+        if !(t.is_finite() && t > 0.0) {
+            return Err(user(format!("--time {t}: must be a positive number of seconds")));
+        }
+        if a.spp.is_some() {
+            return Err(user("give --time or --spp, not both"));
+        }
+    }
+    if a.aov.is_some() && learned.is_none() {
+        return Err(user("--aov splitting needs a learned termination (--termination ears or adrrs)"));
+    }
+    // A learned strategy pretrains with the scene's classic rule.
+    let classic_term = if learned.is_some() { None } else { a.termination.as_deref() };
+    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, classic_term, a.dielectric.as_deref())?;
     let parse_secs = load_start.elapsed().as_secs_f64();
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(|e| user(format!("--spp {spp}: {e}")))?;
@@ -241,22 +274,58 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let bvh_start = std::time::Instant::now();
     let scene = Scene::new(desc);
     let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
-    let integrator = PathIntegrator::new(settings);
+    let integrator = match &learned {
+        Some(spec) => {
+            let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
+            let policy = LearnedPolicy { spec: spec.clone(), classic, learned: None };
+            PathIntegrator::with_policy(settings.clone(), std::sync::Arc::new(policy))
+        }
+        None => PathIntegrator::new(settings.clone()),
+    };
     install_interrupt(
         "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",
     );
     let total = scene.camera.width as u64 * scene.camera.height as u64 * spp as u64;
-    let bar = progress::Progress::new(total, !a.quiet);
+    let bar = progress::Progress::new(total, !a.quiet && a.time.is_none());
     let done = AtomicU64::new(0);
     let report = |n: u64| bar.update(done.fetch_add(n, Ordering::Relaxed) + n);
-    let out = render_image(&scene, &integrator, spp, seed, a.common.threads, &INTERRUPT, &report);
+    let (out, learned_out) = match &learned {
+        Some(spec) => {
+            let budget = match a.time {
+                Some(t) => LearnedBudget::Seconds(t),
+                None => LearnedBudget::Spp(spp),
+            };
+            let r = render_learned(&scene, &settings, spec, budget, seed, a.common.threads, &INTERRUPT, &report);
+            let LearnedRender { output, .. } = &r;
+            let out = RenderOutput {
+                film: output.film.clone(),
+                stats: output.stats.clone(),
+                seconds: output.seconds,
+                interrupted: output.interrupted,
+                spp: output.spp,
+            };
+            (out, Some(r))
+        }
+        None => (render_image(&scene, &integrator, spp, seed, a.common.threads, &INTERRUPT, &report), None),
+    };
     bar.finish();
+    let splitting = learned_out.as_ref().filter(|_| a.aov.is_some()).map(|r| r.splitting.as_slice());
     for p in &outputs {
-        write_output(p, &scene, seed, &out, a.variance, a.exposure)?;
+        write_output(p, &scene, seed, &out, a.variance, splitting, a.exposure)?;
     }
     print_summary(&a.scene, &scene, &integrator, &out, load_secs, &outputs);
+    if let Some(r) = &learned_out {
+        print_learned(&settings, r);
+    }
     if let Some(p) = &a.stats {
-        let json = stats_json(&integrator.settings, &out);
+        let mut json = stats_json(&integrator.settings, &out);
+        json.scene_termination = integrator.termination().name();
+        json.learned = learned_out.as_ref().map(|r| LearnedJson {
+            iterations: r.iterations.clone(),
+            cache_cells: r.cache_cells,
+            cache_bytes: r.cache_bytes,
+            bookkeeping_seconds: r.bookkeeping_seconds,
+        });
         std::fs::write(p, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", p.display()))?;
     }
     if out.interrupted {
@@ -265,14 +334,23 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_output(p: &Path, scene: &Scene, seed: u64, out: &RenderOutput, variance: bool, exposure: f32) -> Result<()> {
+fn write_output(
+    p: &Path,
+    scene: &Scene,
+    seed: u64,
+    out: &RenderOutput,
+    variance: bool,
+    splitting: Option<&[f32]>,
+    exposure: f32,
+) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mean = out.film.mean_image();
     let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {
         let var = variance.then(|| out.film.variance_image());
         let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed };
-        write_exr(p, w, h, &mean, var.as_deref(), &meta)
+        let extra: Vec<(&str, &[f32])> = splitting.map(|s| ("splitting", s)).into_iter().collect();
+        write_exr_with(p, w, h, &mean, var.as_deref(), &extra, &meta)
     } else {
         write_png(p, w, h, &mean, exposure)
     }
@@ -308,6 +386,51 @@ struct StatsJson {
     splits: u64,
     nonfinite_samples: u64,
     interrupted: bool,
+    /// What a learned termination did, per iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    learned: Option<LearnedJson>,
+}
+
+#[derive(serde::Serialize)]
+struct LearnedJson {
+    iterations: Vec<roulette::render::learned::Iteration>,
+    cache_cells: usize,
+    cache_bytes: usize,
+    bookkeeping_seconds: f64,
+}
+
+/// The learned render's own summary lines.
+fn print_learned(settings: &PathSettings, r: &LearnedRender) {
+    let pre: Vec<_> = r.iterations.iter().filter(|i| !i.learned).collect();
+    let post: Vec<_> = r.iterations.iter().filter(|i| i.learned).collect();
+    let secs = |v: &[&roulette::render::learned::Iteration]| v.iter().map(|i| i.seconds).sum::<f64>();
+    let spp = |v: &[&roulette::render::learned::Iteration]| v.iter().map(|i| i.spp).sum::<u32>();
+    eprintln!(
+        "  learned: {} iterations: {} pretraining with {} ({} spp, {:.3} s), {} learned ({} spp, {:.3} s); \
+         training, statistics and cache builds {:.3} s",
+        r.iterations.len(),
+        pre.len(),
+        settings.termination,
+        spp(&pre),
+        secs(&pre),
+        post.len(),
+        spp(&post),
+        secs(&post),
+        r.bookkeeping_seconds
+    );
+    if let Some(last) = r.iterations.last() {
+        eprintln!(
+            "  cache {} cells ({:.2} MiB); last iteration: mean factor after the first hit {:.3}, {:.2} paths and \
+             {:.2} rays per sample, relative variance per sample {:.4}, image factor F {:.3}",
+            r.cache_cells,
+            r.cache_bytes as f64 / (1 << 20) as f64,
+            last.mean_factor,
+            last.paths_per_sample,
+            last.rays_per_sample,
+            last.rel_variance,
+            last.image_factor
+        );
+    }
 }
 
 fn stats_json(settings: &PathSettings, out: &RenderOutput) -> StatsJson {
@@ -344,6 +467,7 @@ fn stats_json(settings: &PathSettings, out: &RenderOutput) -> StatsJson {
         splits: s.splits,
         nonfinite_samples: s.nonfinite,
         interrupted: out.interrupted,
+        learned: None,
     }
 }
 

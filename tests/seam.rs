@@ -109,7 +109,16 @@ fn a_custom_policy_renders_the_same_image_and_learns_deterministically() {
         assert_eq!(bits(&out), bits(&classic), "the policy seam changed the image ({threads} threads)");
         assert_eq!(policy.passes.load(Ordering::Relaxed) as usize, passes(0..spp).len());
         let recs = policy.records.lock().unwrap().clone();
-        assert!(recs.iter().flatten().all(|r| r.n >= 1 && r.rays >= 1 && r.q > 0.0));
+        // A continuation traces its ray (copies share the first's) and returns what it found;
+        // a decision that ended the path is one empty record.
+        for r in recs.iter().flatten() {
+            match r.n {
+                0 => assert!(r.branch == 0 && r.rays == 0 && r.radiance == roulette::math::Color::ZERO),
+                n => assert!(r.branch < n && r.q > 0.0 && (r.rays >= 1 || r.branch > 0), "{r:?}"),
+            }
+        }
+        assert!(recs.iter().flatten().any(|r| r.n == 0), "no roulette ends recorded");
+        assert!(recs.iter().flatten().any(|r| r.branch > 0), "no split copies recorded");
         assert!(recs.iter().flatten().any(|r| r.depth > 2));
         runs.push(recs);
     }
@@ -148,7 +157,7 @@ fn camera_records_hold_what_each_sample_brought_back() {
     assert!((camera - film).abs() <= 1e-5 * film, "camera records {camera} vs film {film}");
     // In this furnace the radiance along every ray is Le/(1 − ρ): the records of the rays
     // that reach vertex 3 (one per path, independent) estimate it. Tolerance 4 standard errors.
-    let deep: Vec<f64> = recs.iter().filter(|r| r.depth == 3).map(|r| r.radiance.x as f64 / r.n as f64).collect();
+    let deep: Vec<f64> = recs.iter().filter(|r| r.depth == 3 && r.n > 0).map(|r| r.radiance.x as f64).collect();
     let k = deep.len() as f64;
     let mean = deep.iter().sum::<f64>() / k;
     let se = (deep.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt();

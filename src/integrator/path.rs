@@ -56,6 +56,8 @@ struct Branch {
     prev: Option<Prev>,
     /// Vertices of this path where delta lobes were split.
     lobe_splits: u32,
+    /// Product of the factors q of this path's decisions so far.
+    breadth: f32,
     sampler: Sampler,
     /// The decision record this branch contributes to (learning only).
     record: u32,
@@ -138,14 +140,19 @@ impl PathIntegrator {
             eta2: b.eta2,
             pixel: cx.pixel,
             direction: b.ray.d,
+            breadth: b.breadth,
             from,
         };
         let q = self.termination.factor(&v);
         let n = branch_count(q, &mut b.sampler);
         if n == 0 {
             cx.stats.end(End::Roulette, b.depth);
+            if cx.records.is_some() {
+                self.open_record(b, &v, q, 0, cx);
+            }
             return None;
         }
+        b.breadth *= q;
         if q != 1.0 {
             b.throughput /= q;
             if PATH_STATS && q < 1.0 {
@@ -168,7 +175,8 @@ impl PathIntegrator {
         Some(Arrival::Pending)
     }
 
-    /// Opens the decision record that `b`'s subtree (and its copies') will fill.
+    /// Opens the record of `b`'s continuation (the first of the decision's n), which its
+    /// subtree will fill.
     #[cold]
     fn open_record(&self, b: &mut Branch, v: &Vertex, q: f32, n: u32, cx: &mut SampleCtx) {
         let (position, normal) = match &v.from {
@@ -184,6 +192,7 @@ impl PathIntegrator {
             throughput: v.throughput,
             q,
             n,
+            branch: 0,
             radiance: Color::ZERO,
             rays: 0,
         };
@@ -202,7 +211,17 @@ impl PathIntegrator {
         };
         for j in 1..n {
             let sampler = b.sampler.branch(b.depth, j);
-            cx.scratch.stack.push((Branch { sampler, ..b.clone() }, arrival));
+            let mut copy = Branch { sampler, ..b.clone() };
+            if b.record != NO_RECORD {
+                // Each copy fills a record of its own (what it brings back, what it costs).
+                let mut r = cx.scratch.records[b.record as usize];
+                r.rec.branch = j;
+                r.rec.rays = 0;
+                r.gathered = Color::ZERO;
+                cx.scratch.records.push(r);
+                copy.record = (cx.scratch.records.len() - 1) as u32;
+            }
+            cx.scratch.stack.push((copy, arrival));
         }
         if PATH_STATS {
             cx.stats.splits += (n - 1) as u64;
@@ -304,6 +323,7 @@ impl PathIntegrator {
                                 depth: b.depth + 1,
                                 prev: Some(Prev { p: si.p, bsdf_pdf: l.prob, delta: true }),
                                 lobe_splits: b.lobe_splits + 1,
+                                breadth: b.breadth,
                                 sampler,
                                 record: b.record,
                             };
@@ -444,7 +464,7 @@ impl PathIntegrator {
         if let Some(out) = cx.records.as_deref_mut() {
             for r in recs.iter() {
                 let mut rec = r.rec;
-                // Each branch carried throughput T/q: Σ L_j = gathered · q / T, per channel.
+                // The continuation carried throughput T/q: L = gathered · q / T, per channel.
                 for c in 0..3 {
                     let t = rec.throughput[c];
                     rec.radiance[c] = if t > 0.0 { r.gathered[c] * rec.q / t } else { 0.0 };
@@ -469,6 +489,7 @@ impl Integrator for PathIntegrator {
             depth: 0,
             prev: None,
             lobe_splits: 0,
+            breadth: 1.0,
             sampler: sampler.clone(),
             record: NO_RECORD,
         };
@@ -488,7 +509,7 @@ impl Integrator for PathIntegrator {
     }
 
     fn learns(&self) -> bool {
-        self.termination.learner().is_some()
+        self.termination.wants_records()
     }
 
     fn end_pass(&self, records: &[VertexRecord]) {

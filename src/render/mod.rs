@@ -6,6 +6,8 @@
 //! every pixel keeps the samples it has (the film counts samples per pixel). Progress is
 //! reported to the caller's callback; the library draws nothing.
 
+pub mod learned;
+
 use crate::film::{Film, FilmTile};
 use crate::integrator::termination::VertexRecord;
 use crate::integrator::{Integrator, PathStats, SampleCtx, Scratch};

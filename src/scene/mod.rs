@@ -89,6 +89,8 @@ pub struct Scene {
     pub content_hash: u64,
     pub bvh_build_seconds: f64,
     pub accel_bytes: usize,
+    /// Bounds of every shape (an empty box, min > max, for a scene with none).
+    pub bounds: accel::Aabb,
 }
 
 impl Scene {
@@ -193,6 +195,7 @@ impl Scene {
             content_hash,
             bvh_build_seconds,
             accel_bytes,
+            bounds: accel::Aabb { min: bmin, max: bmax },
         }
     }
 

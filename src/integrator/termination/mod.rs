@@ -23,6 +23,8 @@
 //! subtree returned and what it cost), gathered per tile and concatenated in tile order, so
 //! that training is deterministic.
 
+pub mod cache;
+pub mod learned;
 pub mod spec;
 
 use crate::bsdf::{Bsdf, BsdfFlags, DeltaLobe};
@@ -76,6 +78,9 @@ pub struct Vertex<'a> {
     pub pixel: u64,
     /// World direction of the ray.
     pub direction: Vec3,
+    /// Product of the factors q of the decisions before this one on the path: the expected
+    /// number of branches like this one per camera sample (a policy caps splitting by it).
+    pub breadth: f32,
     /// The vertex the ray leaves; None for the camera ray.
     pub from: Option<Scatter<'a>>,
 }
@@ -99,6 +104,11 @@ pub trait Policy: Send + Sync {
     fn learner(&self) -> Option<&dyn Learner> {
         None
     }
+    /// Whether the renderer should collect [`VertexRecord`]s (for a learner, or for a driver
+    /// that trains between passes and builds a new policy).
+    fn wants_records(&self) -> bool {
+        self.learner().is_some()
+    }
     /// A name for reports.
     fn name(&self) -> String;
 }
@@ -109,7 +119,8 @@ pub trait Learner: Send + Sync {
     fn end_pass(&self, records: &[VertexRecord]);
 }
 
-/// One decision with n ≥ 1 continuations, and what they returned.
+/// One continuation of a decision (the `branch`-th of its n), and what it returned; a
+/// decision that ended the path (n = 0) gives one record with `branch` 0 and nothing returned.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VertexRecord {
     pub pixel: u64,
@@ -124,10 +135,13 @@ pub struct VertexRecord {
     pub throughput: Color,
     pub q: f32,
     pub n: u32,
-    /// Σ over the n continuations of the radiance each brought back along the ray (its
-    /// estimate of L arriving there, before any weighting by throughput or 1/q).
+    /// Which continuation this is (0..n; 0 for n = 0).
+    pub branch: u32,
+    /// The radiance this continuation brought back along the ray (its estimate of L arriving
+    /// there, before any weighting by throughput or 1/q).
     pub radiance: Color,
-    /// Rays (camera, BSDF and shadow) traced in the continuations' subtrees.
+    /// Rays (camera, BSDF and shadow) traced in this continuation's subtree (the ray itself
+    /// included; copies made by splitting share one traced ray, counted by the first).
     pub rays: u32,
 }
 
@@ -226,6 +240,13 @@ impl Termination {
         }
     }
 
+    pub fn wants_records(&self) -> bool {
+        match self {
+            Termination::Classic(_) => false,
+            Termination::Custom(p) => p.wants_records(),
+        }
+    }
+
     pub fn name(&self) -> String {
         match self {
             Termination::Classic(c) => c.spec.to_string(),
@@ -285,6 +306,7 @@ mod tests {
             eta2: 1.0,
             pixel: 0,
             direction: Vec3::Z,
+            breadth: 1.0,
             from: Some(from),
         };
         t.factor(&v)
@@ -322,7 +344,15 @@ mod tests {
     #[test]
     fn camera_ray_gets_the_primary_split() {
         let t = rule("split:2.5+rr:albedo", 5);
-        let v = Vertex { depth: 0, throughput: Color::ONE, eta2: 1.0, pixel: 0, direction: Vec3::Z, from: None };
+        let v = Vertex {
+            depth: 0,
+            throughput: Color::ONE,
+            eta2: 1.0,
+            pixel: 0,
+            direction: Vec3::Z,
+            breadth: 1.0,
+            from: None,
+        };
         assert_eq!(t.factor(&v), 2.5);
         assert_eq!(rule("rr:albedo", 5).factor(&v), 1.0);
     }

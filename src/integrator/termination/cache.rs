@@ -1,0 +1,488 @@
+//! The spatio-directional cache of the learned policies (EARS, ADRRS): an octree over the
+//! scene's bounds whose cells hold, for each of 16 direction bins, the moments of what a
+//! continuation brought back along a ray that left the cell in that direction (its radiance
+//! L, L² and its cost in rays), after Rath et al.'s `octtree.h`.
+//!
+//! - Directions: u = (z + 1)/2, v = φ/2π on a 4×4 grid (equal area in u, v).
+//! - The tree starts at 512 leaves (three levels of 8). After each training iteration,
+//!   [`Trainer::build`] splits every leaf whose busiest bin has `split_at` samples, as long as
+//!   the cell budget (`max_cells`, from the memory cap) allows, the children starting with an
+//!   eighth of the parent's moments; interior cells hold the sums of their children; and a
+//!   [`Views`] snapshot is made, in which a bin is *valid* once it has `valid_at` samples.
+//! - Training statistics accumulate over all iterations (the paper's incremental training).
+//! - A lookup uses the deepest cell on the way down whose bin is valid; a first-level cell
+//!   (an eighth of the scene) is used even when invalid, if it has any samples; otherwise
+//!   there is nothing to go by (the policy then leaves q = 1).
+//!
+//! Moments are f64 and added in record order (tile order), so training is deterministic.
+
+use crate::accel::Aabb;
+use crate::math::{Color, Vec3};
+
+/// Direction bins per cell.
+pub const BINS: usize = 16;
+
+/// Sums over the samples of one bin.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    pub weight: f64,
+    pub sum: [f64; 3],
+    pub sum_sq: [f64; 3],
+    pub cost: f64,
+}
+
+impl Moments {
+    #[inline]
+    pub fn add(&mut self, l: Color, cost: f64) {
+        self.weight += 1.0;
+        for c in 0..3 {
+            let v = l[c] as f64;
+            self.sum[c] += v;
+            self.sum_sq[c] += v * v;
+        }
+        self.cost += cost;
+    }
+
+    fn add_all(&mut self, o: &Moments) {
+        self.weight += o.weight;
+        for c in 0..3 {
+            self.sum[c] += o.sum[c];
+            self.sum_sq[c] += o.sum_sq[c];
+        }
+        self.cost += o.cost;
+    }
+
+    fn scaled(&self, k: f64) -> Moments {
+        Moments {
+            weight: self.weight * k,
+            sum: self.sum.map(|v| v * k),
+            sum_sq: self.sum_sq.map(|v| v * k),
+            cost: self.cost * k,
+        }
+    }
+
+    /// What a policy reads: the mean, E[L²]/cost and Var[L]/cost per channel.
+    pub fn view(&self, valid_at: f64) -> View {
+        if self.weight <= 0.0 {
+            return View::default();
+        }
+        let w = self.weight;
+        let cost = self.cost / w;
+        let (mut mean, mut second, mut var) = ([0f32; 3], [0f32; 3], [0f32; 3]);
+        for c in 0..3 {
+            let m = self.sum[c] / w;
+            let m2 = self.sum_sq[c] / w;
+            // Rounding of the f32 records leaves ~1e-7·m2 where the variance is zero.
+            let v = m2 - m * m;
+            let v = if v > 1e-6 * m2 { v } else { 0.0 };
+            mean[c] = m as f32;
+            if cost > 0.0 {
+                second[c] = (m2 / cost) as f32;
+                var[c] = (v / cost) as f32;
+            }
+        }
+        View {
+            mean: Color::from(mean),
+            second_per_cost: Color::from(second),
+            variance_per_cost: Color::from(var),
+            weight: w as f32,
+            valid: w >= valid_at,
+        }
+    }
+}
+
+/// One bin as the policy sees it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct View {
+    pub mean: Color,
+    /// E[L²] / E[cost], per channel (the roulette form of the EARS factor).
+    pub second_per_cost: Color,
+    /// Var[L] / E[cost], per channel (the splitting form).
+    pub variance_per_cost: Color,
+    pub weight: f32,
+    pub valid: bool,
+}
+
+/// Sizes and thresholds of the cache.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CacheConfig {
+    /// A leaf splits once its busiest bin has this many samples (the paper: 20000).
+    pub split_at: f64,
+    /// A bin is used once it has this many samples (the paper: 40000).
+    pub valid_at: f64,
+    /// Bytes the trainer and the views may hold together (the paper: 24 MiB).
+    pub memory: usize,
+}
+
+impl Default for CacheConfig {
+    fn default() -> Self {
+        CacheConfig { split_at: 20_000.0, valid_at: 40_000.0, memory: 24 << 20 }
+    }
+}
+
+/// The index of the first of a cell's 8 children (0: a leaf).
+type Children = u32;
+
+/// Maps points into the unit cube of the scene's bounds.
+#[derive(Clone, Copy, Debug)]
+struct Frame {
+    lo: Vec3,
+    inv: Vec3,
+}
+
+impl Frame {
+    fn new(b: Aabb) -> Frame {
+        if !(b.min.x <= b.max.x && b.min.y <= b.max.y && b.min.z <= b.max.z) {
+            return Frame { lo: Vec3::ZERO, inv: Vec3::ONE };
+        }
+        let e = (b.max - b.min).max(Vec3::splat(1e-6));
+        Frame { lo: b.min, inv: Vec3::ONE / e }
+    }
+
+    #[inline]
+    fn unit(&self, p: Vec3) -> Vec3 {
+        ((p - self.lo) * self.inv).clamp(Vec3::ZERO, Vec3::splat(1.0 - 1e-7))
+    }
+}
+
+/// The direction bin of a world direction.
+#[inline]
+pub fn bin(d: Vec3) -> usize {
+    let u = ((d.z + 1.0) * 0.5).clamp(0.0, 1.0);
+    let phi = d.y.atan2(d.x);
+    let v = if phi < 0.0 { phi + std::f32::consts::TAU } else { phi } / std::f32::consts::TAU;
+    let iu = ((u * 4.0) as usize).min(3);
+    let iv = ((v * 4.0) as usize).min(3);
+    iu * 4 + iv
+}
+
+/// Steps from a cell into the child that holds unit-cube point `u`, rescaling `u` into it.
+#[inline]
+fn octant(u: &mut Vec3) -> u32 {
+    let mut k = 0;
+    for a in 0..3 {
+        if u[a] >= 0.5 {
+            k |= 1 << a;
+            u[a] = u[a] * 2.0 - 1.0;
+        } else {
+            u[a] *= 2.0;
+        }
+    }
+    k
+}
+
+/// The training side: the tree and the moments of every cell's bins.
+pub struct Trainer {
+    frame: Frame,
+    children: Vec<Children>,
+    moments: Vec<[Moments; BINS]>,
+    config: CacheConfig,
+}
+
+/// Bytes one cell costs, trainer and views together.
+pub const CELL_BYTES: usize =
+    2 * std::mem::size_of::<Children>() + std::mem::size_of::<[Moments; BINS]>() + std::mem::size_of::<[View; BINS]>();
+
+impl Trainer {
+    pub fn new(bounds: Aabb, config: CacheConfig) -> Trainer {
+        let mut t = Trainer { frame: Frame::new(bounds), children: vec![0], moments: vec![Default::default()], config };
+        // Three levels of 8: 512 leaves, each an eighth of the bounds per axis.
+        let mut level = vec![0usize];
+        for _ in 0..3 {
+            let mut next = Vec::new();
+            for &c in &level {
+                if !t.split(c) {
+                    return t;
+                }
+                let first = t.children[c] as usize;
+                next.extend(first..first + 8);
+            }
+            level = next;
+        }
+        t
+    }
+
+    fn max_cells(&self) -> usize {
+        (self.config.memory / CELL_BYTES).max(9)
+    }
+
+    /// Gives leaf `c` eight children, each with an eighth of its moments; false when the
+    /// cell budget is spent.
+    fn split(&mut self, c: usize) -> bool {
+        if self.children.len() + 8 > self.max_cells() {
+            return false;
+        }
+        let first = self.children.len() as u32;
+        let m = self.moments[c].map(|m| m.scaled(0.125));
+        for _ in 0..8 {
+            self.children.push(0);
+            self.moments.push(m);
+        }
+        self.children[c] = first;
+        true
+    }
+
+    fn leaf(&self, p: Vec3) -> usize {
+        let mut u = self.frame.unit(p);
+        let mut c = 0usize;
+        while self.children[c] != 0 {
+            c = (self.children[c] + octant(&mut u)) as usize;
+        }
+        c
+    }
+
+    /// Adds one continuation's radiance and cost to the leaf of `p`, bin of `d`.
+    pub fn add(&mut self, p: Vec3, d: Vec3, l: Color, cost: f64) {
+        let c = self.leaf(p);
+        self.moments[c][bin(d)].add(l, cost);
+    }
+
+    pub fn cells(&self) -> usize {
+        self.children.len()
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.cells() * CELL_BYTES
+    }
+
+    /// Splits busy leaves, sums interior cells and makes the views the next iteration uses.
+    pub fn build(&mut self) -> Views {
+        // Leaves first (their moments are what was trained); then the sums upward.
+        let mut stack: Vec<usize> = (0..self.children.len()).filter(|&c| self.children[c] == 0).collect();
+        while let Some(c) = stack.pop() {
+            let busiest = self.moments[c].iter().map(|m| m.weight).fold(0.0, f64::max);
+            if busiest >= self.config.split_at && self.split(c) {
+                let first = self.children[c] as usize;
+                stack.extend(first..first + 8);
+            }
+        }
+        // Children always come after their parent: a backward sweep sums bottom-up.
+        for c in (0..self.children.len()).rev() {
+            let first = self.children[c] as usize;
+            if first != 0 {
+                let mut sum = [Moments::default(); BINS];
+                for k in first..first + 8 {
+                    for (s, m) in sum.iter_mut().zip(&self.moments[k]) {
+                        s.add_all(m);
+                    }
+                }
+                self.moments[c] = sum;
+            }
+        }
+        let valid_at = self.config.valid_at;
+        Views {
+            frame: self.frame,
+            children: self.children.clone(),
+            views: self.moments.iter().map(|b| b.map(|m| m.view(valid_at))).collect(),
+        }
+    }
+
+    /// The moments of the cell that holds `p` at tree depth `depth` (0: the root), if the tree
+    /// reaches that deep there.
+    pub fn moments_at(&self, p: Vec3, depth: u32) -> Option<&[Moments; BINS]> {
+        let mut u = self.frame.unit(p);
+        let mut c = 0usize;
+        for _ in 0..depth {
+            if self.children[c] == 0 {
+                return None;
+            }
+            c = (self.children[c] + octant(&mut u)) as usize;
+        }
+        Some(&self.moments[c])
+    }
+}
+
+/// What the policy reads during an iteration: the tree and each bin's [`View`].
+#[derive(Clone)]
+pub struct Views {
+    frame: Frame,
+    children: Vec<Children>,
+    views: Vec<[View; BINS]>,
+}
+
+impl Views {
+    /// The view for a ray leaving `p` in direction `d` (see the module documentation).
+    #[inline]
+    pub fn lookup(&self, p: Vec3, d: Vec3) -> Option<&View> {
+        let b = bin(d);
+        let mut u = self.frame.unit(p);
+        let mut c = 0usize;
+        let mut found: Option<&View> = None;
+        let mut level = 0;
+        while self.children[c] != 0 {
+            c = (self.children[c] + octant(&mut u)) as usize;
+            level += 1;
+            let v = &self.views[c][b];
+            if v.valid || (level == 1 && v.weight > 0.0) {
+                found = Some(v);
+            }
+        }
+        found
+    }
+
+    pub fn cells(&self) -> usize {
+        self.children.len()
+    }
+}
+
+/// Pixel blocks for the decision at the camera ray (copies share its first hit): the moments
+/// of the camera rays' radiance relative to their pixel's estimate, per 8×8 block.
+pub struct Blocks {
+    width: u32,
+    per_row: u32,
+    moments: Vec<Moments>,
+}
+
+pub const BLOCK: u32 = 8;
+/// Samples a block needs before its view is used.
+pub const BLOCK_VALID_AT: f64 = 256.0;
+
+impl Blocks {
+    pub fn new(width: u32, height: u32) -> Blocks {
+        let per_row = width.div_ceil(BLOCK);
+        Blocks { width, per_row, moments: vec![Moments::default(); (per_row * height.div_ceil(BLOCK)) as usize] }
+    }
+
+    #[inline]
+    fn index(&self, pixel: u64) -> usize {
+        let (x, y) = ((pixel % self.width as u64) as u32, (pixel / self.width as u64) as u32);
+        ((y / BLOCK) * self.per_row + x / BLOCK) as usize
+    }
+
+    pub fn add(&mut self, pixel: u64, relative: Color, cost: f64) {
+        let i = self.index(pixel);
+        self.moments[i].add(relative, cost);
+    }
+
+    pub fn build(&self) -> BlockViews {
+        BlockViews {
+            width: self.width,
+            per_row: self.per_row,
+            views: self.moments.iter().map(|m| m.view(BLOCK_VALID_AT)).collect(),
+        }
+    }
+}
+
+#[derive(Clone)]
+pub struct BlockViews {
+    width: u32,
+    per_row: u32,
+    views: Vec<View>,
+}
+
+impl BlockViews {
+    #[inline]
+    pub fn lookup(&self, pixel: u64) -> Option<&View> {
+        let (x, y) = ((pixel % self.width as u64) as u32, (pixel / self.width as u64) as u32);
+        self.views.get(((y / BLOCK) * self.per_row + x / BLOCK) as usize).filter(|v| v.valid)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_box() -> Aabb {
+        Aabb { min: Vec3::ZERO, max: Vec3::ONE }
+    }
+
+    #[test]
+    fn direction_bins_cover_the_sphere_evenly() {
+        // Uniform directions (Archimedes: z uniform, φ uniform) fill the 16 bins equally:
+        // each count within 5 standard errors of n/16 (binomial).
+        let n = 160_000;
+        let mut counts = [0u32; BINS];
+        let mut s = crate::sampler::Sampler::new(1, 0, 0);
+        for _ in 0..n {
+            let z = 2.0 * s.next_1d() - 1.0;
+            let phi = std::f32::consts::TAU * s.next_1d();
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            counts[bin(Vec3::new(r * phi.cos(), r * phi.sin(), z))] += 1;
+        }
+        let p = 1.0 / 16.0;
+        let se = (n as f64 * p * (1.0 - p)).sqrt();
+        for (b, &c) in counts.iter().enumerate() {
+            assert!((c as f64 - n as f64 * p).abs() < 5.0 * se, "bin {b}: {c}");
+        }
+        assert_eq!(bin(Vec3::new(0.0, 0.0, 1.0)), 12);
+        assert_eq!(bin(Vec3::new(0.0, 0.0, -1.0)), 0);
+        assert_eq!(bin(Vec3::new(0.0, -1.0, 0.0)), 4 * 2 + 3);
+    }
+
+    #[test]
+    fn starts_at_512_leaves_and_respects_the_memory_cap() {
+        let t = Trainer::new(unit_box(), CacheConfig::default());
+        assert_eq!(t.cells(), 1 + 8 + 64 + 512);
+        assert!(t.moments_at(Vec3::splat(0.3), 3).is_some() && t.moments_at(Vec3::splat(0.3), 4).is_none());
+        // A cap of 100 cells stops the initial tree during the third level (3 of its 64
+        // cells split).
+        let small = CacheConfig { memory: 100 * CELL_BYTES, ..CacheConfig::default() };
+        let t = Trainer::new(unit_box(), small);
+        assert_eq!(t.cells(), 1 + 8 + 64 + 3 * 8);
+        assert!(t.memory_bytes() <= small.memory);
+    }
+
+    #[test]
+    fn busy_leaves_split_and_interior_cells_sum_their_children() {
+        let cfg = CacheConfig { split_at: 100.0, valid_at: 50.0, memory: 24 << 20 };
+        let mut t = Trainer::new(unit_box(), cfg);
+        let p = Vec3::new(0.01, 0.01, 0.01);
+        let d = Vec3::Z;
+        // 99 samples: no split; the 100th makes the leaf split (into 8, each with 12.5, below
+        // the threshold, so no deeper).
+        for _ in 0..99 {
+            t.add(p, d, Color::splat(2.0), 3.0);
+        }
+        t.build();
+        assert_eq!(t.cells(), 585);
+        t.add(p, d, Color::splat(2.0), 3.0);
+        let views = t.build();
+        assert_eq!(t.cells(), 585 + 8);
+        // The root holds all 100 samples; the new level-4 cell an eighth of them.
+        let root = t.moments_at(p, 0).unwrap()[bin(d)];
+        assert_eq!(root.weight, 100.0);
+        assert_eq!(root.sum, [200.0; 3]);
+        assert_eq!(t.moments_at(p, 4).unwrap()[bin(d)].weight, 12.5);
+        // The deepest valid cell is the level-3 one (100 ≥ 50); level 4 holds 12.5 < 50.
+        let v = views.lookup(p, d).unwrap();
+        assert_eq!((v.weight, v.mean), (100.0, Color::splat(2.0)));
+        assert_eq!(v.second_per_cost, Color::splat(4.0 / 3.0));
+        assert_eq!(v.variance_per_cost, Color::ZERO);
+        // Another bin of the same cell has nothing: no view.
+        assert!(views.lookup(p, -d).is_none());
+        // A far cell with a few (invalid) samples is still used at the first level.
+        let q = Vec3::splat(0.9);
+        t.add(q, d, Color::splat(1.0), 1.0);
+        let views = t.build();
+        assert_eq!(views.lookup(q, d).unwrap().weight, 1.0);
+        assert!(!views.lookup(q, d).unwrap().valid);
+    }
+
+    #[test]
+    fn moments_give_mean_second_moment_and_variance_per_cost() {
+        let mut m = Moments::default();
+        for (l, c) in [(1.0, 2.0), (3.0, 4.0)] {
+            m.add(Color::new(l, 0.0, 2.0 * l), c);
+        }
+        let v = m.view(2.0);
+        assert!(v.valid);
+        assert_eq!(v.mean, Color::new(2.0, 0.0, 4.0));
+        // E[L²] = 5 (20 for the doubled channel), Var = 1 (4), cost 3.
+        assert_eq!(v.second_per_cost, Color::new(5.0 / 3.0, 0.0, 20.0 / 3.0));
+        assert_eq!(v.variance_per_cost, Color::new(1.0 / 3.0, 0.0, 4.0 / 3.0));
+        assert!(!m.view(3.0).valid);
+        assert_eq!(Moments::default().view(0.0), View::default());
+    }
+
+    #[test]
+    fn blocks_are_eight_pixels_square() {
+        let mut b = Blocks::new(20, 10);
+        for _ in 0..256 {
+            b.add(19, Color::ONE, 1.0);
+        }
+        let v = b.build();
+        // Pixel 19 (x 19, y 0) is in block 2 of row 0, as is pixel 16 + 20·7 = 156.
+        assert!(v.lookup(156).is_some() && v.lookup(19).is_some());
+        assert!(v.lookup(15).is_none() && v.lookup(8 * 20 + 19).is_none());
+    }
+}

@@ -1,0 +1,424 @@
+//! Learned roulette and splitting: EARS (Rath et al. 2022, efficiency-aware roulette and
+//! splitting) and ADRRS (Vorba & Křivánek 2016, adjoint-driven weight windows), as policies
+//! of the termination seam. The driver that trains them between iterations is
+//! [`crate::render::learned`]; the cache is [`super::cache`].
+//!
+//! A decision is taken before a ray leaves a vertex x along ω with throughput T (the camera
+//! weight, every BSDF weight and every earlier 1/q). With the pixel's estimate Ĩ and
+//! T_rel = T / (Ĩ + ε), and the cache's moments of the radiance a continuation brings back
+//! along (x, ω) (E[L²], Var[L], and its cost c in rays):
+//!
+//! - **EARS**: q_R = √(mean_c T_rel,c² E[L_c²] / c) · F and q_S = √(mean_c T_rel,c² Var[L_c] / c) · F,
+//!   with F = √(C_img / V_img) from the last iteration's image (relative error per sample
+//!   V_img, rays per sample C_img). q = q_R if q_R ≤ 1 (roulette), q_S if q_S ≥ 1
+//!   (splitting), else 1; clamped to [min, max] = [0.05, 20]. This minimises
+//!   V·C with V = A + T²M/q and C = B + q·c for the one vertex (M = E[L²] for roulette,
+//!   Var[L] for splitting), applied as a fixed-point iteration.
+//! - **ADRRS**: the predicted contribution r = mean_c T_rel,c · E[L_c] against the weight
+//!   window [δ⁻, δ⁺] = [2/(1+s), 2s/(1+s)], s = 5: q = r/δ⁻ below it, r/δ⁺ above it, 1 inside.
+//!
+//! The camera ray's decision (its copies share its first hit, then each does its own light
+//! sampling and bounce: the paper's splitting at the primary hit) uses the moments of the
+//! camera rays of the pixel's 8×8 block, relative to each pixel's estimate. As in the paper,
+//! q = 1 where the vertex left has no smooth lobe, ADRRS starts after the first hit, and the
+//! first `pretrain` iterations use the scene's classic rule (statistics are still gathered).
+//! Splitting stops where the expected branch count of the path tree (the product of the
+//! factors so far) would pass `breadth` (a cap the paper does not have; any q > 0 stays
+//! unbiased). Every factor is > 0, so every mode is unbiased.
+
+use super::cache::{BlockViews, CacheConfig, Views};
+use super::{Classic, Policy, Scatter, Vertex};
+use crate::math::{channel_mean, max_comp, Color};
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Ears,
+    Adrrs,
+}
+
+/// How a pixel's estimate Ĩ is made from the image so far.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Estimate {
+    /// A 5×5 box filter of the image so far (the paper denoises it with OIDN).
+    Blur,
+    /// The image so far, as it is.
+    Raw,
+}
+
+/// How the iterations' images are combined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Combine {
+    /// Weights spp_i / V_i (the paper). Biased where V_i is estimated poorly: an iteration
+    /// that happened to miss its rare bright samples has a small V_i and a large weight
+    /// (docs/path-termination.md has a measurement).
+    Variance,
+    /// Weights spp_i, i.e. every sample alike (the default): exactly unbiased.
+    Spp,
+}
+
+/// A learned strategy as written: `ears`, `ears:rr`, `ears:nosplit-primary`, `adrrs`,
+/// `adrrs:rr`, with modifiers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LearnedSpec {
+    pub method: Method,
+    /// Factors above 1 allowed (false: the `:rr` variants).
+    pub split: bool,
+    /// Decide at the camera ray too (EARS; false: `:nosplit-primary`, and always for ADRRS).
+    pub primary: bool,
+    pub min: f32,
+    pub max: f32,
+    /// The absolute ε of T / (Ĩ + ε), in radiance units.
+    pub eps: f32,
+    /// ADRRS's weight-window ratio s.
+    pub window: f32,
+    /// Iterations rendered with the classic rule before the learned factors are used.
+    pub pretrain: u32,
+    /// Expected branches per camera sample past which no factor above 1 is given.
+    pub breadth: f32,
+    /// Fraction of pixels with the largest error left out of V_img (outlier rejection).
+    pub trim: f64,
+    pub estimate: Estimate,
+    pub combine: Combine,
+    pub cache: CacheConfig,
+}
+
+impl LearnedSpec {
+    pub fn new(method: Method) -> LearnedSpec {
+        LearnedSpec {
+            method,
+            split: true,
+            primary: method == Method::Ears,
+            min: 0.05,
+            max: 20.0,
+            eps: 0.01,
+            window: 5.0,
+            pretrain: 3,
+            breadth: 64.0,
+            trim: 1e-3,
+            estimate: Estimate::Blur,
+            combine: Combine::Spp,
+            cache: CacheConfig::default(),
+        }
+    }
+
+    /// Whether `s` names a learned strategy (so that the caller parses it as one).
+    pub fn is_learned(s: &str) -> bool {
+        let head = s.trim().split([',', ':']).next().unwrap_or("");
+        head == "ears" || head == "adrrs"
+    }
+}
+
+pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,breadth=B ,trim=F ,estimate=blur|raw \
+,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
+
+impl FromStr for LearnedSpec {
+    type Err = String;
+
+    fn from_str(spec: &str) -> Result<LearnedSpec, String> {
+        let err = |reason: String| format!("'{}': {reason}; {LEARNED_FORMS}", spec.trim());
+        let mut parts = spec.trim().split(',');
+        let head = parts.next().unwrap_or("").trim();
+        let mut words = head.split(':');
+        let method = match words.next() {
+            Some("ears") => Method::Ears,
+            Some("adrrs") => Method::Adrrs,
+            other => return Err(err(format!("unknown learned method '{}'", other.unwrap_or("")))),
+        };
+        let mut t = LearnedSpec::new(method);
+        for w in words {
+            match (w, method) {
+                ("rr", _) => t.split = false,
+                ("nosplit-primary", Method::Ears) => t.primary = false,
+                _ => return Err(err(format!("unknown variant ':{w}' of {head}"))),
+            }
+        }
+        let num = |k: &str, v: &str| -> Result<f64, String> {
+            let x: f64 = v.parse().map_err(|_| err(format!("{k}='{v}' is not a number")))?;
+            if !x.is_finite() {
+                return Err(err(format!("{k}={v} is not finite")));
+            }
+            Ok(x)
+        };
+        for m in parts {
+            let (k, v) = m.trim().split_once('=').ok_or_else(|| err(format!("modifier '{m}' is not KEY=VALUE")))?;
+            let (k, v) = (k.trim(), v.trim());
+            match k {
+                "min" => t.min = num(k, v)? as f32,
+                "max" => t.max = num(k, v)? as f32,
+                "eps" => t.eps = num(k, v)? as f32,
+                "s" if method == Method::Adrrs => t.window = num(k, v)? as f32,
+                "pretrain" => t.pretrain = v.parse().map_err(|_| err(format!("pretrain='{v}' is not a count")))?,
+                "breadth" => t.breadth = num(k, v)? as f32,
+                "trim" => t.trim = num(k, v)?,
+                "estimate" => {
+                    t.estimate = match v {
+                        "blur" => Estimate::Blur,
+                        "raw" => Estimate::Raw,
+                        _ => return Err(err(format!("estimate='{v}': blur or raw"))),
+                    }
+                }
+                "combine" => {
+                    t.combine = match v {
+                        "variance" => Combine::Variance,
+                        "spp" => Combine::Spp,
+                        _ => return Err(err(format!("combine='{v}': variance or spp"))),
+                    }
+                }
+                "memory" => t.cache.memory = (num(k, v)? * (1 << 20) as f64) as usize,
+                "split-at" => t.cache.split_at = num(k, v)?,
+                "valid-at" => t.cache.valid_at = num(k, v)?,
+                _ => return Err(err(format!("unknown modifier '{k}'"))),
+            }
+        }
+        if !(t.min > 0.0 && t.min <= 1.0) {
+            return Err(err(format!("min={} must be in (0, 1] (a factor of 0 would bias)", t.min)));
+        }
+        if !(1.0..=1024.0).contains(&t.max) {
+            return Err(err(format!("max={} must be in [1, 1024]", t.max)));
+        }
+        if t.eps <= 0.0 {
+            return Err(err(format!("eps={} must be > 0", t.eps)));
+        }
+        if t.window <= 1.0 {
+            return Err(err(format!("s={} must be > 1", t.window)));
+        }
+        if t.breadth < 1.0 {
+            return Err(err(format!("breadth={} must be ≥ 1", t.breadth)));
+        }
+        if !(0.0..0.5).contains(&t.trim) {
+            return Err(err(format!("trim={} must be in [0, 0.5)", t.trim)));
+        }
+        if t.cache.memory < 1 << 20 {
+            return Err(err("memory must be at least 1 MiB".into()));
+        }
+        if !(t.cache.split_at >= 1.0 && t.cache.valid_at >= 1.0) {
+            return Err(err("split-at and valid-at must be ≥ 1".into()));
+        }
+        Ok(t)
+    }
+}
+
+impl fmt::Display for LearnedSpec {
+    /// The normal form: the method, its variants, then the modifiers that differ from their
+    /// defaults.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let d = LearnedSpec::new(self.method);
+        f.write_str(match self.method {
+            Method::Ears => "ears",
+            Method::Adrrs => "adrrs",
+        })?;
+        if !self.split {
+            f.write_str(":rr")?;
+        }
+        if self.method == Method::Ears && !self.primary {
+            f.write_str(":nosplit-primary")?;
+        }
+        if self.min != d.min {
+            write!(f, ",min={}", self.min)?;
+        }
+        if self.max != d.max {
+            write!(f, ",max={}", self.max)?;
+        }
+        if self.eps != d.eps {
+            write!(f, ",eps={}", self.eps)?;
+        }
+        if self.window != d.window {
+            write!(f, ",s={}", self.window)?;
+        }
+        if self.pretrain != d.pretrain {
+            write!(f, ",pretrain={}", self.pretrain)?;
+        }
+        if self.breadth != d.breadth {
+            write!(f, ",breadth={}", self.breadth)?;
+        }
+        if self.trim != d.trim {
+            write!(f, ",trim={}", self.trim)?;
+        }
+        if self.estimate != d.estimate {
+            f.write_str(",estimate=raw")?;
+        }
+        if self.combine != d.combine {
+            f.write_str(match self.combine {
+                Combine::Variance => ",combine=variance",
+                Combine::Spp => ",combine=spp",
+            })?;
+        }
+        if self.cache.memory != d.cache.memory {
+            write!(f, ",memory={}", self.cache.memory as f64 / (1 << 20) as f64)?;
+        }
+        if self.cache.split_at != d.cache.split_at {
+            write!(f, ",split-at={}", self.cache.split_at)?;
+        }
+        if self.cache.valid_at != d.cache.valid_at {
+            write!(f, ",valid-at={}", self.cache.valid_at)?;
+        }
+        Ok(())
+    }
+}
+
+/// What an iteration's decisions read: the cache views, the pixel blocks, 1/(Ĩ + ε) per pixel
+/// and the image factor F = √(C_img / V_img).
+pub struct Learned {
+    pub views: Views,
+    pub blocks: BlockViews,
+    pub inv_norm: Vec<Color>,
+    pub image_factor: f32,
+}
+
+/// The policy of one iteration: the classic rule while pretraining, the learned factors after.
+pub struct LearnedPolicy {
+    pub spec: LearnedSpec,
+    pub classic: Classic,
+    pub learned: Option<Arc<Learned>>,
+}
+
+impl LearnedPolicy {
+    /// The factor from the learned state (see the module documentation).
+    #[inline]
+    fn learned_factor(&self, l: &Learned, v: &Vertex) -> f32 {
+        let spec = &self.spec;
+        let inv = l.inv_norm.get(v.pixel as usize).copied().unwrap_or(Color::ONE);
+        let (view, t) = match &v.from {
+            None => {
+                if !spec.primary {
+                    return 1.0;
+                }
+                // Block moments are relative already; the camera weight is 1.
+                match l.blocks.lookup(v.pixel) {
+                    Some(view) => (view, Color::ONE),
+                    None => return 1.0,
+                }
+            }
+            Some(from) => {
+                if !from.flags.has_smooth() {
+                    return 1.0;
+                }
+                match l.views.lookup(from.si.p, v.direction) {
+                    Some(view) => (view, v.throughput * inv),
+                    None => return 1.0,
+                }
+            }
+        };
+        let q = match spec.method {
+            Method::Ears => {
+                let t2 = t * t;
+                let qr = channel_mean(t2 * view.second_per_cost).max(0.0).sqrt() * l.image_factor;
+                let qs = channel_mean(t2 * view.variance_per_cost).max(0.0).sqrt() * l.image_factor;
+                if qr <= 1.0 {
+                    qr
+                } else if qs >= 1.0 {
+                    qs
+                } else {
+                    1.0
+                }
+            }
+            Method::Adrrs => {
+                if max_comp(view.mean) <= 0.0 {
+                    return 1.0;
+                }
+                let r = channel_mean(t * view.mean);
+                let lo = 2.0 / (1.0 + spec.window);
+                let hi = spec.window * lo;
+                if r < lo {
+                    r / lo
+                } else if r > hi {
+                    r / hi
+                } else {
+                    1.0
+                }
+            }
+        };
+        if q.is_nan() {
+            return 1.0;
+        }
+        let mut q = q.clamp(spec.min, spec.max);
+        if !spec.split {
+            q = q.min(1.0);
+        }
+        if q > 1.0 {
+            // The breadth cap: no more splitting once the tree is wide enough.
+            q = q.min((spec.breadth / v.breadth.max(1e-30)).max(1.0));
+        }
+        q
+    }
+}
+
+impl Policy for LearnedPolicy {
+    #[inline]
+    fn factor(&self, v: &Vertex) -> f32 {
+        if v.throughput.is_nan() {
+            return 0.0;
+        }
+        match &self.learned {
+            None => self.classic.factor(v),
+            Some(l) => self.learned_factor(l, v),
+        }
+    }
+
+    fn lobe_counts(&self, at: &Scatter, _depth: u32, lobe_splits: u32) -> Option<[f32; 2]> {
+        self.classic.lobe_counts(at, lobe_splits)
+    }
+
+    fn max_bounces(&self) -> Option<u32> {
+        self.classic.spec.max_bounces
+    }
+
+    fn wants_records(&self) -> bool {
+        true
+    }
+
+    fn name(&self) -> String {
+        self.spec.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_and_print_back() {
+        for s in [
+            "ears",
+            "ears:rr",
+            "ears:nosplit-primary",
+            "ears:rr:nosplit-primary",
+            "adrrs",
+            "adrrs:rr",
+            "ears,min=0.1,max=8,eps=0.05,pretrain=1,breadth=16,trim=0,estimate=raw,combine=variance",
+            "adrrs,s=3,memory=4,split-at=500,valid-at=1000",
+        ] {
+            let a: LearnedSpec = s.parse().unwrap();
+            let text = a.to_string();
+            assert_eq!(text.parse::<LearnedSpec>().unwrap(), a, "{s} → {text}");
+            assert_eq!(text, s);
+        }
+        let e: LearnedSpec = "ears".parse().unwrap();
+        assert!(e.split && e.primary && e.min == 0.05 && e.max == 20.0 && e.pretrain == 3);
+        let a: LearnedSpec = "adrrs:rr".parse().unwrap();
+        assert!(!a.split && !a.primary);
+        for bad in [
+            "ears:zap",
+            "adrrs:nosplit-primary",
+            "ears,min=0",
+            "ears,max=0.5",
+            "ears,eps=-1",
+            "ears,s=3",
+            "ears,foo=1",
+            "ears,min",
+            "ears,estimate=oidn",
+            "ears,pretrain=-1",
+            "ears,memory=0.1",
+            "ears,max=nan",
+        ] {
+            let msg = bad.parse::<LearnedSpec>().unwrap_err();
+            assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");
+        }
+        assert!(LearnedSpec::is_learned("ears:rr,min=0.1") && LearnedSpec::is_learned("adrrs"));
+        assert!(!LearnedSpec::is_learned("rr:albedo") && !LearnedSpec::is_learned("earsx"));
+    }
+}

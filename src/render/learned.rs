@@ -1,0 +1,542 @@
+//! The driver of the learned policies ([`crate::integrator::termination::learned`]): a render
+//! in iterations, each with a frozen policy, trained between them, as in Rath et al.'s EARS.
+//!
+//! Every iteration's samples count toward the image. Per iteration i:
+//! 1. render its samples in passes of 1 spp with the policy built after iteration i − 1 (the
+//!    scene's classic rule for the first `pretrain` iterations); after each pass, every
+//!    continuation's record adds its radiance and ray count to the cache (in tile order);
+//! 2. image statistics: V_i, the mean over pixels of the per-sample squared relative error
+//!    mean_c ((L − Ĩ)/(Ĩ + ε))², against the estimate Ĩ in force (the iteration's own estimate
+//!    for the first), leaving out the `trim` fraction of pixels with the largest error; and
+//!    C_i, rays per sample;
+//! 3. the iteration's image joins the result with weight spp_i / V'_i, V'_i being V_i over
+//!    every pixel (or spp_i with `combine=spp`); the estimate Ĩ is rebuilt from the result (5×5 box filter,
+//!    or as it is with `estimate=raw`);
+//! 4. the cache is rebuilt (splits, views) and F = √(C_i / V_i) set for the next iteration.
+//!
+//! Schedules: with `--spp N`, iteration i has 2^⌊i/8⌋ spp (1 × 8, 2 × 8, 4 × 8, …), and the
+//! last one takes the remainder once another full one would not fit: a pure function of N,
+//! so the image is bit-identical for any thread count. With a time budget B, iteration i
+//! lasts u·2^⌊i/8⌋ seconds with u = min(1 s, B/60) (the paper's 1 s doubling every 8 at
+//! B ≥ 60 s), at least one pass each, and the last takes the remainder.
+
+use super::{in_pool, render, RenderJob, RenderOutput};
+use crate::film::Film;
+use crate::integrator::termination::cache::{Blocks, Trainer};
+use crate::integrator::termination::learned::{Combine, Estimate, Learned, LearnedPolicy, LearnedSpec};
+use crate::integrator::termination::Classic;
+use crate::integrator::{PathIntegrator, PathSettings, PathStats};
+use crate::math::Color;
+use crate::scene::Scene;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How long a learned render runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LearnedBudget {
+    Spp(u32),
+    Seconds(f64),
+}
+
+/// What one iteration did.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Iteration {
+    pub spp: u32,
+    /// Render time (passes only).
+    pub seconds: f64,
+    /// Whether it used the learned factors (false: the classic rule, pretraining).
+    pub learned: bool,
+    /// V_i: mean squared relative error per sample, outliers left out (sets F).
+    pub rel_variance: f64,
+    /// The same over every pixel (sets the weight).
+    pub rel_variance_all: f64,
+    /// C_i: rays per sample.
+    pub rays_per_sample: f64,
+    /// Weight of its image in the result.
+    pub weight: f64,
+    /// The factor F = √(C/V) the next iteration uses.
+    pub image_factor: f64,
+    /// Mean factor q of the decisions after the first hit (every decision, ended or not).
+    pub mean_factor: f64,
+    /// Paths per camera sample (1 + splits per sample): the path tree's size.
+    pub paths_per_sample: f64,
+    /// Cache cells after the iteration's build.
+    pub cells: usize,
+}
+
+/// A learned render: the image and its counters, and what the learning did.
+pub struct LearnedRender {
+    pub output: RenderOutput,
+    pub iterations: Vec<Iteration>,
+    pub cache_cells: usize,
+    pub cache_bytes: usize,
+    /// Time spent between passes: training, statistics, estimates and cache builds.
+    pub bookkeeping_seconds: f64,
+    /// Per pixel: the mean factor of the decisions at the ray leaving the first hit, over the
+    /// learned iterations (0 where there were none).
+    pub splitting: Vec<f32>,
+}
+
+/// The spp of each iteration for a total of `total` (see the module documentation).
+pub fn spp_schedule(total: u32) -> Vec<u32> {
+    let mut v = Vec::new();
+    let mut done = 0u32;
+    let mut i = 0u32;
+    while done < total {
+        let size = 1u32 << (i / 8).min(30);
+        let left = total - done;
+        let take = if left < size.saturating_mul(2) { left } else { size };
+        v.push(take);
+        done += take;
+        i += 1;
+    }
+    v
+}
+
+/// The planned duration of iteration `i` under budget `b` seconds.
+pub fn iteration_seconds(i: u32, b: f64) -> f64 {
+    (b / 60.0).min(1.0) * (1u64 << (i / 8).min(40)) as f64
+}
+
+/// V of an iteration's film against `estimate` (see the module documentation).
+pub fn relative_variance(film: &Film, estimate: &[Color], eps: f32, trim: f64) -> f64 {
+    let n = (film.width * film.height) as usize;
+    let mut per_pixel: Vec<(f64, u32, usize)> = Vec::with_capacity(n);
+    for (i, est) in estimate.iter().enumerate().take(n) {
+        let (s1, s2, count) = film.sums(i);
+        if count == 0 {
+            continue;
+        }
+        let k = count as f64;
+        let mut e2 = 0.0;
+        for c in 0..3 {
+            let m = est[c].max(0.0) as f64;
+            let norm = m + eps as f64;
+            // Σ (x − m)² = Σx² − 2mΣx + k m², clamped at 0 against rounding.
+            e2 += ((s2[c] - 2.0 * m * s1[c] + k * m * m) / (norm * norm)).max(0.0);
+        }
+        per_pixel.push((e2 / 3.0 / k, count, i));
+    }
+    if per_pixel.is_empty() {
+        return 0.0;
+    }
+    // Leave out the largest errors (ties broken by pixel index: deterministic).
+    let drop = ((per_pixel.len() as f64 * trim).ceil() as usize).min(per_pixel.len() - 1);
+    if drop > 0 {
+        let mut order: Vec<usize> = (0..per_pixel.len()).collect();
+        order.sort_by(|&a, &b| per_pixel[b].0.total_cmp(&per_pixel[a].0).then(per_pixel[a].2.cmp(&per_pixel[b].2)));
+        for &k in &order[..drop] {
+            per_pixel[k].1 = 0;
+        }
+    }
+    let (mut sum, mut samples) = (0.0f64, 0.0f64);
+    for &(e, k, _) in &per_pixel {
+        sum += e * k as f64;
+        samples += k as f64;
+    }
+    if samples > 0.0 {
+        sum / samples
+    } else {
+        0.0
+    }
+}
+
+/// The pixel estimate Ĩ from the image so far.
+pub fn pixel_estimate(mean: &[Color], width: u32, height: u32, mode: Estimate) -> Vec<Color> {
+    match mode {
+        Estimate::Raw => mean.iter().map(|c| c.max(Color::ZERO)).collect(),
+        Estimate::Blur => {
+            // A 5×5 box, shrunk at the image edges.
+            let (w, h) = (width as usize, height as usize);
+            let r = 2usize;
+            let mut rows = vec![Color::ZERO; w * h];
+            for y in 0..h {
+                for x in 0..w {
+                    let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
+                    let s: Color = (a..=b).map(|k| mean[y * w + k]).sum();
+                    rows[y * w + x] = s / (b - a + 1) as f32;
+                }
+            }
+            let mut out = vec![Color::ZERO; w * h];
+            for y in 0..h {
+                let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
+                for x in 0..w {
+                    let s: Color = (a..=b).map(|k| rows[k * w + x]).sum();
+                    out[y * w + x] = (s / (b - a + 1) as f32).max(Color::ZERO);
+                }
+            }
+            out
+        }
+    }
+}
+
+/// Per-pixel weighted combination of the iterations' images x_i with weights w_i:
+/// x̄ = Σ w_i x_i / W. Its variance is estimated from the spread of the iterations' means
+/// (1-spp iterations have no variance of their own): with a_i = w_i / W,
+/// Var x̄ ≈ Σ a_i² (x_i − x̄)² / (1 − Σ a_i²), which for equal weights is the usual s²/n.
+struct Combiner {
+    /// Σ w x, Σ w² x, Σ w² x² per channel; Σ w, Σ w² and the sample count per pixel.
+    sum: Vec<[f64; 3]>,
+    sum_w2x: Vec<[f64; 3]>,
+    sum_w2x2: Vec<[f64; 3]>,
+    weight: Vec<f64>,
+    weight2: Vec<f64>,
+    count: Vec<u32>,
+}
+
+impl Combiner {
+    fn new(n: usize) -> Combiner {
+        Combiner {
+            sum: vec![[0.0; 3]; n],
+            sum_w2x: vec![[0.0; 3]; n],
+            sum_w2x2: vec![[0.0; 3]; n],
+            weight: vec![0.0; n],
+            weight2: vec![0.0; n],
+            count: vec![0; n],
+        }
+    }
+
+    fn add(&mut self, film: &Film, w: f64) {
+        for i in 0..self.sum.len() {
+            if film.count(i) == 0 {
+                continue;
+            }
+            let m = film.mean(i);
+            for c in 0..3 {
+                let x = m[c] as f64;
+                self.sum[i][c] += w * x;
+                self.sum_w2x[i][c] += w * w * x;
+                self.sum_w2x2[i][c] += w * w * x * x;
+            }
+            self.weight[i] += w;
+            self.weight2[i] += w * w;
+            self.count[i] += film.count(i);
+        }
+    }
+
+    fn mean(&self) -> Vec<Color> {
+        (0..self.sum.len())
+            .map(|i| {
+                let w = self.weight[i];
+                if w > 0.0 {
+                    let s = self.sum[i];
+                    Color::new((s[0] / w) as f32, (s[1] / w) as f32, (s[2] / w) as f32)
+                } else {
+                    Color::ZERO
+                }
+            })
+            .collect()
+    }
+
+    fn film(&self, width: u32, height: u32) -> Film {
+        let mean = self.mean();
+        let var: Vec<Color> = (0..self.sum.len())
+            .map(|i| {
+                let ww = self.weight[i] * self.weight[i];
+                let a2 = if ww > 0.0 { self.weight2[i] / ww } else { 1.0 };
+                if a2 >= 1.0 {
+                    return Color::ZERO;
+                }
+                let mut v = [0f32; 3];
+                for (c, out) in v.iter_mut().enumerate() {
+                    let m = self.sum[i][c] / self.weight[i];
+                    let spread = self.sum_w2x2[i][c] - 2.0 * m * self.sum_w2x[i][c] + m * m * self.weight2[i];
+                    *out = (spread.max(0.0) / ww / (1.0 - a2)) as f32;
+                }
+                Color::from(v)
+            })
+            .collect();
+        Film::from_estimates(width, height, &mean, &var, &self.count)
+    }
+}
+
+/// Below this V_img the image is taken as exact (F and the weights stay finite).
+const V_FLOOR: f64 = 1e-8;
+
+/// Renders with a learned policy on the schedule of `budget` (see the module documentation).
+#[allow(clippy::too_many_arguments)]
+pub fn render_learned(
+    scene: &Scene,
+    settings: &PathSettings,
+    spec: &LearnedSpec,
+    budget: LearnedBudget,
+    seed: u64,
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+) -> LearnedRender {
+    in_pool(threads, || run(scene, settings, spec, budget, seed, cancel, progress))
+}
+
+fn run(
+    scene: &Scene,
+    settings: &PathSettings,
+    spec: &LearnedSpec,
+    budget: LearnedBudget,
+    seed: u64,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+) -> LearnedRender {
+    let start = Instant::now();
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let npix = (w * h) as usize;
+    let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
+    let mut trainer = Trainer::new(scene.bounds, spec.cache);
+    let mut blocks = Blocks::new(w, h);
+    let mut combiner = Combiner::new(npix);
+    let mut estimate: Option<Vec<Color>> = None;
+    let mut learned: Option<Arc<Learned>> = None;
+    let mut stats = PathStats::default();
+    let mut iterations = Vec::new();
+    let (mut split_sum, mut split_count) = (vec![0f64; npix], vec![0u32; npix]);
+    let mut book = 0.0f64;
+    let mut render_secs = 0.0f64;
+    let schedule = match budget {
+        LearnedBudget::Spp(n) => spp_schedule(n),
+        LearnedBudget::Seconds(_) => Vec::new(),
+    };
+    let mut done = 0u32;
+    let mut interrupted = false;
+    let mut until = 0.0f64;
+    for i in 0u32.. {
+        let planned = match budget {
+            LearnedBudget::Spp(_) => match schedule.get(i as usize) {
+                Some(&k) => k,
+                None => break,
+            },
+            LearnedBudget::Seconds(b) => {
+                if render_secs + book >= b {
+                    break;
+                }
+                let d = iteration_seconds(i, b);
+                until += d;
+                if until > b - d {
+                    until = b;
+                }
+                u32::MAX
+            }
+        };
+        let use_learned = i >= spec.pretrain;
+        let policy = Arc::new(LearnedPolicy {
+            spec: spec.clone(),
+            classic: classic.clone(),
+            learned: if use_learned { learned.clone() } else { None },
+        });
+        let integrator = PathIntegrator::with_policy(settings.clone(), policy);
+        let inv_norm: Option<Vec<Color>> =
+            estimate.as_ref().map(|e| e.iter().map(|&m| Color::ONE / (m + Color::splat(spec.eps))).collect());
+        let mut film = Film::new(w, h);
+        let mut it_stats = PathStats::default();
+        let (mut q_sum, mut q_count) = (0f64, 0u64);
+        let mut it_render = 0.0f64;
+        let mut spp = 0u32;
+        loop {
+            let t0 = Instant::now();
+            let job = RenderJob { samples: done..done + 1, seed, cancel, progress };
+            let out = render(scene, &integrator, &job, &mut film);
+            it_render += t0.elapsed().as_secs_f64();
+            it_stats.merge(&out.stats);
+            let t1 = Instant::now();
+            for r in &out.records {
+                if r.depth >= 1 && r.branch == 0 {
+                    q_sum += r.q as f64;
+                    q_count += 1;
+                    if r.depth == 1 && use_learned {
+                        split_sum[r.pixel as usize] += r.q as f64;
+                        split_count[r.pixel as usize] += 1;
+                    }
+                }
+                if r.n == 0 {
+                    continue;
+                }
+                if r.depth == 0 {
+                    if let Some(inv) = &inv_norm {
+                        blocks.add(r.pixel, r.radiance * inv[r.pixel as usize], r.rays as f64);
+                    }
+                } else {
+                    trainer.add(r.position, r.direction, r.radiance, r.rays as f64);
+                }
+            }
+            book += t1.elapsed().as_secs_f64();
+            spp += 1;
+            done += 1;
+            if !out.completed {
+                interrupted = true;
+                break;
+            }
+            let more = match budget {
+                LearnedBudget::Spp(_) => spp < planned,
+                LearnedBudget::Seconds(_) => render_secs + it_render + book < until && done < u32::MAX,
+            };
+            if !more {
+                break;
+            }
+        }
+        render_secs += it_render;
+        stats.merge(&it_stats);
+        let t2 = Instant::now();
+        let own;
+        let against: &[Color] = match &estimate {
+            Some(e) => e,
+            None => {
+                own = pixel_estimate(&film.mean_image(), w, h, spec.estimate);
+                &own
+            }
+        };
+        // F from V with the outliers left out (the paper's reason: a few fireflies would make
+        // F small and roulette too eager); the weights from V with every pixel, so that an
+        // iteration is not weighted up for having missed its rare bright samples.
+        let v = relative_variance(&film, against, spec.eps, spec.trim);
+        let v_all = relative_variance(&film, against, spec.eps, 0.0);
+        let c = it_stats.rays as f64 / it_stats.samples.max(1) as f64;
+        let weight = match spec.combine {
+            Combine::Variance => spp as f64 / v_all.max(V_FLOOR),
+            Combine::Spp => spp as f64,
+        };
+        combiner.add(&film, weight);
+        let views = trainer.build();
+        let image_factor = (c / v.max(V_FLOOR)).sqrt();
+        let est = pixel_estimate(&combiner.mean(), w, h, spec.estimate);
+        let inv: Vec<Color> = est.iter().map(|&m| Color::ONE / (m + Color::splat(spec.eps))).collect();
+        learned =
+            Some(Arc::new(Learned { views, blocks: blocks.build(), inv_norm: inv, image_factor: image_factor as f32 }));
+        estimate = Some(est);
+        book += t2.elapsed().as_secs_f64();
+        iterations.push(Iteration {
+            spp,
+            seconds: it_render,
+            learned: use_learned,
+            rel_variance: v,
+            rel_variance_all: v_all,
+            rays_per_sample: c,
+            weight,
+            image_factor,
+            mean_factor: if q_count > 0 { q_sum / q_count as f64 } else { 1.0 },
+            paths_per_sample: (it_stats.samples + it_stats.splits) as f64 / it_stats.samples.max(1) as f64,
+            cells: trainer.cells(),
+        });
+        if interrupted {
+            break;
+        }
+    }
+    let splitting =
+        split_sum.iter().zip(&split_count).map(|(&s, &k)| if k > 0 { (s / k as f64) as f32 } else { 0.0 }).collect();
+    LearnedRender {
+        output: RenderOutput {
+            film: combiner.film(w, h),
+            stats,
+            seconds: start.elapsed().as_secs_f64(),
+            interrupted,
+            spp: done,
+        },
+        iterations,
+        cache_cells: trainer.cells(),
+        cache_bytes: trainer.memory_bytes(),
+        bookkeeping_seconds: book,
+        splitting,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spp_schedule_doubles_every_eight_and_sums_to_the_total() {
+        assert_eq!(spp_schedule(4), vec![1, 1, 1, 1]);
+        assert_eq!(spp_schedule(8), vec![1; 8]);
+        assert_eq!(spp_schedule(9), vec![1; 9]);
+        assert_eq!(spp_schedule(10), [vec![1; 8], vec![2]].concat());
+        assert_eq!(spp_schedule(16), [vec![1; 8], vec![2; 4]].concat());
+        assert_eq!(spp_schedule(27), [vec![1; 8], vec![2; 8], vec![3]].concat());
+        for n in [1u32, 2, 3, 17, 64, 100, 1000, 4096] {
+            let s = spp_schedule(n);
+            assert_eq!(s.iter().sum::<u32>(), n);
+            assert!(s.iter().all(|&k| k >= 1));
+            // Sizes never shrink, except that the last may be smaller than twice its planned size.
+            for (i, &k) in s.iter().enumerate().take(s.len() - 1) {
+                assert_eq!(k, 1 << (i / 8));
+            }
+        }
+        assert_eq!(iteration_seconds(0, 120.0), 1.0);
+        assert_eq!(iteration_seconds(8, 120.0), 2.0);
+        assert_eq!(iteration_seconds(0, 6.0), 0.1);
+    }
+
+    #[test]
+    fn relative_variance_is_the_per_sample_relative_error_with_outliers_left_out() {
+        // 4×1 pixels, estimate 1 everywhere, ε = 0: pixel values 1 ± a (two samples each) give
+        // a per-sample squared error a². One pixel with a huge error is trimmed (trim 0.25).
+        let mut film = Film::new(4, 1);
+        let mut tile = crate::film::FilmTile::new(0, 0, 4, 1);
+        for (x, a) in [(0u32, 0.1f32), (1, 0.2), (2, 0.3), (3, 10.0)] {
+            tile.add(x, 0, Color::splat(1.0 + a));
+            tile.add(x, 0, Color::splat(1.0 - a));
+        }
+        film.merge_tile(&tile);
+        let est = vec![Color::ONE; 4];
+        let all = relative_variance(&film, &est, 1e-12, 0.0);
+        let want = (0.01 + 0.04 + 0.09 + 100.0) / 4.0;
+        assert!((all - want).abs() < 1e-6 * want, "{all} vs {want}");
+        let trimmed = relative_variance(&film, &est, 1e-12, 0.25);
+        assert!((trimmed - 0.14 / 3.0).abs() < 1e-6, "{trimmed}");
+        // Against a wrong estimate, the error includes the bias: (1 − 0.5)² / 0.5² = 1 more.
+        let half = relative_variance(&film, &[Color::splat(0.5); 4], 1e-12, 0.25);
+        assert!((half - (4.0 * 0.14 / 3.0 + 1.0)).abs() < 1e-5, "{half}");
+    }
+
+    #[test]
+    fn pixel_estimates_blur_a_5x5_box() {
+        let (w, h) = (7u32, 5u32);
+        let mut img = vec![Color::ZERO; 35];
+        img[2 * 7 + 3] = Color::splat(25.0);
+        let b = pixel_estimate(&img, w, h, Estimate::Blur);
+        // The centre pixel's box holds all 25 pixels: 25/25 = 1. At x = 1 the box is shrunk
+        // to columns 0..=3 (4 wide, 5 high): 25/20; at x = 0 it misses the bright pixel.
+        assert_eq!(b[2 * 7 + 3], Color::ONE);
+        assert_eq!(b[2 * 7 + 1], Color::splat(1.25));
+        assert_eq!(b[2 * 7 + 5], Color::splat(1.25));
+        assert_eq!(b[2 * 7], Color::ZERO);
+        // A corner pixel (0, 0) of the 7×5 image averages its 3×3 shrunk box.
+        let ones = pixel_estimate(&vec![Color::ONE; 35], w, h, Estimate::Blur);
+        assert!(ones.iter().all(|c| (*c - Color::ONE).abs().max_element() < 1e-6));
+        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], 1, 1, Estimate::Raw), vec![Color::ZERO]);
+    }
+
+    #[test]
+    fn combined_films_weight_means_and_variances() {
+        let mut a = Film::new(1, 1);
+        let mut b = Film::new(1, 1);
+        let mut ta = crate::film::FilmTile::new(0, 0, 1, 1);
+        let mut tb = crate::film::FilmTile::new(0, 0, 1, 1);
+        for v in [1.0f32, 3.0] {
+            ta.add(0, 0, Color::splat(v));
+        }
+        for v in [4.0f32, 6.0, 5.0, 5.0] {
+            tb.add(0, 0, Color::splat(v));
+        }
+        a.merge_tile(&ta);
+        b.merge_tile(&tb);
+        let mut c = Combiner::new(1);
+        c.add(&a, 1.0);
+        c.add(&b, 3.0);
+        let f = c.film(1, 1);
+        // (1·2 + 3·5)/4 = 4.25; a = (1/4, 3/4), Σa² = 5/8:
+        // Var = (1/16·2.25² + 9/16·0.75²) / (3/8) = (5.0625 + 5.0625)/16 · 8/3 = 1.6875.
+        assert!((f.mean(0).x - 4.25).abs() < 1e-6);
+        assert!((f.variance_of_mean(0).x - 1.6875).abs() < 1e-5, "{}", f.variance_of_mean(0));
+        assert_eq!(f.count(0), 6);
+        // Equal weights give the usual s²/n of the iterations' means.
+        let mut e = Combiner::new(1);
+        for v in [1.0f32, 2.0, 6.0] {
+            let mut t = crate::film::FilmTile::new(0, 0, 1, 1);
+            t.add(0, 0, Color::splat(v));
+            let mut film = Film::new(1, 1);
+            film.merge_tile(&t);
+            e.add(&film, 2.0);
+        }
+        // mean 3, s² = (4 + 1 + 9)/2 = 7, s²/3 = 7/3.
+        assert!((e.film(1, 1).variance_of_mean(0).x - 7.0 / 3.0).abs() < 1e-5);
+    }
+}

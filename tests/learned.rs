@@ -1,0 +1,204 @@
+//! Learned termination (EARS, ADRRS): unbiased on the furnaces with exact answers,
+//! bit-identical for any thread count, finite where the image has no variance.
+//! Tolerance: 4 standard errors of the image mean (as tests/termination.rs), from the
+//! combined image's per-pixel variance; each case averages 16k or more samples.
+
+mod common;
+use common::*;
+use roulette::integrator::termination::learned::LearnedSpec;
+use roulette::integrator::{PathSettings, Sampling};
+use roulette::render::learned::{render_learned, LearnedBudget, LearnedRender};
+use roulette::scene::{build, Scene, SceneDesc};
+use std::collections::HashMap;
+use std::sync::atomic::AtomicBool;
+
+const FURNACE: &str = r#"<scene version="3.0.0">
+  <integrator type="path"/>
+  <sensor type="perspective">
+    <float name="fov" value="70"/>
+    <transform name="to_world"><lookat origin="0.1, 0.2, 0.05" target="1, 0.3, 0.2" up="0, 0, 1"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="$spp"/><integer name="seed" value="11"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/><rfilter type="box"/></film>
+  </sensor>
+  <shape type="sphere">
+    <float name="radius" value="1.3"/>
+    <boolean name="flip_normals" value="true"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="$rho"/></bsdf>
+    EMITTER
+  </shape>
+  EXTRA
+</scene>"#;
+
+const AREA: &str = r#"<emitter type="area"><rgb name="radiance" value="0.5"/></emitter>"#;
+const POINT: &str =
+    r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;
+
+/// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
+/// (8k samples) splits cells and uses valid bins below the first level, and the path tree
+/// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
+/// default cap of 64 and the test would take minutes). Iterations are
+/// combined by spp (the default, exactly unbiased); the paper's variance-weighted
+/// combination is checked on its own below.
+const MODES: &[&str] = &[
+    "ears,split-at=40,valid-at=80,breadth=8",
+    "ears:rr,split-at=40,valid-at=80",
+    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8",
+    "adrrs,split-at=40,valid-at=80,breadth=8",
+    "adrrs:rr,split-at=40,valid-at=80",
+    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1",
+];
+
+/// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
+/// at ρ = 0.3, whose rare survivors (weight 1/ρ⁵) carry 0.2% of the image in a few hundred
+/// pretraining samples; when none happens to survive, the standard error misses them too.
+fn furnace(rho: f64, emitter: &str, extra: &str, spp: u32) -> (SceneDesc, PathSettings) {
+    furnace_at(16, rho, emitter, extra, spp)
+}
+
+fn furnace_at(res: u32, rho: f64, emitter: &str, extra: &str, spp: u32) -> (SceneDesc, PathSettings) {
+    let text = FURNACE.replace("EMITTER", emitter).replace("EXTRA", extra);
+    let params = [("rho", rho.to_string()), ("spp", spp.to_string()), ("res", res.to_string())];
+    let d = desc_from_xml(&text, &params);
+    let mut s = settings_of(&d);
+    s.termination = "rr:albedo".parse().unwrap();
+    (d, s)
+}
+
+fn learned(scene: &Scene, s: &PathSettings, spec: &str, spp: u32, threads: Option<usize>) -> LearnedRender {
+    let spec: LearnedSpec = spec.parse().unwrap();
+    render_learned(scene, s, &spec, LearnedBudget::Spp(spp), 7, threads, &AtomicBool::new(false), &|_| {})
+}
+
+#[test]
+fn every_learned_mode_is_unbiased_in_furnaces_a_and_c() {
+    for &(emitter, extra) in &[(AREA, ""), ("", POINT)] {
+        for &rho in &[0.3, 0.8, 0.95] {
+            // 8×8 pixels at 128 spp: 8k samples per case (at ρ = 0.95 EARS keeps paths of ~100
+            // bounces, since the furnace's image has almost no variance to trade).
+            let (desc, mut s) = furnace_at(8, rho, emitter, extra, 128);
+            s.sampling = Sampling::Mis;
+            let scene = Scene::new(desc);
+            let exact = if emitter == AREA {
+                0.5 / (1.0 - rho)
+            } else {
+                rho * 2.0 / (std::f64::consts::PI * 1.3 * 1.3 * (1.0 - rho))
+            };
+            for &mode in MODES {
+                let r = learned(&scene, &s, mode, 128, None);
+                let out = &r.output;
+                assert_eq!(out.stats.nonfinite, 0, "{mode}");
+                let (m, se) = image_mean(out, 0);
+                let which = if emitter == AREA { "A" } else { "C" };
+                assert!((m - exact).abs() < 4.0 * se, "{which} {mode} rho {rho}: {m} vs {exact} (se {se})");
+                assert!(r.iterations.iter().skip(3).any(|i| i.learned), "{mode}: never used the learned factors");
+                assert!(r.cache_cells > 585, "{mode}: the cache never split");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_variance_weighted_combination_is_unbiased_within_its_error() {
+    // BSDF sampling only, so that every iteration has a clearly non-zero V_img (the weights
+    // spp_i / V_i are then estimated well) and the image has noise to weigh. (Where V_i is
+    // poorly estimated the combination is biased: see docs/path-termination.md.)
+    for &rho in &[0.5, 0.8] {
+        let (desc, mut s) = furnace(rho, AREA, "", 128);
+        s.sampling = Sampling::Bsdf;
+        let scene = Scene::new(desc);
+        for mode in [
+            "ears,split-at=40,valid-at=80,breadth=8,combine=variance",
+            "adrrs,split-at=40,valid-at=80,combine=variance",
+        ] {
+            let r = learned(&scene, &s, mode, 128, None);
+            let (m, se) = image_mean(&r.output, 0);
+            let exact = 0.5 / (1.0 - rho);
+            assert!((m - exact).abs() < 4.0 * se, "{mode} rho {rho}: {m} vs {exact} (se {se})");
+            assert!(r.iterations.iter().all(|i| i.rel_variance > 0.0), "{mode} rho {rho}");
+        }
+    }
+}
+
+#[test]
+fn learned_modes_roulette_and_split() {
+    // In furnace A at ρ = 0.8 the learned factors end paths (roulette) and EARS with
+    // splitting splits; the :rr variants never split.
+    let (desc, s) = furnace(0.8, AREA, "", 64);
+    let scene = Scene::new(desc);
+    for &mode in MODES {
+        let r = learned(&scene, &s, mode, 64, None);
+        let st = &r.output.stats;
+        if roulette::integrator::PATH_STATS {
+            assert!(st.ended[2] > 0, "{mode}: no roulette");
+        }
+        if mode.contains(":rr") {
+            assert_eq!(st.splits, 0, "{mode} split");
+        }
+        let last = r.iterations.last().unwrap();
+        assert!(last.mean_factor > 0.0 && last.mean_factor.is_finite(), "{mode}: {last:?}");
+    }
+}
+
+#[test]
+fn images_are_bit_identical_for_any_thread_count() {
+    let params: HashMap<String, String> = [("res".to_string(), "24".to_string())].into();
+    for name in ["cornell-box", "glass"] {
+        let desc = build::load(&format!("builtin:{name}"), &params).unwrap();
+        let s = settings_of(&desc);
+        let scene = Scene::new(desc);
+        for mode in ["ears,split-at=200,valid-at=400", "adrrs,split-at=200,valid-at=400"] {
+            let bits = |threads| -> Vec<u32> {
+                let r = learned(&scene, &s, mode, 20, Some(threads));
+                let mut v: Vec<u32> = r
+                    .output
+                    .film
+                    .mean_image()
+                    .iter()
+                    .flat_map(|c| [c.x.to_bits(), c.y.to_bits(), c.z.to_bits()])
+                    .collect();
+                v.extend(r.splitting.iter().map(|x| x.to_bits()));
+                v.push(r.cache_cells as u32);
+                v
+            };
+            let one = bits(1);
+            assert_eq!(one, bits(2), "{name} {mode}: 1 vs 2 threads");
+            assert_eq!(one, bits(3), "{name} {mode}: 1 vs 3 threads");
+        }
+    }
+}
+
+#[test]
+fn a_furnace_without_variance_stays_finite_and_exact() {
+    // A black emitting sphere: every sample is exactly Le, so V_img = 0. The image factor
+    // stays finite, no factor divides by zero, and the image is Le everywhere.
+    let (desc, s) = furnace(0.0, AREA, "", 32);
+    let scene = Scene::new(desc);
+    for &mode in MODES {
+        let r = learned(&scene, &s, mode, 32, None);
+        assert!(r.iterations.iter().all(|i| i.image_factor.is_finite() && i.weight.is_finite()), "{mode}");
+        assert!(r.iterations.iter().all(|i| i.rel_variance == 0.0), "{mode}: {:?}", r.iterations[0]);
+        for c in r.output.film.mean_image() {
+            assert!((c.x - 0.5).abs() < 1e-6, "{mode}: {c}");
+        }
+    }
+}
+
+#[test]
+fn a_cancelled_learned_render_keeps_its_samples() {
+    let (desc, s) = furnace(0.8, AREA, "", 64);
+    let scene = Scene::new(desc);
+    let spec: LearnedSpec = "ears".parse().unwrap();
+    let cancel = AtomicBool::new(false);
+    let done = std::sync::atomic::AtomicU64::new(0);
+    // Cancel once 20 spp of the 16×16 image are done.
+    let progress = |n: u64| {
+        if done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n >= 20 * 256 {
+            cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
+    let r = render_learned(&scene, &s, &spec, LearnedBudget::Spp(64), 7, Some(1), &cancel, &progress);
+    assert!(r.output.interrupted);
+    assert!(r.output.spp >= 20 && r.output.spp < 64, "{}", r.output.spp);
+    let img = r.output.film.mean_image();
+    assert!(img.iter().all(|c| c.is_finite() && c.x > 0.0));
+}

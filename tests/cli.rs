@@ -215,3 +215,46 @@ fn termination_options() {
     std::fs::write(&s, text.replace("rr:albedo,start=0", "rr:bogus")).unwrap();
     expect_error(&d, &[s.to_str().unwrap()], &["t.xml:", "rr:bogus"]);
 }
+
+#[test]
+fn learned_termination_renders_reports_and_rejects_bad_input() {
+    let d = tmpdir("learned");
+    let args = ["-D", "res=32", "--spp", "12", "--termination", "ears", "--aov", "splitting", "--quiet"];
+    let (code, err) = render_in(&d, &[&args[..], &["-o", "e.exr", "--stats", "s.json"]].concat());
+    assert_eq!(code, 0, "{err}");
+    for k in ["termination ears", "learned: 10 iterations: 3 pretraining with rr:mitsuba", "cache 585 cells"] {
+        assert!(err.contains(k), "summary lacks '{k}':\n{err}");
+    }
+    // The splitting AOV is a channel of its own, with factors in EARS's clamp (0 where a
+    // pixel had no decision at the first bounce).
+    let img = exr::prelude::read_all_flat_layers_from_file(d.join("e.exr")).unwrap();
+    let ch = img.layer_data[0].channel_data.list.iter().find(|c| c.name.to_string() == "splitting").expect("channel");
+    let values: Vec<f32> = ch.sample_data.values_as_f32().collect();
+    assert_eq!(values.len(), 32 * 32);
+    assert!(values.iter().all(|&q| q == 0.0 || (0.05..=20.0).contains(&q)), "{values:?}");
+    assert!(values.iter().any(|&q| q != 1.0 && q > 0.0), "no learned factor at the first bounce");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(json["scene_termination"], "ears");
+    let its = json["learned"]["iterations"].as_array().unwrap();
+    assert_eq!(its.iter().map(|i| i["spp"].as_u64().unwrap()).sum::<u64>(), 12);
+    assert_eq!(its[3]["learned"], true);
+    // Bad input: exit 2 with the flag and the valid forms named.
+    expect_error(&d, &["--termination", "ears:zap"], &["--termination", "ears:zap", "learned forms"]);
+    expect_error(&d, &["--termination", "ears,min=0"], &["min=0", "(0, 1]"]);
+    expect_error(&d, &["--time", "5"], &["--time needs a learned termination"]);
+    expect_error(&d, &["--termination", "ears", "--time", "0"], &["--time 0", "positive"]);
+    expect_error(&d, &["--termination", "ears", "--time", "1", "--spp", "4"], &["--time or --spp"]);
+    expect_error(&d, &["--aov", "splitting"], &["--aov splitting needs a learned termination"]);
+}
+
+#[test]
+fn learned_termination_on_a_time_budget() {
+    let d = tmpdir("learned-time");
+    let (code, err) =
+        render_in(&d, &["-D", "res=16", "--termination", "adrrs", "--time", "1.5", "--quiet", "-o", "a.exr"]);
+    assert_eq!(code, 0, "{err}");
+    let secs: f64 = err.split("time ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    // The budget covers rendering and training; the last pass may overshoot a little.
+    assert!(secs > 1.0 && secs < 3.0, "{secs} s:\n{err}");
+    assert!(err.contains("learned: ") && err.contains(" learned ("), "{err}");
+}

@@ -162,3 +162,31 @@ fn equal_time_runs_spend_their_time() {
     }
     assert!(s.curve.len() >= 2 && s.curve.windows(2).all(|w| w[0].spp < w[1].spp && w[0].seconds < w[1].seconds));
 }
+
+#[test]
+fn learned_strategies_in_a_study_are_unbiased_and_count_their_training() {
+    let dir = tmpdir("learned");
+    let (scene, settings) = furnace(16);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let r = vec![Color::splat(exact(None) as f32); (w * h) as usize];
+    let refp = dir.join("exact.exr");
+    write_exr(&refp, w, h, &r, None, &ExrMeta { spp: 0, seconds: 0.0, seed: 0 }).unwrap();
+    let cfg = config(ReferenceSource::File(refp));
+    let list = "ears,split-at=100,valid-at=200,breadth=8;adrrs,split-at=100,valid-at=200;ears:rr/split:2";
+    let strategies = study::parse_strategies(list).unwrap();
+    assert_eq!(strategies[2].to_string(), "ears:rr/split:2");
+    let (res, _) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
+    for s in &res.strategies {
+        let m = &s.metrics;
+        assert!(m.bias[0].abs() < 4.0 * m.bias_se[0], "{}: bias {} ± {}", s.name, m.bias[0], m.bias_se[0]);
+        assert!(!s.biased_by_construction);
+        assert_eq!(s.spp_per_run, vec![64; 4]);
+        // A point after each iteration (1 × 8, 2 × 8, 4 × 4 up to 64 spp), averaged over the
+        // runs at the powers of two; in time order, the time including the training.
+        let spps: Vec<f64> = s.curve.iter().map(|p| p.spp).collect();
+        assert_eq!(spps, vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0], "{}", s.name);
+        assert!(s.curve.windows(2).all(|p| p[0].seconds <= p[1].seconds));
+    }
+    // The normal form of the spec (modifiers in a fixed order).
+    assert_eq!(res.strategies[0].termination, "ears,breadth=8,split-at=100,valid-at=200");
+}

@@ -20,11 +20,11 @@
 //! lasts u·2^⌊i/8⌋ seconds with u = min(1 s, B/60) (the paper's 1 s doubling every 8 at
 //! B ≥ 60 s), at least one pass each, and the last takes the remainder.
 
-use super::{in_pool, render, RenderJob, RenderOutput};
+use super::{in_pool, render_digested, RenderJob, RenderOutput};
 use crate::film::Film;
-use crate::integrator::termination::cache::{Blocks, Trainer};
+use crate::integrator::termination::cache::{Blocks, Moments, Trainer};
 use crate::integrator::termination::learned::{Combine, Estimate, Learned, LearnedPolicy, LearnedSpec};
-use crate::integrator::termination::Classic;
+use crate::integrator::termination::{Classic, VertexRecord};
 use crate::integrator::{PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
 use crate::scene::Scene;
@@ -45,6 +45,8 @@ pub struct Iteration {
     pub spp: u32,
     /// Render time (passes only).
     pub seconds: f64,
+    /// Time spent on training, statistics, the estimate and the cache build after it.
+    pub bookkeeping_seconds: f64,
     /// Whether it used the learned factors (false: the classic rule, pretraining).
     pub learned: bool,
     /// V_i: mean squared relative error per sample, outliers left out (sets F).
@@ -251,8 +253,77 @@ impl Combiner {
     }
 }
 
+/// What one tile's records add to the training, reduced on the worker: the moments per
+/// cache key and per pixel block (records of one key added in record order), the sum and
+/// count of the decisions' factors after the first hit, and per pixel those at the ray
+/// leaving the first hit (learned iterations only).
+struct TileDigest {
+    cells: Vec<(u32, Moments)>,
+    blocks: Vec<(u32, Moments)>,
+    q_sum: f64,
+    q_count: u64,
+    split: Vec<(u32, f64, u32)>,
+}
+
+fn digest_tile(
+    records: &mut Vec<VertexRecord>,
+    trainer: &Trainer,
+    blocks: &Blocks,
+    inv_norm: Option<&[Color]>,
+    learned: bool,
+) -> TileDigest {
+    let mut d = TileDigest { cells: Vec::new(), blocks: Vec::new(), q_sum: 0.0, q_count: 0, split: Vec::new() };
+    let mut cells: Vec<(u32, Color, f32)> = Vec::with_capacity(records.len());
+    let mut blk: Vec<(u32, Color, f32)> = Vec::new();
+    for r in records.iter() {
+        if r.depth >= 1 && r.branch == 0 {
+            d.q_sum += r.q as f64;
+            d.q_count += 1;
+            if r.depth == 1 && learned {
+                match d.split.last_mut() {
+                    Some(last) if last.0 == r.pixel as u32 => {
+                        last.1 += r.q as f64;
+                        last.2 += 1;
+                    }
+                    _ => d.split.push((r.pixel as u32, r.q as f64, 1)),
+                }
+            }
+        }
+        if r.n == 0 {
+            continue;
+        }
+        if r.depth == 0 {
+            if let Some(inv) = inv_norm {
+                blk.push((blocks.index(r.pixel) as u32, r.radiance * inv[r.pixel as usize], r.rays as f32));
+            }
+        } else {
+            cells.push((trainer.key(r.position, r.direction), r.radiance, r.rays as f32));
+        }
+    }
+    records.clear();
+    for (list, out) in [(&mut cells, &mut d.cells), (&mut blk, &mut d.blocks)] {
+        // A stable sort keeps record order within a key.
+        list.sort_by_key(|e| e.0);
+        for &(key, l, rays) in list.iter() {
+            match out.last_mut() {
+                Some(last) if last.0 == key => last.1.add(l, rays as f64),
+                _ => {
+                    let mut m = Moments::default();
+                    m.add(l, rays as f64);
+                    out.push((key, m));
+                }
+            }
+        }
+    }
+    d
+}
+
 /// Below this V_img the image is taken as exact (F and the weights stay finite).
 const V_FLOOR: f64 = 1e-8;
+
+/// Called after each iteration with what it did and the image so far (its time is not
+/// counted against a time budget).
+pub type Observer<'a> = &'a mut (dyn FnMut(&Iteration, &[Color]) + Send);
 
 /// Renders with a learned policy on the schedule of `budget` (see the module documentation).
 #[allow(clippy::too_many_arguments)]
@@ -266,9 +337,25 @@ pub fn render_learned(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
 ) -> LearnedRender {
-    in_pool(threads, || run(scene, settings, spec, budget, seed, cancel, progress))
+    in_pool(threads, || run(scene, settings, spec, budget, seed, cancel, progress, None))
 }
 
+/// [`render_learned`] on the caller's pool, with an observer of each iteration.
+#[allow(clippy::too_many_arguments)]
+pub fn render_learned_observed(
+    scene: &Scene,
+    settings: &PathSettings,
+    spec: &LearnedSpec,
+    budget: LearnedBudget,
+    seed: u64,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    observe: Observer,
+) -> LearnedRender {
+    run(scene, settings, spec, budget, seed, cancel, progress, Some(observe))
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run(
     scene: &Scene,
     settings: &PathSettings,
@@ -277,6 +364,7 @@ fn run(
     seed: u64,
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
+    mut observe: Option<Observer>,
 ) -> LearnedRender {
     let start = Instant::now();
     let (w, h) = (scene.camera.width, scene.camera.height);
@@ -318,6 +406,7 @@ fn run(
             }
         };
         let use_learned = i >= spec.pretrain;
+        let book_start = book;
         let policy = Arc::new(LearnedPolicy {
             spec: spec.clone(),
             classic: classic.clone(),
@@ -333,34 +422,46 @@ fn run(
         let mut spp = 0u32;
         loop {
             let t0 = Instant::now();
-            let job = RenderJob { samples: done..done + 1, seed, cancel, progress };
-            let out = render(scene, &integrator, &job, &mut film);
+            // Passes of up to 16 spp (records stay in their tile, so memory does not grow with
+            // it); on a time budget, about half of what the iteration's time left allows at
+            // the last pass's rate, at least 1.
+            let k = match budget {
+                LearnedBudget::Spp(_) => (planned - spp).min(16),
+                LearnedBudget::Seconds(_) => {
+                    let left = until - (render_secs + it_render + book);
+                    let rate = spp as f64 / it_render.max(1e-9);
+                    if spp == 0 {
+                        1
+                    } else {
+                        ((0.5 * left * rate) as u32).clamp(1, 16)
+                    }
+                }
+            };
+            let job = RenderJob { samples: done..done + k, seed, cancel, progress };
+            let digest =
+                |r: &mut Vec<VertexRecord>| digest_tile(r, &trainer, &blocks, inv_norm.as_deref(), use_learned);
+            let (out, tiles) = render_digested(scene, &integrator, &job, &mut film, &digest);
             it_render += t0.elapsed().as_secs_f64();
             it_stats.merge(&out.stats);
             let t1 = Instant::now();
-            for r in &out.records {
-                if r.depth >= 1 && r.branch == 0 {
-                    q_sum += r.q as f64;
-                    q_count += 1;
-                    if r.depth == 1 && use_learned {
-                        split_sum[r.pixel as usize] += r.q as f64;
-                        split_count[r.pixel as usize] += 1;
-                    }
+            // Merged in tile order: deterministic.
+            for t in &tiles {
+                for (key, m) in &t.cells {
+                    trainer.add_moments(*key, m);
                 }
-                if r.n == 0 {
-                    continue;
+                for (b, m) in &t.blocks {
+                    blocks.add_moments(*b as usize, m);
                 }
-                if r.depth == 0 {
-                    if let Some(inv) = &inv_norm {
-                        blocks.add(r.pixel, r.radiance * inv[r.pixel as usize], r.rays as f64);
-                    }
-                } else {
-                    trainer.add(r.position, r.direction, r.radiance, r.rays as f64);
+                q_sum += t.q_sum;
+                q_count += t.q_count;
+                for &(px, q, n) in &t.split {
+                    split_sum[px as usize] += q;
+                    split_count[px as usize] += n;
                 }
             }
             book += t1.elapsed().as_secs_f64();
-            spp += 1;
-            done += 1;
+            spp += k;
+            done += k;
             if !out.completed {
                 interrupted = true;
                 break;
@@ -397,7 +498,8 @@ fn run(
         combiner.add(&film, weight);
         let views = trainer.build();
         let image_factor = (c / v.max(V_FLOOR)).sqrt();
-        let est = pixel_estimate(&combiner.mean(), w, h, spec.estimate);
+        let so_far = combiner.mean();
+        let est = pixel_estimate(&so_far, w, h, spec.estimate);
         let inv: Vec<Color> = est.iter().map(|&m| Color::ONE / (m + Color::splat(spec.eps))).collect();
         learned =
             Some(Arc::new(Learned { views, blocks: blocks.build(), inv_norm: inv, image_factor: image_factor as f32 }));
@@ -406,6 +508,7 @@ fn run(
         iterations.push(Iteration {
             spp,
             seconds: it_render,
+            bookkeeping_seconds: book - book_start,
             learned: use_learned,
             rel_variance: v,
             rel_variance_all: v_all,
@@ -416,6 +519,9 @@ fn run(
             paths_per_sample: (it_stats.samples + it_stats.splits) as f64 / it_stats.samples.max(1) as f64,
             cells: trainer.cells(),
         });
+        if let (Some(f), Some(it)) = (observe.as_deref_mut(), iterations.last()) {
+            f(it, &so_far);
+        }
         if interrupted {
             break;
         }

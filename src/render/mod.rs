@@ -53,33 +53,55 @@ fn tiles(width: u32, height: u32) -> Vec<(u32, u32)> {
 
 /// Adds the job's samples of every pixel to `film` (same size as the camera's image).
 pub fn render(scene: &Scene, integrator: &dyn Integrator, job: &RenderJob, film: &mut Film) -> PassOutput {
+    let (mut out, tiles) =
+        render_digested(scene, integrator, job, film, &|r: &mut Vec<VertexRecord>| std::mem::take(r));
+    let total: usize = tiles.iter().map(Vec::len).sum();
+    out.records.reserve_exact(total);
+    for t in tiles {
+        out.records.extend(t);
+    }
+    out
+}
+
+/// [`render`], with each tile's vertex records handed to `digest` on the worker that made
+/// them (records stay tile-local: a learner can reduce them in parallel); returns the
+/// digests in tile order (tiles a cancel skipped have none) and no records.
+pub fn render_digested<T: Send>(
+    scene: &Scene,
+    integrator: &dyn Integrator,
+    job: &RenderJob,
+    film: &mut Film,
+    digest: &(dyn Fn(&mut Vec<VertexRecord>) -> T + Sync),
+) -> (PassOutput, Vec<T>) {
     let cam = &scene.camera;
     debug_assert_eq!((film.width, film.height), (cam.width, cam.height));
     let learns = integrator.learns();
-    let results: Vec<Option<(FilmTile, PathStats, Vec<VertexRecord>)>> = tiles(cam.width, cam.height)
+    let results: Vec<Option<(FilmTile, PathStats, T)>> = tiles(cam.width, cam.height)
         .par_iter()
         .map(|&(x0, y0)| {
             if job.cancel.load(Ordering::Relaxed) {
                 return None;
             }
-            let r = render_tile(scene, integrator, job, x0, y0, learns);
-            (job.progress)(r.1.samples);
-            Some(r)
+            let (tile, stats, mut records) = render_tile(scene, integrator, job, x0, y0, learns);
+            (job.progress)(stats.samples);
+            let d = digest(&mut records);
+            Some((tile, stats, d))
         })
         .collect();
     let mut out = PassOutput { stats: PathStats::default(), completed: true, records: Vec::new() };
+    let mut digests = Vec::with_capacity(results.len());
     for r in results {
         match r {
-            Some((tile, stats, records)) => {
+            Some((tile, stats, d)) => {
                 film.merge_tile(&tile);
                 out.stats.merge(&stats);
-                out.records.extend(records);
+                digests.push(d);
             }
             None => out.completed = false,
         }
     }
     out.completed &= !job.cancel.load(Ordering::Relaxed);
-    out
+    (out, digests)
 }
 
 fn render_tile(

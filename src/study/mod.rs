@@ -13,10 +13,11 @@ pub mod report;
 use crate::film::Film;
 use crate::hash::Fnv64;
 use crate::image::{read_exr_with_variance, to_srgb8, write_exr, write_png_rgb8, ExrMeta};
+use crate::integrator::termination::learned::LearnedSpec;
 use crate::integrator::termination::spec::Spec;
 use crate::integrator::{DielectricMode, PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
-use crate::render::{render, RenderJob};
+use crate::render::{learned, render, RenderJob};
 use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use metrics::{efficiency, rel_error_map, rel_mse, runs_metrics, RunImage, RunsMetrics};
@@ -69,17 +70,28 @@ pub struct StudyConfig {
 pub struct Strategy {
     /// As the user wrote it (names the files and the rows of the report).
     pub name: String,
+    /// The classic rule (for a learned strategy: the scene's, which it pretrains with).
     pub termination: Spec,
     pub dielectric: Option<DielectricMode>,
+    /// A learned strategy (EARS, ADRRS), rendered in training iterations.
+    pub learned: Option<LearnedSpec>,
 }
 
 impl Strategy {
     /// The integrator settings of this strategy over the scene's.
     pub fn settings(&self, base: &PathSettings) -> PathSettings {
         PathSettings {
-            termination: self.termination.clone(),
+            termination: if self.learned.is_some() { base.termination.clone() } else { self.termination.clone() },
             dielectric: self.dielectric.unwrap_or(base.dielectric),
             ..base.clone()
+        }
+    }
+
+    /// The termination as text (the learned spec or the classic rule, normal form).
+    pub fn termination_text(&self) -> String {
+        match &self.learned {
+            Some(l) => l.to_string(),
+            None => self.termination.to_string(),
         }
     }
 }
@@ -88,8 +100,8 @@ impl fmt::Display for Strategy {
     /// The normal form, which parses back to the same strategy.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.dielectric {
-            Some(d) => write!(f, "{}/{d}", self.termination),
-            None => write!(f, "{}", self.termination),
+            Some(d) => write!(f, "{}/{d}", self.termination_text()),
+            None => write!(f, "{}", self.termination_text()),
         }
     }
 }
@@ -102,8 +114,12 @@ impl std::str::FromStr for Strategy {
             Some((t, d)) => (t, Some(d.parse::<DielectricMode>().map_err(|e| format!("strategy '{s}': {e}"))?)),
             None => (s, None),
         };
+        if LearnedSpec::is_learned(t) {
+            let l = t.parse::<LearnedSpec>().map_err(|e| format!("strategy {e}"))?;
+            return Ok(Strategy { name: s.to_string(), termination: Spec::default(), dielectric: d, learned: Some(l) });
+        }
         let termination = t.parse::<Spec>().map_err(|e| format!("strategy '{s}': {e}"))?;
-        Ok(Strategy { name: s.to_string(), termination, dielectric: d })
+        Ok(Strategy { name: s.to_string(), termination, dielectric: d, learned: None })
     }
 }
 
@@ -369,6 +385,38 @@ fn run_once(
     Some((acc.film, acc.stats, curve, render_s, book_s))
 }
 
+/// One run of a learned strategy: its iterations (training included in the render time),
+/// with a curve point after each. None if interrupted.
+fn run_learned_once(
+    scene: &Scene,
+    settings: &PathSettings,
+    spec: &LearnedSpec,
+    seed: u64,
+    budget: Budget,
+    reference: &[Color],
+    cancel: &AtomicBool,
+) -> Option<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
+    let mut curve = Vec::new();
+    let (mut spp, mut secs, mut book) = (0u32, 0.0f64, 0.0f64);
+    let mut observe = |it: &learned::Iteration, img: &[Color]| {
+        let t = Instant::now();
+        spp += it.spp;
+        secs += it.seconds + it.bookkeeping_seconds;
+        curve.push(CurvePoint { spp: spp as f64, seconds: secs, rel_mse: rel_mse(img, reference) });
+        book += t.elapsed().as_secs_f64();
+    };
+    let b = match budget {
+        Budget::Spp(n) => learned::LearnedBudget::Spp(n),
+        Budget::Seconds(t) => learned::LearnedBudget::Seconds(t),
+    };
+    let r = learned::render_learned_observed(scene, settings, spec, b, seed, cancel, &|_| {}, &mut observe);
+    if r.output.interrupted {
+        return None;
+    }
+    let render_s = r.iterations.iter().map(|i| i.seconds).sum::<f64>() + r.bookkeeping_seconds;
+    Some((r.output.film, r.output.stats, curve, render_s, book))
+}
+
 /// A run's film being filled pass by pass (sample indices continue across passes, so the
 /// passes together equal one render of the total).
 struct Run {
@@ -444,8 +492,11 @@ pub fn run(
         let (mut render_s, mut book_s) = (0.0, 0.0);
         for k in 0..cfg.runs {
             let seed = cfg.seed.wrapping_add(k as u64);
-            let Some((film, s, curve, rs, bs)) = run_once(scene, &integrator, seed, cfg.budget, &reference, cancel)
-            else {
+            let once = match &st.learned {
+                Some(l) => run_learned_once(scene, &st_settings, l, seed, cfg.budget, &reference, cancel),
+                None => run_once(scene, &integrator, seed, cfg.budget, &reference, cancel),
+            };
+            let Some((film, s, curve, rs, bs)) = once else {
                 interrupted = true;
                 break 'strategies;
             };
@@ -479,7 +530,7 @@ pub fn run(
         let paths = stats.paths().max(1) as f64;
         results.push(StrategyResult {
             name: st.name.clone(),
-            termination: st.termination.to_string(),
+            termination: st.termination_text(),
             dielectric: st_settings.dielectric.to_string(),
             biased_by_construction: st_settings.is_biased(),
             spp: runs.iter().map(|r| r.spp as f64).sum::<f64>() / kf,

@@ -43,7 +43,7 @@ impl Moments {
         self.cost += cost;
     }
 
-    fn add_all(&mut self, o: &Moments) {
+    pub fn add_all(&mut self, o: &Moments) {
         self.weight += o.weight;
         for c in 0..3 {
             self.sum[c] += o.sum[c];
@@ -145,14 +145,31 @@ impl Frame {
     }
 }
 
-/// The direction bin of a world direction.
+/// The direction bin of a world direction: u = (z + 1)/2 and v = φ/2π (φ = atan2(y, x) in
+/// [0, 2π)) on a 4×4 grid. The quarters of v are the quadrants of (x, y) and those of u the
+/// z slabs at −½, 0, ½, so no trigonometry is needed.
 #[inline]
 pub fn bin(d: Vec3) -> usize {
-    let u = ((d.z + 1.0) * 0.5).clamp(0.0, 1.0);
-    let phi = d.y.atan2(d.x);
-    let v = if phi < 0.0 { phi + std::f32::consts::TAU } else { phi } / std::f32::consts::TAU;
-    let iu = ((u * 4.0) as usize).min(3);
-    let iv = ((v * 4.0) as usize).min(3);
+    let iu = (d.z >= -0.5) as usize + (d.z >= 0.0) as usize + (d.z >= 0.5) as usize;
+    // φ ∈ [0, π/2): x > 0, y ≥ 0 (and the +x axis); [π/2, π): x ≤ 0, y > 0; [π, 3π/2):
+    // x < 0, y ≤ 0; [3π/2, 2π): x ≥ 0, y < 0. (0, 0) has φ = 0, as atan2 gives.
+    let iv = if d.y > 0.0 {
+        if d.x > 0.0 {
+            0
+        } else {
+            1
+        }
+    } else if d.y < 0.0 {
+        if d.x < 0.0 {
+            2
+        } else {
+            3
+        }
+    } else if d.x < 0.0 {
+        2
+    } else {
+        0
+    };
     iu * 4 + iv
 }
 
@@ -233,8 +250,27 @@ impl Trainer {
 
     /// Adds one continuation's radiance and cost to the leaf of `p`, bin of `d`.
     pub fn add(&mut self, p: Vec3, d: Vec3, l: Color, cost: f64) {
-        let c = self.leaf(p);
-        self.moments[c][bin(d)].add(l, cost);
+        let k = self.key(p, d);
+        self.add_at(k, l, cost);
+    }
+
+    /// Where [`Trainer::add`] puts a sample (valid until the next [`Trainer::build`]), so
+    /// that keys can be found in parallel and the moments added in order.
+    #[inline]
+    pub fn key(&self, p: Vec3, d: Vec3) -> u32 {
+        (self.leaf(p) * BINS + bin(d)) as u32
+    }
+
+    #[inline]
+    pub fn add_at(&mut self, key: u32, l: Color, cost: f64) {
+        let (c, b) = (key as usize / BINS, key as usize % BINS);
+        self.moments[c][b].add(l, cost);
+    }
+
+    /// Adds moments gathered elsewhere (e.g. per tile) at a key.
+    pub fn add_moments(&mut self, key: u32, m: &Moments) {
+        let (c, b) = (key as usize / BINS, key as usize % BINS);
+        self.moments[c][b].add_all(m);
     }
 
     pub fn cells(&self) -> usize {
@@ -270,11 +306,25 @@ impl Trainer {
             }
         }
         let valid_at = self.config.valid_at;
-        Views {
-            frame: self.frame,
-            children: self.children.clone(),
-            views: self.moments.iter().map(|b| b.map(|m| m.view(valid_at))).collect(),
+        // Each cell's bins resolved to what a lookup ending there uses: its own view where it
+        // is valid (or, at the first level, has samples), else its parent's resolution.
+        let own: Vec<[View; BINS]> = self.moments.iter().map(|b| b.map(|m| m.view(valid_at))).collect();
+        let mut resolved = vec![[View::default(); BINS]; own.len()];
+        let mut level = vec![0u8; own.len()];
+        for c in 0..own.len() {
+            let first = self.children[c] as usize;
+            if first == 0 {
+                continue;
+            }
+            for k in first..first + 8 {
+                level[k] = level[c].saturating_add(1);
+                for b in 0..BINS {
+                    let v = own[k][b];
+                    resolved[k][b] = if v.valid || (level[k] == 1 && v.weight > 0.0) { v } else { resolved[c][b] };
+                }
+            }
         }
+        Views { frame: self.frame, children: self.children.clone(), views: resolved }
     }
 
     /// The moments of the cell that holds `p` at tree depth `depth` (0: the root), if the tree
@@ -292,7 +342,8 @@ impl Trainer {
     }
 }
 
-/// What the policy reads during an iteration: the tree and each bin's [`View`].
+/// What the policy reads during an iteration: the tree and, per cell and bin, the [`View`]
+/// a lookup ending there uses (resolved when the views are built).
 #[derive(Clone)]
 pub struct Views {
     frame: Frame,
@@ -304,24 +355,28 @@ impl Views {
     /// The view for a ray leaving `p` in direction `d` (see the module documentation).
     #[inline]
     pub fn lookup(&self, p: Vec3, d: Vec3) -> Option<&View> {
-        let b = bin(d);
         let mut u = self.frame.unit(p);
         let mut c = 0usize;
-        let mut found: Option<&View> = None;
-        let mut level = 0;
-        while self.children[c] != 0 {
-            c = (self.children[c] + octant(&mut u)) as usize;
-            level += 1;
-            let v = &self.views[c][b];
-            if v.valid || (level == 1 && v.weight > 0.0) {
-                found = Some(v);
-            }
+        while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
+            c = (first + octant(&mut u)) as usize;
         }
-        found
+        self.views.get(c).map(|v| &v[bin(d)]).filter(|v| v.weight > 0.0)
     }
 
     pub fn cells(&self) -> usize {
         self.children.len()
+    }
+
+    /// The key [`Trainer::key`] gives while the trainer's tree is the one these views were
+    /// built from (until its next build).
+    #[inline]
+    pub fn key(&self, p: Vec3, d: Vec3) -> u32 {
+        let mut u = self.frame.unit(p);
+        let mut c = 0usize;
+        while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
+            c = (first + octant(&mut u)) as usize;
+        }
+        (c * BINS + bin(d)) as u32
     }
 }
 
@@ -334,6 +389,12 @@ pub struct Blocks {
 }
 
 pub const BLOCK: u32 = 8;
+
+#[inline]
+fn block_index(width: u32, per_row: u32, pixel: u64) -> usize {
+    let (x, y) = ((pixel % width as u64) as u32, (pixel / width as u64) as u32);
+    ((y / BLOCK) * per_row + x / BLOCK) as usize
+}
 /// Samples a block needs before its view is used.
 pub const BLOCK_VALID_AT: f64 = 256.0;
 
@@ -344,14 +405,17 @@ impl Blocks {
     }
 
     #[inline]
-    fn index(&self, pixel: u64) -> usize {
-        let (x, y) = ((pixel % self.width as u64) as u32, (pixel / self.width as u64) as u32);
-        ((y / BLOCK) * self.per_row + x / BLOCK) as usize
+    pub fn index(&self, pixel: u64) -> usize {
+        block_index(self.width, self.per_row, pixel)
     }
 
     pub fn add(&mut self, pixel: u64, relative: Color, cost: f64) {
         let i = self.index(pixel);
         self.moments[i].add(relative, cost);
+    }
+
+    pub fn add_moments(&mut self, index: usize, m: &Moments) {
+        self.moments[index].add_all(m);
     }
 
     pub fn build(&self) -> BlockViews {
@@ -384,6 +448,28 @@ mod tests {
 
     fn unit_box() -> Aabb {
         Aabb { min: Vec3::ZERO, max: Vec3::ONE }
+    }
+
+    #[test]
+    fn direction_bins_are_the_4x4_grid_of_z_and_atan2() {
+        let mut s = crate::sampler::Sampler::new(2, 0, 0);
+        let reference = |d: Vec3| {
+            let u = ((d.z + 1.0) * 0.5).clamp(0.0, 1.0);
+            let phi = (d.y as f64).atan2(d.x as f64);
+            let v = if phi < 0.0 { phi + std::f64::consts::TAU } else { phi } / std::f64::consts::TAU;
+            ((u * 4.0) as usize).min(3) * 4 + ((v * 4.0) as usize).min(3)
+        };
+        for _ in 0..10_000 {
+            let d = Vec3::new(s.next_1d() - 0.5, s.next_1d() - 0.5, s.next_1d() - 0.5);
+            assert_eq!(bin(d), reference(d), "{d}");
+        }
+        // (Signed zeros aside: atan2(−0, −0) is −π.)
+        for d in
+            [(1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)]
+        {
+            let d = Vec3::new(d.0, d.1, d.2);
+            assert_eq!(bin(d), reference(d), "{d}");
+        }
     }
 
     #[test]

@@ -78,6 +78,9 @@ pub struct LearnedRender {
     /// Per pixel: the mean factor of the decisions at the ray leaving the first hit, over the
     /// learned iterations (0 where there were none).
     pub splitting: Vec<f32>,
+    /// Per pixel: the size of the path tree, the rays traced after decisions (the camera
+    /// ray, every bounce ray and every split copy) per camera sample, over all iterations.
+    pub tree: Vec<f32>,
 }
 
 /// The spp of each iteration for a total of `total` (see the module documentation).
@@ -263,6 +266,8 @@ struct TileDigest {
     q_sum: f64,
     q_count: u64,
     split: Vec<(u32, f64, u32)>,
+    /// Per pixel: continuations traced (camera rays and every ray after a decision).
+    tree: Vec<(u32, u32)>,
 }
 
 fn digest_tile(
@@ -272,7 +277,14 @@ fn digest_tile(
     inv_norm: Option<&[Color]>,
     learned: bool,
 ) -> TileDigest {
-    let mut d = TileDigest { cells: Vec::new(), blocks: Vec::new(), q_sum: 0.0, q_count: 0, split: Vec::new() };
+    let mut d = TileDigest {
+        cells: Vec::new(),
+        blocks: Vec::new(),
+        q_sum: 0.0,
+        q_count: 0,
+        split: Vec::new(),
+        tree: Vec::new(),
+    };
     let mut cells: Vec<(u32, Color, f32)> = Vec::with_capacity(records.len());
     let mut blk: Vec<(u32, Color, f32)> = Vec::new();
     for r in records.iter() {
@@ -291,6 +303,10 @@ fn digest_tile(
         }
         if r.n == 0 {
             continue;
+        }
+        match d.tree.last_mut() {
+            Some(last) if last.0 == r.pixel as u32 => last.1 += 1,
+            _ => d.tree.push((r.pixel as u32, 1)),
         }
         if r.depth == 0 {
             if let Some(inv) = inv_norm {
@@ -378,6 +394,7 @@ fn run(
     let mut stats = PathStats::default();
     let mut iterations = Vec::new();
     let (mut split_sum, mut split_count) = (vec![0f64; npix], vec![0u32; npix]);
+    let mut tree_sum = vec![0u64; npix];
     let mut book = 0.0f64;
     let mut render_secs = 0.0f64;
     let schedule = match budget {
@@ -458,6 +475,9 @@ fn run(
                     split_sum[px as usize] += q;
                     split_count[px as usize] += n;
                 }
+                for &(px, n) in &t.tree {
+                    tree_sum[px as usize] += n as u64;
+                }
             }
             book += t1.elapsed().as_secs_f64();
             spp += k;
@@ -528,19 +548,16 @@ fn run(
     }
     let splitting =
         split_sum.iter().zip(&split_count).map(|(&s, &k)| if k > 0 { (s / k as f64) as f32 } else { 0.0 }).collect();
+    let film = combiner.film(w, h);
+    let tree = (0..npix).map(|i| tree_sum[i] as f32 / film.count(i).max(1) as f32).collect();
     LearnedRender {
-        output: RenderOutput {
-            film: combiner.film(w, h),
-            stats,
-            seconds: start.elapsed().as_secs_f64(),
-            interrupted,
-            spp: done,
-        },
+        output: RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted, spp: done },
         iterations,
         cache_cells: trainer.cells(),
         cache_bytes: trainer.memory_bytes(),
         bookkeeping_seconds: book,
         splitting,
+        tree,
     }
 }
 
@@ -590,6 +607,41 @@ mod tests {
         // Against a wrong estimate, the error includes the bias: (1 − 0.5)² / 0.5² = 1 more.
         let half = relative_variance(&film, &[Color::splat(0.5); 4], 1e-12, 0.25);
         assert!((half - (4.0 * 0.14 / 3.0 + 1.0)).abs() < 1e-5, "{half}");
+    }
+
+    #[test]
+    fn relative_variance_predicts_the_study_relmse_of_the_mean() {
+        // 64×64 pixels with truths 10…40 (where the study's 1/(r² + 0.01) and 1/(r + ε)² agree
+        // to 1e-4) and per-pixel σ ∝ truth·(0.5…1.5), k = 4 normal samples each. Against the
+        // truth, V is the per-sample relative variance, so E[relMSE of the mean] = V/k. The
+        // relMSE estimate's standard error comes from its per-pixel terms; 5 SE.
+        let (w, h, k) = (64u32, 64u32, 4u32);
+        let mut s = crate::sampler::Sampler::new(9, 0, 0);
+        let mut normal = || {
+            let (u1, u2) = (s.next_1d().max(1e-7) as f64, s.next_1d() as f64);
+            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+        };
+        let mut film = Film::new(w, h);
+        let mut tile = crate::film::FilmTile::new(0, 0, w, h);
+        let mut truth = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let t = 10.0 + 30.0 * ((x * 7 + y * 13) % 64) as f32 / 63.0;
+                let sigma = 0.3 * t * (0.5 + ((x + 3 * y) % 11) as f32 / 10.0);
+                truth.push(Color::splat(t));
+                for _ in 0..k {
+                    tile.add(x, y, Color::new(t + sigma * normal(), t + sigma * normal(), t + sigma * normal()));
+                }
+            }
+        }
+        film.merge_tile(&tile);
+        let v = relative_variance(&film, &truth, 1e-6, 0.0);
+        let terms = crate::study::metrics::rel_error_map(&film.mean_image(), &truth);
+        let n = terms.len() as f64;
+        let rel = terms.iter().sum::<f64>() / n;
+        let se = (terms.iter().map(|e| (e - rel).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        assert!((v / k as f64 - rel).abs() < 5.0 * se, "V/k {} vs relMSE {rel} ± {se}", v / k as f64);
+        assert!(se < 0.05 * rel);
     }
 
     #[test]

@@ -185,6 +185,9 @@ pub struct StrategyResult {
     pub bookkeeping_seconds: f64,
     /// Render seconds over all runs.
     pub render_seconds: f64,
+    /// For a learned strategy: what it learned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned: Option<LearnedSummary>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -220,6 +223,34 @@ pub struct RunOutput {
     pub spp: u32,
     pub seconds: f64,
     pub seed: u64,
+    /// What a learned strategy's run learned (None for classic rules).
+    pub learned: Option<LearnedRun>,
+}
+
+/// A learned strategy's run: per-pixel maps and its iterations (each with the relMSE of the
+/// image after it).
+pub struct LearnedRun {
+    pub splitting: Vec<f32>,
+    pub tree: Vec<f32>,
+    pub iterations: Vec<(learned::Iteration, f64)>,
+    pub cache_cells: usize,
+    pub cache_bytes: usize,
+    pub training_seconds: f64,
+}
+
+/// What the report says about a learned strategy: its first run's iterations.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct LearnedSummary {
+    pub iterations: Vec<learned::Iteration>,
+    /// relMSE of the image after each iteration.
+    pub rel_mse: Vec<f64>,
+    pub cache_cells: usize,
+    pub cache_bytes: usize,
+    /// Training, statistics and cache builds (part of the render time).
+    pub training_seconds: f64,
+    /// Means over pixels and runs of the maps.
+    pub mean_splitting: f64,
+    pub mean_tree: f64,
 }
 
 /// Seed of the reference render: far from the runs' seeds (seed, seed + 1, …).
@@ -385,6 +416,31 @@ fn run_once(
     Some((acc.film, acc.stats, curve, render_s, book_s))
 }
 
+fn learned_summary(runs: &[RunOutput]) -> Option<LearnedSummary> {
+    let first = runs.first()?.learned.as_ref()?;
+    let mean_of = |f: &dyn Fn(&LearnedRun) -> &Vec<f32>| {
+        let (mut s, mut n) = (0.0f64, 0usize);
+        for r in runs.iter().filter_map(|r| r.learned.as_ref()) {
+            s += f(r).iter().map(|&v| v as f64).sum::<f64>();
+            n += f(r).len();
+        }
+        s / n.max(1) as f64
+    };
+    Some(LearnedSummary {
+        iterations: first.iterations.iter().map(|(i, _)| i.clone()).collect(),
+        rel_mse: first.iterations.iter().map(|(_, e)| *e).collect(),
+        cache_cells: first.cache_cells,
+        cache_bytes: first.cache_bytes,
+        training_seconds: first.training_seconds,
+        mean_splitting: mean_of(&|r| &r.splitting),
+        mean_tree: mean_of(&|r| &r.tree),
+    })
+}
+
+/// A run's film, counters, curve, render and bookkeeping seconds, and what a learned run
+/// learned.
+type RunResult = (Film, PathStats, Vec<CurvePoint>, f64, f64, Option<LearnedRun>);
+
 /// One run of a learned strategy: its iterations (training included in the render time),
 /// with a curve point after each. None if interrupted.
 fn run_learned_once(
@@ -395,14 +451,17 @@ fn run_learned_once(
     budget: Budget,
     reference: &[Color],
     cancel: &AtomicBool,
-) -> Option<(Film, PathStats, Vec<CurvePoint>, f64, f64)> {
+) -> Option<RunResult> {
     let mut curve = Vec::new();
+    let mut per_iteration = Vec::new();
     let (mut spp, mut secs, mut book) = (0u32, 0.0f64, 0.0f64);
     let mut observe = |it: &learned::Iteration, img: &[Color]| {
         let t = Instant::now();
         spp += it.spp;
         secs += it.seconds + it.bookkeeping_seconds;
-        curve.push(CurvePoint { spp: spp as f64, seconds: secs, rel_mse: rel_mse(img, reference) });
+        let e = rel_mse(img, reference);
+        curve.push(CurvePoint { spp: spp as f64, seconds: secs, rel_mse: e });
+        per_iteration.push((it.clone(), e));
         book += t.elapsed().as_secs_f64();
     };
     let b = match budget {
@@ -414,7 +473,15 @@ fn run_learned_once(
         return None;
     }
     let render_s = r.iterations.iter().map(|i| i.seconds).sum::<f64>() + r.bookkeeping_seconds;
-    Some((r.output.film, r.output.stats, curve, render_s, book))
+    let run = LearnedRun {
+        splitting: r.splitting,
+        tree: r.tree,
+        iterations: per_iteration,
+        cache_cells: r.cache_cells,
+        cache_bytes: r.cache_bytes,
+        training_seconds: r.bookkeeping_seconds,
+    };
+    Some((r.output.film, r.output.stats, curve, render_s, book, Some(run)))
 }
 
 /// A run's film being filled pass by pass (sample indices continue across passes, so the
@@ -494,9 +561,10 @@ pub fn run(
             let seed = cfg.seed.wrapping_add(k as u64);
             let once = match &st.learned {
                 Some(l) => run_learned_once(scene, &st_settings, l, seed, cfg.budget, &reference, cancel),
-                None => run_once(scene, &integrator, seed, cfg.budget, &reference, cancel),
+                None => run_once(scene, &integrator, seed, cfg.budget, &reference, cancel)
+                    .map(|(f, s, c, rs, bs)| (f, s, c, rs, bs, None)),
             };
-            let Some((film, s, curve, rs, bs)) = once else {
+            let Some((film, s, curve, rs, bs, learned_run)) = once else {
                 interrupted = true;
                 break 'strategies;
             };
@@ -510,6 +578,7 @@ pub fn run(
                 spp: film_spp(&curve),
                 seconds: rs,
                 seed,
+                learned: learned_run,
             });
             curves.push(curve);
         }
@@ -554,6 +623,7 @@ pub fn run(
             curve: mean_curve(&curves),
             bookkeeping_seconds: book_s,
             render_seconds: render_s,
+            learned: learned_summary(&runs),
         });
         images.push(runs);
     }
@@ -643,7 +713,19 @@ pub fn maps(images: &StudyImages) -> Vec<report::Maps> {
                         / 3.0
                 })
                 .collect();
-            report::Maps { error, variance }
+            // A learned strategy's maps, averaged over its runs.
+            let mean_map = |f: &dyn Fn(&LearnedRun) -> &Vec<f32>| -> Option<Vec<f64>> {
+                let maps: Vec<&Vec<f32>> = runs.iter().filter_map(|r| r.learned.as_ref().map(f)).collect();
+                let first = maps.first()?;
+                let mut m = vec![0.0; first.len()];
+                for map in &maps {
+                    for (a, &v) in m.iter_mut().zip(map.iter()) {
+                        *a += v as f64 / maps.len() as f64;
+                    }
+                }
+                Some(m)
+            };
+            report::Maps { error, variance, splitting: mean_map(&|r| &r.splitting), tree: mean_map(&|r| &r.tree) }
         })
         .collect()
 }
@@ -805,6 +887,7 @@ mod tests {
             mean: vec![Color::splat(v); 2],
             var: vec![Color::splat(var); 2],
             spp: 1,
+            learned: None,
             seconds: 0.0,
             seed: 0,
         };

@@ -266,6 +266,10 @@ pub struct Maps {
     pub error: Vec<f64>,
     /// Per-pixel relative variance of one run's pixel mean.
     pub variance: Vec<f64>,
+    /// Learned strategies: the mean factor at the ray leaving the first hit, and the path
+    /// tree's size (rays after decisions per camera sample), per pixel, mean over runs.
+    pub splitting: Option<Vec<f64>>,
+    pub tree: Option<Vec<f64>>,
 }
 
 /// The two convergence plots (relMSE against seconds, against spp) as SVG.
@@ -383,6 +387,7 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
         o.push_str(&fig(uri, &format!("{}: variance {}", s.name, fmt_e(s.metrics.rel_variance)), Some(i)));
     }
     o.push_str("</div>\n");
+    learned_section(&mut o, study, maps, &fig)?;
     // Lets a headless browser (tests/report_browser.rs) confirm that every image decoded.
     o.push_str(
         "<script>window.addEventListener('error',function(e){document.body.setAttribute('data-errors',\
@@ -393,6 +398,88 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
     );
     o.push_str("</body></html>\n");
     Ok(o)
+}
+
+/// For learned strategies: the iterations of the first run, and false-colour maps of the
+/// splitting factor at the first bounce and of the path tree's size.
+fn learned_section(
+    o: &mut String,
+    study: &StudyResult,
+    maps: &[Maps],
+    fig: &dyn Fn(String, &str, Option<usize>) -> String,
+) -> Result<()> {
+    let learned: Vec<usize> = (0..study.strategies.len()).filter(|&i| study.strategies[i].learned.is_some()).collect();
+    if learned.is_empty() {
+        return Ok(());
+    }
+    let (w, h) = (study.width, study.height);
+    o.push_str(
+        "<h2>Learned strategies</h2>\n<p>Each learned run renders in iterations with a frozen policy, trained \
+         between them; every sample counts toward the image, and the training time is part of the render time. \
+         V: relative squared error per sample (the 0.1% worst pixels left out); F = √(C/V), C rays per sample; \
+         mean factor: over the decisions after the first hit (killed paths included); paths per sample: the \
+         path tree's branches; relMSE: of the image after the iteration. First run shown.</p>\n",
+    );
+    for &i in &learned {
+        let s = &study.strategies[i];
+        let l = s.learned.as_ref().expect("learned");
+        writeln!(
+            o,
+            "<h3>{}</h3>\n<p>cache {} cells ({:.2} MiB); training, statistics and cache builds {:.3} s of {:.3} s; \
+             mean factor at the first bounce {:.3}, path tree {:.2} rays per sample</p>",
+            esc(&s.name),
+            l.cache_cells,
+            l.cache_bytes as f64 / (1 << 20) as f64,
+            l.training_seconds,
+            s.seconds,
+            l.mean_splitting,
+            l.mean_tree
+        )?;
+        o.push_str(
+            "<table><tr><th>iteration</th><th>policy</th><th>spp</th><th>seconds</th><th>V</th><th>F</th>\
+             <th>mean factor</th><th>paths / sample</th><th>rays / sample</th><th>relMSE after</th></tr>\n",
+        );
+        for (k, (it, e)) in l.iterations.iter().zip(&l.rel_mse).enumerate() {
+            writeln!(
+                o,
+                "<tr><td>{k}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td>\
+                 <td>{:.2}</td><td>{:.2}</td><td>{}</td></tr>",
+                if it.learned { "learned" } else { "classic" },
+                it.spp,
+                it.seconds + it.bookkeeping_seconds,
+                fmt_e(it.rel_variance),
+                it.image_factor,
+                it.mean_factor,
+                it.paths_per_sample,
+                it.rays_per_sample,
+                fmt_e(*e)
+            )?;
+        }
+        o.push_str("</table>\n");
+    }
+    let split: Vec<&[f64]> = learned.iter().filter_map(|&i| maps[i].splitting.as_deref()).collect();
+    let tree: Vec<&[f64]> = learned.iter().filter_map(|&i| maps[i].tree.as_deref()).collect();
+    let (slo, shi) = log_range(split.iter().copied());
+    let (tlo, thi) = log_range(tree.iter().copied());
+    o.push_str(&colorbar(slo, shi, "mean factor q at the first bounce"));
+    o.push_str("<div class=\"grid\">\n");
+    for &i in &learned {
+        if let Some(m) = &maps[i].splitting {
+            let cap = format!("{}: factor at the first bounce", study.strategies[i].name);
+            o.push_str(&fig(png_uri(w, h, &falsecolor(m, slo, shi))?, &cap, Some(i)));
+        }
+    }
+    o.push_str("</div>\n");
+    o.push_str(&colorbar(tlo, thi, "path tree: rays after decisions per sample"));
+    o.push_str("<div class=\"grid\">\n");
+    for &i in &learned {
+        if let Some(m) = &maps[i].tree {
+            let cap = format!("{}: path tree size", study.strategies[i].name);
+            o.push_str(&fig(png_uri(w, h, &falsecolor(m, tlo, thi))?, &cap, Some(i)));
+        }
+    }
+    o.push_str("</div>\n");
+    Ok(())
 }
 
 #[cfg(test)]

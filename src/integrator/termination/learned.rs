@@ -422,3 +422,124 @@ mod tests {
         assert!(!LearnedSpec::is_learned("rr:albedo") && !LearnedSpec::is_learned("earsx"));
     }
 }
+
+#[cfg(test)]
+mod factor_tests {
+    use super::*;
+    use crate::accel::Aabb;
+    use crate::bsdf::{Bsdf, BsdfFlags, Bxdf, Diffuse};
+    use crate::geometry::SurfaceInteraction;
+    use crate::integrator::settings::DielectricMode;
+    use crate::integrator::termination::cache::{Blocks, Trainer};
+    use crate::math::{Frame, Vec2, Vec3};
+
+    /// A learned state whose one trained bin (around the origin, direction +z) has radiance
+    /// samples 1 and 3 (mean 2, E[L²] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
+    fn state(factor: f32) -> Learned {
+        let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, memory: 24 << 20 };
+        let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
+        for l in [1.0, 3.0] {
+            t.add(Vec3::splat(0.01), Vec3::Z, Color::splat(l), 2.0);
+        }
+        Learned {
+            views: t.build(),
+            blocks: Blocks::new(1, 1).build(),
+            inv_norm: vec![Color::ONE],
+            image_factor: factor,
+        }
+    }
+
+    fn q(spec: &str, factor: f32, throughput: f32, breadth: f32) -> f32 {
+        let spec: LearnedSpec = spec.parse().unwrap();
+        let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
+        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))) };
+        let si = SurfaceInteraction {
+            p: Vec3::splat(0.01),
+            p_error: Vec3::ZERO,
+            ng: Vec3::Z,
+            frame: Frame::from_normal(Vec3::Z),
+            uv: Vec2::ZERO,
+            t: 1.0,
+            shape: 0,
+            prim: 0,
+        };
+        let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
+        let from = Scatter {
+            si: &si,
+            wo: Vec3::Z,
+            flags: bsdf.flags(),
+            sampled: BsdfFlags::DIFFUSE_REFLECTION,
+            bsdf: &bsdf,
+            wo_local: Vec3::Z,
+        };
+        let v = Vertex {
+            depth: 2,
+            throughput: Color::splat(throughput),
+            eta2: 1.0,
+            pixel: 0,
+            direction: Vec3::Z,
+            breadth,
+            from: Some(from),
+        };
+        policy.factor(&v)
+    }
+
+    #[test]
+    fn ears_takes_the_roulette_or_the_splitting_optimum_or_one() {
+        // q_R = T·√(5/2)·F, q_S = T·√(1/2)·F (T_rel = T / (Ĩ + ε) = T).
+        let (r, s) = (2.5f32.sqrt(), 0.5f32.sqrt());
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-5 * b.max(1.0);
+        // Roulette: q_R = 0.2·1.58·1 = 0.316 ≤ 1.
+        assert!(close(q("ears", 1.0, 0.2, 1.0), 0.2 * r));
+        // Splitting: q_S = 4·0.707·1 = 2.83 ≥ 1.
+        assert!(close(q("ears", 1.0, 4.0, 1.0), 4.0 * s));
+        // In between (q_R = 1.58 > 1 > q_S = 0.71): 1.
+        assert_eq!(q("ears", 1.0, 1.0, 1.0), 1.0);
+        // The clamp [0.05, 20] and its modifiers; :rr never splits.
+        assert_eq!(q("ears", 1.0, 0.001, 1.0), 0.05);
+        assert_eq!(q("ears", 1.0, 1000.0, 1.0), 20.0);
+        assert_eq!(q("ears,max=3", 1.0, 1000.0, 1.0), 3.0);
+        assert_eq!(q("ears:rr", 1.0, 4.0, 1.0), 1.0);
+        assert!(close(q("ears:rr", 1.0, 0.2, 1.0), 0.2 * r));
+        // F scales both forms.
+        assert!(close(q("ears", 2.0, 0.2, 1.0), 0.4 * r));
+        // The breadth cap: a path tree already 60 wide may only grow to 64; one past the cap
+        // is not split, but roulette still plays.
+        assert!(close(q("ears", 1.0, 1000.0, 60.0), 64.0 / 60.0));
+        assert_eq!(q("ears", 1.0, 1000.0, 100.0), 1.0);
+        assert!(close(q("ears", 1.0, 0.2, 100.0), 0.2 * r));
+    }
+
+    #[test]
+    fn adrrs_is_a_weight_window_around_the_pixel_estimate() {
+        // r = T·E[L] = 2T against [1/3, 5/3] (s = 5).
+        assert!((q("adrrs", 1.0, 0.1, 1.0) - 0.2 * 3.0).abs() < 1e-5);
+        assert_eq!(q("adrrs", 1.0, 0.5, 1.0), 1.0);
+        assert!((q("adrrs", 1.0, 2.0, 1.0) - 4.0 * 0.6).abs() < 1e-5);
+        assert_eq!(q("adrrs:rr", 1.0, 2.0, 1.0), 1.0);
+        assert!((q("adrrs,s=3", 1.0, 0.1, 1.0) - 0.2 * 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn no_data_and_no_smooth_lobe_leave_the_path_alone() {
+        // Pretraining (no learned state) uses the classic rule: rr:mitsuba from depth 5.
+        let spec: LearnedSpec = "ears".parse().unwrap();
+        let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
+        let policy = LearnedPolicy { spec, classic, learned: None };
+        let v = Vertex {
+            depth: 0,
+            throughput: Color::ONE,
+            eta2: 1.0,
+            pixel: 0,
+            direction: Vec3::Z,
+            breadth: 1.0,
+            from: None,
+        };
+        assert_eq!(policy.factor(&v), 1.0);
+        // A NaN throughput ends the path.
+        assert_eq!(policy.factor(&Vertex { throughput: Color::splat(f32::NAN), ..v }), 0.0);
+        // The camera ray with no valid block: 1.
+        let l = LearnedPolicy { learned: Some(Arc::new(state(1.0))), ..policy };
+        assert_eq!(l.factor(&v), 1.0);
+    }
+}

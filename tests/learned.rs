@@ -36,16 +36,18 @@ const POINT: &str =
 /// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
 /// (8k samples) splits cells and uses valid bins below the first level, and the path tree
 /// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
-/// default cap of 64 and the test would take minutes). Iterations are
+/// default cap of 64 and the test would take minutes). Iterations are combined by spp here
+/// (exactly unbiased: these tests check the factors); the paper's variance weights, the
+/// default, are checked on their own below. Iterations are
 /// combined by spp (the default, exactly unbiased); the paper's variance-weighted
 /// combination is checked on its own below.
 const MODES: &[&str] = &[
-    "ears,split-at=40,valid-at=80,breadth=8",
-    "ears:rr,split-at=40,valid-at=80",
-    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8",
-    "adrrs,split-at=40,valid-at=80,breadth=8",
-    "adrrs:rr,split-at=40,valid-at=80",
-    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1",
+    "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
+    "ears:rr,split-at=40,valid-at=80,combine=spp",
+    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8,combine=spp",
+    "adrrs,split-at=40,valid-at=80,breadth=8,combine=spp",
+    "adrrs:rr,split-at=40,valid-at=80,combine=spp",
+    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
@@ -173,7 +175,7 @@ fn a_furnace_without_variance_stays_finite_and_exact() {
     // stays finite, no factor divides by zero, and the image is Le everywhere.
     let (desc, s) = furnace(0.0, AREA, "", 32);
     let scene = Scene::new(desc);
-    for &mode in MODES {
+    for &mode in MODES.iter().chain(&["ears", "adrrs"]) {
         let r = learned(&scene, &s, mode, 32, None);
         assert!(r.iterations.iter().all(|i| i.image_factor.is_finite() && i.weight.is_finite()), "{mode}");
         assert!(r.iterations.iter().all(|i| i.rel_variance == 0.0), "{mode}: {:?}", r.iterations[0]);

@@ -106,11 +106,22 @@ pub fn iteration_seconds(i: u32, b: f64) -> f64 {
 
 /// V of an iteration's film against `estimate` (see the module documentation).
 pub fn relative_variance(film: &Film, estimate: &[Color], eps: f32, trim: f64) -> f64 {
+    relative_variance_of(film, estimate, eps, trim, None)
+}
+
+/// The checkerboard square of pixel `i`: (x + y) mod 2.
+#[inline]
+fn parity(i: usize, width: u32) -> usize {
+    (i % width as usize + i / width as usize) % 2
+}
+
+/// [`relative_variance`] over the pixels of one checkerboard square (or all).
+fn relative_variance_of(film: &Film, estimate: &[Color], eps: f32, trim: f64, square: Option<usize>) -> f64 {
     let n = (film.width * film.height) as usize;
     let mut per_pixel: Vec<(f64, u32, usize)> = Vec::with_capacity(n);
     for (i, est) in estimate.iter().enumerate().take(n) {
         let (s1, s2, count) = film.sums(i);
-        if count == 0 {
+        if count == 0 || square.is_some_and(|q| parity(i, film.width) != q) {
             continue;
         }
         let k = count as f64;
@@ -202,11 +213,13 @@ impl Combiner {
         }
     }
 
-    fn add(&mut self, film: &Film, w: f64) {
+    /// Adds an image with weight `w[(x + y) mod 2]` at pixel (x, y).
+    fn add(&mut self, film: &Film, weights: [f64; 2]) {
         for i in 0..self.sum.len() {
             if film.count(i) == 0 {
                 continue;
             }
+            let w = weights[parity(i, film.width)];
             let m = film.mean(i);
             for c in 0..3 {
                 let x = m[c] as f64;
@@ -511,11 +524,17 @@ fn run(
         let v = relative_variance(&film, against, spec.eps, spec.trim);
         let v_all = relative_variance(&film, against, spec.eps, 0.0);
         let c = it_stats.rays as f64 / it_stats.samples.max(1) as f64;
-        let weight = match spec.combine {
-            Combine::Variance => spp as f64 / v_all.max(V_FLOOR),
-            Combine::Spp => spp as f64,
+        // Each checkerboard square is weighted by the other's V: a pixel's weight is then
+        // independent of its own samples (a firefly cannot lower its own weight).
+        let weights = match spec.combine {
+            Combine::Variance => {
+                let v_sq = |q| relative_variance_of(&film, against, spec.eps, 0.0, Some(q)).max(V_FLOOR);
+                [spp as f64 / v_sq(1), spp as f64 / v_sq(0)]
+            }
+            Combine::Spp => [spp as f64; 2],
         };
-        combiner.add(&film, weight);
+        let weight = 0.5 * (weights[0] + weights[1]);
+        combiner.add(&film, weights);
         let views = trainer.build();
         let image_factor = (c / v.max(V_FLOOR)).sqrt();
         let so_far = combiner.mean();
@@ -677,8 +696,8 @@ mod tests {
         a.merge_tile(&ta);
         b.merge_tile(&tb);
         let mut c = Combiner::new(1);
-        c.add(&a, 1.0);
-        c.add(&b, 3.0);
+        c.add(&a, [1.0; 2]);
+        c.add(&b, [3.0; 2]);
         let f = c.film(1, 1);
         // (1·2 + 3·5)/4 = 4.25; a = (1/4, 3/4), Σa² = 5/8:
         // Var = (1/16·2.25² + 9/16·0.75²) / (3/8) = (5.0625 + 5.0625)/16 · 8/3 = 1.6875.
@@ -692,7 +711,7 @@ mod tests {
             t.add(0, 0, Color::splat(v));
             let mut film = Film::new(1, 1);
             film.merge_tile(&t);
-            e.add(&film, 2.0);
+            e.add(&film, [2.0; 2]);
         }
         // mean 3, s² = (4 + 1 + 9)/2 = 7, s²/3 = 7/3.
         assert!((e.film(1, 1).variance_of_mean(0).x - 7.0 / 3.0).abs() < 1e-5);

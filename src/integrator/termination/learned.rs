@@ -51,11 +51,13 @@ pub enum Estimate {
 /// How the iterations' images are combined.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Combine {
-    /// Weights spp_i / V_i (the paper). Biased where V_i is estimated poorly: an iteration
-    /// that happened to miss its rare bright samples has a small V_i and a large weight
-    /// (docs/path-termination.md has a measurement).
+    /// Weights spp_i / V_i, as the paper (the default), each checkerboard square of pixels
+    /// weighted by the V of the other square, so that no pixel's weight depends on its own
+    /// samples (the paper's self-weighting is biased low: an iteration that missed its rare
+    /// bright samples gets a small V and a large weight).
     Variance,
-    /// Weights spp_i, i.e. every sample alike (the default): exactly unbiased.
+    /// Weights spp_i, every sample alike: exactly unbiased, but the noisy pretraining
+    /// iterations keep their share of the image.
     Spp,
 }
 
@@ -99,7 +101,7 @@ impl LearnedSpec {
             breadth: 64.0,
             trim: 1e-3,
             estimate: Estimate::Blur,
-            combine: Combine::Spp,
+            combine: Combine::Variance,
             cache: CacheConfig::default(),
         }
     }
@@ -389,7 +391,7 @@ mod tests {
             "ears:rr:nosplit-primary",
             "adrrs",
             "adrrs:rr",
-            "ears,min=0.1,max=8,eps=0.05,pretrain=1,breadth=16,trim=0,estimate=raw,combine=variance",
+            "ears,min=0.1,max=8,eps=0.05,pretrain=1,breadth=16,trim=0,estimate=raw,combine=spp",
             "adrrs,s=3,memory=4,split-at=500,valid-at=1000",
         ] {
             let a: LearnedSpec = s.parse().unwrap();

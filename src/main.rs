@@ -217,12 +217,21 @@ pub fn stem_of(source: &str) -> String {
 fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
-    let learned = match a.termination.as_deref() {
+    let mut learned = match a.termination.as_deref() {
         Some(t) if LearnedSpec::is_learned(t) => {
             Some(t.parse::<LearnedSpec>().map_err(|e| user(format!("--termination {e}")))?)
         }
         _ => None,
     };
+    // A learned strategy pretrains with the scene's classic rule.
+    let classic_term = if learned.is_some() { None } else { a.termination.as_deref() };
+    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, classic_term, a.dielectric.as_deref())?;
+    // The scene file may name a learned termination; the command line wins.
+    if a.termination.is_none() {
+        learned = settings.learned.clone();
+    } else if learned.is_none() {
+        settings.learned = None;
+    }
     if let Some(t) = a.time {
         if learned.is_none() {
             return Err(user("--time needs a learned termination (--termination ears or adrrs); use --spp otherwise"));
@@ -237,9 +246,6 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     if a.aov.is_some() && learned.is_none() {
         return Err(user("--aov splitting needs a learned termination (--termination ears or adrrs)"));
     }
-    // A learned strategy pretrains with the scene's classic rule.
-    let classic_term = if learned.is_some() { None } else { a.termination.as_deref() };
-    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, classic_term, a.dielectric.as_deref())?;
     let parse_secs = load_start.elapsed().as_secs_f64();
     if let Some(spp) = a.spp {
         desc.spp = build::check_spp(spp).map_err(|e| user(format!("--spp {spp}: {e}")))?;

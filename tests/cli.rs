@@ -258,3 +258,28 @@ fn learned_termination_on_a_time_budget() {
     assert!(secs > 1.0 && secs < 3.0, "{secs} s:\n{err}");
     assert!(err.contains("learned: ") && err.contains(" learned ("), "{err}");
 }
+
+#[test]
+fn a_scene_file_may_name_a_learned_termination() {
+    let d = tmpdir("learned-file");
+    let integ = |t: &str| {
+        GOOD.replace(
+            "<sensor",
+            &format!("<integrator type=\"path\"><string name=\"termination\" value=\"{t}\"/></integrator>\n  <sensor"),
+        )
+        .replace(
+            "SHAPES",
+            r#"<shape type="sphere"><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>"#,
+        )
+    };
+    std::fs::write(d.join("l.xml"), integ("ears:rr")).unwrap();
+    let (code, err) = render_in(&d, &["l.xml", "--spp", "4", "--quiet", "-o", "l.exr"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("termination ears:rr") && err.contains("learned: 4 iterations"), "{err}");
+    // The command line wins.
+    let (code, err) = render_in(&d, &["l.xml", "--spp", "4", "--quiet", "-o", "l.exr", "--termination", "rr:albedo"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("termination rr:albedo") && !err.contains("learned:"), "{err}");
+    std::fs::write(d.join("bad.xml"), integ("ears,max=0")).unwrap();
+    expect_error(&d, &["bad.xml"], &["bad.xml:2:", "termination 'ears,max=0'", "max=0"]);
+}

@@ -2,6 +2,7 @@
 //! what a scene file's `<integrator>` says, overridden by the command line, and given to
 //! [`super::PathIntegrator::new`]. The scene never holds them.
 
+use super::termination::learned::LearnedSpec;
 use super::termination::spec::{Spec, SpecError};
 use crate::scene::error::SceneError;
 use crate::scene::IntegratorDesc;
@@ -22,6 +23,9 @@ pub struct PathSettings {
     pub termination: Spec,
     /// Choice or splitting at smooth dielectrics.
     pub dielectric: DielectricMode,
+    /// A learned termination named by the scene file (`ears`, `adrrs`, …), rendered by
+    /// [`crate::render::learned`]; `termination` is then the rule it pretrains with.
+    pub learned: Option<LearnedSpec>,
 }
 
 impl Default for PathSettings {
@@ -33,6 +37,7 @@ impl Default for PathSettings {
             sampling: Sampling::Mis,
             termination: Spec::default(),
             dielectric: DielectricMode::Select,
+            learned: None,
         }
     }
 }
@@ -41,15 +46,22 @@ impl PathSettings {
     /// The settings a scene file's `<integrator>` gives (a bad `termination` is an error at
     /// its location in the file).
     pub fn from_desc(d: &IntegratorDesc) -> Result<PathSettings, SceneError> {
-        let termination = match &d.termination {
-            None => Spec::default(),
-            Some((s, loc)) => s.parse().map_err(|e: SpecError| SceneError::at(loc, format!("termination {e}")))?,
+        let (termination, learned) = match &d.termination {
+            None => (Spec::default(), None),
+            Some((s, loc)) if LearnedSpec::is_learned(s) => {
+                let l = s.parse::<LearnedSpec>().map_err(|e| SceneError::at(loc, format!("termination {e}")))?;
+                (Spec::default(), Some(l))
+            }
+            Some((s, loc)) => {
+                (s.parse().map_err(|e: SpecError| SceneError::at(loc, format!("termination {e}")))?, None)
+            }
         };
         Ok(PathSettings {
             max_depth: d.max_depth,
             rr_depth: d.rr_depth,
             hide_emitters: d.hide_emitters,
             termination,
+            learned,
             ..PathSettings::default()
         })
     }

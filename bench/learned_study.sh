@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Learned termination at equal time (BENCHMARKS.md, "Learned termination at equal time"):
+# a study per scene of the classic rules against ADRRS and EARS, training included in each
+# strategy's time. Built-in rooms at 96², references rendered (4096 spp, cached); the two
+# interiors of ../shared/scenes/real that load (Veach's door, Bitterli's living room) at
+# 160×90 and 128×72 from shrunk copies (reference/compare_real_scenes.py's prepare()),
+# against references given as files (REF_AJAR, REF_LIVING: EXRs with variance channels,
+# rendered by roulette with rr:mitsuba; without them the study renders its own).
+# Usage: bench/learned_study.sh [SECONDS_PER_RUN] [RUNS]   (about 40 minutes at 20 s, 2 runs)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+t=${1:-20}; runs=${2:-2}
+cargo build --release --quiet
+r=target/release/roulette
+list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears'
+out=target/learned-studies
+mkdir -p "$out"
+summary() {
+    python3 - "$1" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1] + "/metrics.json"))
+classic = [s for s in d["strategies"] if not s.get("learned")]
+best = max(classic, key=lambda s: s["efficiency"])
+print(f"{d['scene']} ({d['width']}×{d['height']}, {d['mode']}, {d['runs']} runs); best classic rule: {best['name']}")
+for s in d["strategies"]:
+    m = s["metrics"]
+    print(f"  {s['name']:22s} spp {s['spp']:8.1f} rays/sample {s['rays_per_sample']:6.2f} relMSE {m['rel_mse']:.3e} "
+          f"(variance {m['rel_variance']:.3e}) efficiency {s['efficiency']:.4g} ± {s['efficiency_se']:.2g} "
+          f"vs best classic {s['efficiency'] / best['efficiency']:.2f}×")
+PY
+}
+for room in white-room dark-room glass; do
+    "$r" study "builtin:$room" -D res=96 --strategies "$list" --time "$t" --runs "$runs" --reference-spp 4096 \
+        --out "$out/$room" --quiet
+    summary "$out/$room"
+done
+prep() {
+    python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
+}
+ajar=$(prep bitterli-veach-ajar/scene.xml 160)
+"$r" study "$ajar" -D integrator=path --strategies "$list" --time "$t" --runs "$runs" \
+    ${REF_AJAR:+--reference "$REF_AJAR"} --reference-spp 4096 --out "$out/veach-ajar" --quiet
+summary "$out/veach-ajar"
+living=$(prep bitterli-living-room/scene.xml 128)
+"$r" study "$living" -D method=path --strategies "$list" --time "$t" --runs "$runs" \
+    ${REF_LIVING:+--reference "$REF_LIVING"} --reference-spp 2048 --out "$out/living-room" --quiet
+summary "$out/living-room"

@@ -10,9 +10,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 t=${1:-20}; runs=${2:-2}
+# SKIP_ROOMS=1 runs the interiors only.
 cargo build --release --quiet
 r=target/release/roulette
-list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears'
+list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=raw'
 out=target/learned-studies
 mkdir -p "$out"
 summary() {
@@ -29,7 +30,7 @@ for s in d["strategies"]:
           f"vs best classic {s['efficiency'] / best['efficiency']:.2f}×")
 PY
 }
-for room in white-room dark-room glass; do
+for room in $([ -n "${SKIP_ROOMS:-}" ] || echo white-room dark-room glass); do
     "$r" study "builtin:$room" -D res=96 --strategies "$list" --time "$t" --runs "$runs" --reference-spp 4096 \
         --out "$out/$room" --quiet
     summary "$out/$room"
@@ -38,10 +39,14 @@ prep() {
     python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
 }
 ajar=$(prep bitterli-veach-ajar/scene.xml 160)
+# shellcheck disable=SC2046
 "$r" study "$ajar" -D integrator=path --strategies "$list" --time "$t" --runs "$runs" \
-    ${REF_AJAR:+--reference "$REF_AJAR"} --reference-spp 4096 --out "$out/veach-ajar" --quiet
+    $(if [ -n "${REF_AJAR:-}" ]; then echo --reference "$REF_AJAR"; else echo --reference-spp 4096; fi) \
+    --out "$out/veach-ajar" --quiet
 summary "$out/veach-ajar"
 living=$(prep bitterli-living-room/scene.xml 128)
+# shellcheck disable=SC2046
 "$r" study "$living" -D method=path --strategies "$list" --time "$t" --runs "$runs" \
-    ${REF_LIVING:+--reference "$REF_LIVING"} --reference-spp 2048 --out "$out/living-room" --quiet
+    $(if [ -n "${REF_LIVING:-}" ]; then echo --reference "$REF_LIVING"; else echo --reference-spp 2048; fi) \
+    --out "$out/living-room" --quiet
 summary "$out/living-room"

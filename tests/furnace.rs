@@ -5,6 +5,9 @@
 
 mod common;
 use common::*;
+use roulette::integrator::termination::learned::LearnedSpec;
+use roulette::render::learned::{render_learned, LearnedBudget};
+use std::sync::atomic::AtomicBool;
 
 const SPHERE_FURNACE: &str = r#"<scene version="3.0.0">
   <integrator type="path">
@@ -258,6 +261,24 @@ fn furnace_b_partial_emission() {
                     (m - exact).abs() < 4.0 * se,
                     "rho {rho} {sampling:?} toward {target}: {m} vs {exact} (se {se})"
                 );
+            }
+            // The learned modes (iterations combined by spp, so that the factors are what is
+            // tested; small cache thresholds so that cells split), 64 spp.
+            let exact = direct + rho * le_bar / (1.0 - rho);
+            for mode in ["ears,breadth=8", "ears:rr", "adrrs,breadth=8", "adrrs:rr"] {
+                let spec: LearnedSpec = format!("{mode},split-at=100,valid-at=200,combine=spp").parse().unwrap();
+                let r = render_learned(
+                    &built,
+                    &base,
+                    &spec,
+                    LearnedBudget::Spp(64),
+                    seed,
+                    None,
+                    &AtomicBool::new(false),
+                    &|_| {},
+                );
+                let (m, se) = image_mean(&r.output, 0);
+                assert!((m - exact).abs() < 4.0 * se, "rho {rho} {mode} toward {target}: {m} vs {exact} (se {se})");
             }
         }
     }

@@ -792,6 +792,18 @@ pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) 
     for (s, runs) in study.strategies.iter().zip(&images.runs) {
         write_png_rgb8(&dir.join(format!("{}.png", slug(&s.name))), w, h, &to_srgb8(&runs[0].mean, exposure))?;
     }
+    // Learned strategies' maps, on the page's colour scales.
+    let split: Vec<&[f64]> = maps.iter().filter_map(|m| m.splitting.as_deref()).collect();
+    let tree: Vec<&[f64]> = maps.iter().filter_map(|m| m.tree.as_deref()).collect();
+    let (slo, shi) = report::log_range(split.iter().copied());
+    let (tlo, thi) = report::log_range(tree.iter().copied());
+    for (s, m) in study.strategies.iter().zip(&maps) {
+        if let (Some(sp), Some(tr)) = (&m.splitting, &m.tree) {
+            let name = slug(&s.name);
+            write_png_rgb8(&dir.join(format!("{name}-splitting.png")), w, h, &report::falsecolor(sp, slo, shi))?;
+            write_png_rgb8(&dir.join(format!("{name}-tree.png")), w, h, &report::falsecolor(tr, tlo, thi))?;
+        }
+    }
     write("metrics.json", serde_json::to_string_pretty(study)?.as_bytes())?;
     write("metrics.csv", csv(study).as_bytes())?;
     let meta = |spp, seconds, seed| ExrMeta { spp, seconds, seed };

@@ -1,0 +1,31 @@
+"""The equal-time table of BENCHMARKS.md ("Learned termination at equal time") from the
+studies bench/learned_study.sh wrote: per scene, each strategy's efficiency relative to the
+best classic rule of that scene (± from the efficiencies' standard errors), and its spp and
+rays per sample. Usage: python3 bench/learned_table.py [target/learned-studies]"""
+import json
+import os
+import sys
+
+root = sys.argv[1] if len(sys.argv) > 1 else "target/learned-studies"
+order = ["white-room", "dark-room", "glass", "veach-ajar", "living-room"]
+studies = [(n, json.load(open(os.path.join(root, n, "metrics.json")))) for n in order
+           if os.path.exists(os.path.join(root, n, "metrics.json"))]
+names = [s["name"] for s in studies[0][1]["strategies"]]
+print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
+print("|---|---|" + "---|" * len(names))
+for scene, d in studies:
+    classic = [s for s in d["strategies"] if not s.get("learned")]
+    best = max(classic, key=lambda s: s["efficiency"])
+    cells = []
+    for s in d["strategies"]:
+        r = s["efficiency"] / best["efficiency"]
+        se = r * ((s["efficiency_se"] / s["efficiency"]) ** 2 + (best["efficiency_se"] / best["efficiency"]) ** 2) ** 0.5
+        cells.append(f"{r:.2f} ± {se:.2f}")
+    print(f"| {scene} ({d['width']}×{d['height']}) | `{best['name']}` | " + " | ".join(cells) + " |")
+print()
+print("spp per run and rays per sample:")
+print()
+print("| scene | " + " | ".join(f"`{n}`" for n in names) + " |")
+print("|---|" + "---|" * len(names))
+for scene, d in studies:
+    print(f"| {scene} | " + " | ".join(f"{s['spp']:.0f}, {s['rays_per_sample']:.1f}" for s in d["strategies"]) + " |")

@@ -61,7 +61,7 @@ impl Moments {
         }
     }
 
-    /// What a policy reads: the mean, E[L²]/cost and Var[L]/cost per channel.
+    /// What a policy reads: the mean, E\[L²\]/cost and Var\[L\]/cost per channel.
     pub fn view(&self, valid_at: f64) -> View {
         if self.weight <= 0.0 {
             return View::default();
@@ -95,9 +95,9 @@ impl Moments {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct View {
     pub mean: Color,
-    /// E[L²] / E[cost], per channel (the roulette form of the EARS factor).
+    /// E\[L²\] / E\[cost\], per channel (the roulette form of the EARS factor).
     pub second_per_cost: Color,
-    /// Var[L] / E[cost], per channel (the splitting form).
+    /// Var\[L\] / E\[cost\], per channel (the splitting form).
     pub variance_per_cost: Color,
     pub weight: f32,
     pub valid: bool,

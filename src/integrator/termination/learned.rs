@@ -6,15 +6,15 @@
 //! A decision is taken before a ray leaves a vertex x along ω with throughput T (the camera
 //! weight, every BSDF weight and every earlier 1/q). With the pixel's estimate Ĩ and
 //! T_rel = T / (Ĩ + ε), and the cache's moments of the radiance a continuation brings back
-//! along (x, ω) (E[L²], Var[L], and its cost c in rays):
+//! along (x, ω) (E\[L²\], Var\[L\], and its cost c in rays):
 //!
-//! - **EARS**: q_R = √(mean_c T_rel,c² E[L_c²] / c) · F and q_S = √(mean_c T_rel,c² Var[L_c] / c) · F,
+//! - **EARS**: q_R = √(mean_c T_rel,c² E\[L_c²\] / c) · F and q_S = √(mean_c T_rel,c² Var\[L_c\] / c) · F,
 //!   with F = √(C_img / V_img) from the last iteration's image (relative error per sample
 //!   V_img, rays per sample C_img). q = q_R if q_R ≤ 1 (roulette), q_S if q_S ≥ 1
 //!   (splitting), else 1; clamped to [min, max] = [0.05, 20]. This minimises
-//!   V·C with V = A + T²M/q and C = B + q·c for the one vertex (M = E[L²] for roulette,
-//!   Var[L] for splitting), applied as a fixed-point iteration.
-//! - **ADRRS**: the predicted contribution r = mean_c T_rel,c · E[L_c] against the weight
+//!   V·C with V = A + T²M/q and C = B + q·c for the one vertex (M = E\[L²\] for roulette,
+//!   Var\[L\] for splitting), applied as a fixed-point iteration.
+//! - **ADRRS**: the predicted contribution r = mean_c T_rel,c · E\[L_c\] against the weight
 //!   window [δ⁻, δ⁺] = [2/(1+s), 2s/(1+s)], s = 5: q = r/δ⁻ below it, r/δ⁺ above it, 1 inside.
 //!
 //! The camera ray's decision (its copies share its first hit, then each does its own light
@@ -436,7 +436,7 @@ mod factor_tests {
     use crate::math::{Frame, Vec2, Vec3};
 
     /// A learned state whose one trained bin (around the origin, direction +z) has radiance
-    /// samples 1 and 3 (mean 2, E[L²] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
+    /// samples 1 and 3 (mean 2, E\[L²\] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
     fn state(factor: f32) -> Learned {
         let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, memory: 24 << 20 };
         let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);

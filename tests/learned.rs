@@ -36,7 +36,7 @@ const POINT: &str =
 /// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
 /// (8k samples) splits cells and uses valid bins below the first level, and the path tree
 /// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
-/// default cap of 64 and the test would take minutes). Iterations are combined by spp here
+/// the cap and the test would take minutes). Iterations are combined by spp here
 /// (exactly unbiased: these tests check the factors); the paper's variance weights, the
 /// default, are checked on their own below. Iterations are
 /// combined by spp (the default, exactly unbiased); the paper's variance-weighted

@@ -172,7 +172,7 @@ fn learned_strategies_in_a_study_are_unbiased_and_count_their_training() {
     let refp = dir.join("exact.exr");
     write_exr(&refp, w, h, &r, None, &ExrMeta { spp: 0, seconds: 0.0, seed: 0 }).unwrap();
     let cfg = config(ReferenceSource::File(refp));
-    let list = "ears,split-at=100,valid-at=200,breadth=8;adrrs,split-at=100,valid-at=200;ears:rr/split:2";
+    let list = "ears,split-at=100,valid-at=200;adrrs,split-at=100,valid-at=200;ears:rr/split:2";
     let strategies = study::parse_strategies(list).unwrap();
     assert_eq!(strategies[2].to_string(), "ears:rr/split:2");
     let (res, _) = study::run(&scene, &settings, &cfg, &strategies, &AtomicBool::new(false)).unwrap();
@@ -188,5 +188,5 @@ fn learned_strategies_in_a_study_are_unbiased_and_count_their_training() {
         assert!(s.curve.windows(2).all(|p| p[0].seconds <= p[1].seconds));
     }
     // The normal form of the spec (modifiers in a fixed order).
-    assert_eq!(res.strategies[0].termination, "ears,breadth=8,split-at=100,valid-at=200");
+    assert_eq!(res.strategies[0].termination, "ears,split-at=100,valid-at=200");
 }

@@ -98,7 +98,7 @@ impl LearnedSpec {
             eps: 0.01,
             window: 5.0,
             pretrain: 3,
-            breadth: 64.0,
+            breadth: 8.0,
             trim: 1e-3,
             estimate: Estimate::Blur,
             combine: Combine::Variance,
@@ -499,15 +499,17 @@ mod factor_tests {
         assert_eq!(q("ears", 1.0, 1.0, 1.0), 1.0);
         // The clamp [0.05, 20] and its modifiers; :rr never splits.
         assert_eq!(q("ears", 1.0, 0.001, 1.0), 0.05);
-        assert_eq!(q("ears", 1.0, 1000.0, 1.0), 20.0);
+        // (The clamp is tested with the tree cap out of the way.)
+        assert_eq!(q("ears,breadth=1000", 1.0, 1000.0, 1.0), 20.0);
+        assert_eq!(q("ears", 1.0, 1000.0, 1.0), 8.0);
         assert_eq!(q("ears,max=3", 1.0, 1000.0, 1.0), 3.0);
         assert_eq!(q("ears:rr", 1.0, 4.0, 1.0), 1.0);
         assert!(close(q("ears:rr", 1.0, 0.2, 1.0), 0.2 * r));
         // F scales both forms.
         assert!(close(q("ears", 2.0, 0.2, 1.0), 0.4 * r));
-        // The breadth cap: a path tree already 60 wide may only grow to 64; one past the cap
+        // The breadth cap: a path tree already 6 wide may only grow to 8; one past the cap
         // is not split, but roulette still plays.
-        assert!(close(q("ears", 1.0, 1000.0, 60.0), 64.0 / 60.0));
+        assert!(close(q("ears", 1.0, 1000.0, 6.0), 8.0 / 6.0));
         assert_eq!(q("ears", 1.0, 1000.0, 100.0), 1.0);
         assert!(close(q("ears", 1.0, 0.2, 100.0), 0.2 * r));
     }

@@ -204,3 +204,35 @@ fn a_cancelled_learned_render_keeps_its_samples() {
     let img = r.output.film.mean_image();
     assert!(img.iter().all(|c| c.is_finite() && c.x > 0.0));
 }
+
+#[test]
+fn adrrs_reaches_its_analytic_fixed_point_in_the_furnace() {
+    // Furnace A with BSDF sampling only: every bounce has weight ρ and the radiance along
+    // every ray is L = Le/(1 − ρ), which is also every pixel's value I. Once the cache holds
+    // E[L] = L and the estimate Ĩ = I, ADRRS's predicted contribution is r = T·L/(I + ε):
+    // q = 1 while r ≥ 1/3, then q = 3r, after which every survivor carries T = (I + ε)/(3L)
+    // and each later decision has q = ρ. The mean factor over all decisions after the first
+    // hit follows from that sequence and the survival probabilities; the measured one (over
+    // the ~30k decisions of the last iteration) must match it within 0.01, which covers a 1%
+    // error of E[L] and Ĩ (the crossing below 1/3 stays at the same bounce for those).
+    let rho = 0.8;
+    let (desc, mut s) = furnace(rho, AREA, "", 64);
+    s.sampling = Sampling::Bsdf;
+    let scene = Scene::new(desc);
+    let r = learned(&scene, &s, "adrrs,split-at=100,valid-at=200", 64, None);
+    let measured = r.iterations.last().unwrap().mean_factor;
+    let l = 0.5 / (1.0 - rho);
+    let c = l / (l + 0.01);
+    let (mut t, mut reach, mut sum_q, mut count) = (1.0f64, 1.0f64, 0.0f64, 0.0f64);
+    for _ in 0..5000 {
+        t *= rho;
+        let r = t * c;
+        let q = if r < 1.0 / 3.0 { 3.0 * r } else { 1.0 };
+        sum_q += reach * q;
+        count += reach;
+        reach *= q;
+        t /= q;
+    }
+    let expected = sum_q / count;
+    assert!((measured - expected).abs() < 0.01, "mean factor {measured} vs the fixed point's {expected}");
+}

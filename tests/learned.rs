@@ -12,35 +12,11 @@ use roulette::scene::{build, Scene, SceneDesc};
 use std::collections::HashMap;
 use std::sync::atomic::AtomicBool;
 
-const FURNACE: &str = r#"<scene version="3.0.0">
-  <integrator type="path"/>
-  <sensor type="perspective">
-    <float name="fov" value="70"/>
-    <transform name="to_world"><lookat origin="0.1, 0.2, 0.05" target="1, 0.3, 0.2" up="0, 0, 1"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="$spp"/><integer name="seed" value="11"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/><rfilter type="box"/></film>
-  </sensor>
-  <shape type="sphere">
-    <float name="radius" value="1.3"/>
-    <boolean name="flip_normals" value="true"/>
-    <bsdf type="diffuse"><rgb name="reflectance" value="$rho"/></bsdf>
-    EMITTER
-  </shape>
-  EXTRA
-</scene>"#;
-
-const AREA: &str = r#"<emitter type="area"><rgb name="radiance" value="0.5"/></emitter>"#;
-const POINT: &str =
-    r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;
-
 /// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
 /// (8k samples) splits cells and uses valid bins below the first level, and the path tree
 /// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
-/// the cap and the test would take minutes). Iterations are combined by spp here
-/// (exactly unbiased: these tests check the factors); the paper's variance weights, the
-/// default, are checked on their own below. Iterations are
-/// combined by spp (the default, exactly unbiased); the paper's variance-weighted
-/// combination is checked on its own below.
+/// cap). Iterations are combined by spp here (exactly unbiased: these tests check the
+/// factors); the paper's variance weights, the default, are checked on their own below.
 const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
     "ears:rr,split-at=40,valid-at=80,combine=spp",

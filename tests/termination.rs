@@ -7,23 +7,6 @@ use common::*;
 use roulette::integrator::{DielectricMode, PathSettings, Sampling};
 use roulette::scene::SceneDesc;
 
-const FURNACE: &str = r#"<scene version="3.0.0">
-  <integrator type="path"/>
-  <sensor type="perspective">
-    <float name="fov" value="70"/>
-    <transform name="to_world"><lookat origin="0.1, 0.2, 0.05" target="1, 0.3, 0.2" up="0, 0, 1"/></transform>
-    <sampler type="independent"><integer name="sample_count" value="$spp"/><integer name="seed" value="11"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
-  </sensor>
-  <shape type="sphere">
-    <float name="radius" value="1.3"/>
-    <boolean name="flip_normals" value="true"/>
-    <bsdf type="diffuse"><rgb name="reflectance" value="$rho"/></bsdf>
-    EMITTER
-  </shape>
-  EXTRA
-</scene>"#;
-
 const STRATEGIES: &[&str] = &[
     "rr:constant:0.9",
     "rr:albedo",
@@ -45,14 +28,12 @@ fn furnace(
     spp: u32,
 ) -> (SceneDesc, PathSettings) {
     let text = FURNACE.replace("EMITTER", emitter).replace("EXTRA", extra);
-    let d = desc_from_xml(&text, &[("rho", rho.to_string()), ("spp", spp.to_string())]);
+    let d = desc_from_xml(&text, &[("rho", rho.to_string()), ("spp", spp.to_string()), ("res", "8".to_string())]);
     let mut s = settings_of(&d);
     s.termination = spec.parse().unwrap();
     s.sampling = sampling;
     (d, s)
 }
-
-const AREA: &str = r#"<emitter type="area"><rgb name="radiance" value="0.5"/></emitter>"#;
 
 /// A rule that survives with a fixed q while each bounce keeps ρ of the energy has weights
 /// growing as (ρ/q)^k, and its second moment Σ q^k (ρ/q)^(2k) diverges when ρ²/q ≥ 1: the
@@ -115,10 +96,9 @@ fn furnace_c_every_strategy() {
     // Furnace B (partial emission, a tessellated PLY sphere) runs every rule in
     // tests/furnace.rs; here the point light (C) exercises light sampling with every rule:
     // L = ρ I / (π R² (1 − ρ)).
-    let point = r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;
     for &spec in STRATEGIES {
         for &rho in &[0.3, 0.8, 0.95] {
-            let (_, out) = run_case(furnace(rho, "", point, spec, Sampling::Mis, 256), None);
+            let (_, out) = run_case(furnace(rho, "", POINT, spec, Sampling::Mis, 256), None);
             let (m, se) = image_mean(&out, 0);
             let exact = rho * 2.0 / (std::f64::consts::PI * 1.3 * 1.3 * (1.0 - rho));
             assert!((m - exact).abs() < 4.0 * se, "C {spec} rho {rho}: {m} vs {exact} (se {se})");

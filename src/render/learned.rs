@@ -443,8 +443,8 @@ fn run(
             learned: if use_learned { learned.clone() } else { None },
         });
         let integrator = PathIntegrator::with_policy(settings.clone(), policy);
-        let inv_norm: Option<Vec<Color>> =
-            estimate.as_ref().map(|e| e.iter().map(|&m| Color::ONE / (m + Color::splat(spec.eps))).collect());
+        // 1/(Ĩ + ε) in force: that of the last build (none before the first iteration).
+        let inv_norm: Option<&[Color]> = learned.as_ref().map(|l| l.inv_norm.as_slice());
         let mut film = Film::new(w, h);
         let mut it_stats = PathStats::default();
         let (mut q_sum, mut q_count) = (0f64, 0u64);
@@ -468,8 +468,7 @@ fn run(
                 }
             };
             let job = RenderJob { samples: done..done + k, seed, cancel, progress };
-            let digest =
-                |r: &mut Vec<VertexRecord>| digest_tile(r, &trainer, &blocks, inv_norm.as_deref(), use_learned);
+            let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, &trainer, &blocks, inv_norm, use_learned);
             let (out, tiles) = render_digested(scene, &integrator, &job, &mut film, &digest);
             it_render += t0.elapsed().as_secs_f64();
             it_stats.merge(&out.stats);

@@ -68,3 +68,27 @@ pub fn image_mean(out: &RenderOutput, c: usize) -> (f64, f64) {
     }
     (m / n as f64, v.sqrt() / n as f64)
 }
+
+/// Furnace A/C of path-termination.md §6: a closed diffuse sphere (radius 1.3, reflectance
+/// `$rho`) seen from inside by a `$res`² camera at `$spp` samples; EMITTER and EXTRA are
+/// replaced by [`AREA`] (uniform emission 0.5) or, in EXTRA, [`POINT`] (a point light at the centre).
+pub const FURNACE: &str = r#"<scene version="3.0.0">
+  <integrator type="path"/>
+  <sensor type="perspective">
+    <float name="fov" value="70"/>
+    <transform name="to_world"><lookat origin="0.1, 0.2, 0.05" target="1, 0.3, 0.2" up="0, 0, 1"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="$spp"/><integer name="seed" value="11"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/><rfilter type="box"/></film>
+  </sensor>
+  <shape type="sphere">
+    <float name="radius" value="1.3"/>
+    <boolean name="flip_normals" value="true"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="$rho"/></bsdf>
+    EMITTER
+  </shape>
+  EXTRA
+</scene>"#;
+
+pub const AREA: &str = r#"<emitter type="area"><rgb name="radiance" value="0.5"/></emitter>"#;
+pub const POINT: &str =
+    r#"<emitter type="point"><rgb name="intensity" value="2"/><point name="position" x="0" y="0" z="0"/></emitter>"#;

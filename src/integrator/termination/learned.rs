@@ -429,11 +429,11 @@ mod tests {
 mod factor_tests {
     use super::*;
     use crate::accel::Aabb;
-    use crate::bsdf::{Bsdf, BsdfFlags, Bxdf, Diffuse};
-    use crate::geometry::SurfaceInteraction;
+    use crate::bsdf::{Bsdf, Bxdf, Diffuse};
     use crate::integrator::settings::DielectricMode;
     use crate::integrator::termination::cache::{Blocks, Trainer};
-    use crate::math::{Frame, Vec2, Vec3};
+    use crate::integrator::termination::tests::{diffuse_scatter, si_at};
+    use crate::math::Vec3;
 
     /// A learned state whose one trained bin (around the origin, direction +z) has radiance
     /// samples 1 and 3 (mean 2, E\[L²\] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
@@ -455,25 +455,9 @@ mod factor_tests {
         let spec: LearnedSpec = spec.parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
         let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))) };
-        let si = SurfaceInteraction {
-            p: Vec3::splat(0.01),
-            p_error: Vec3::ZERO,
-            ng: Vec3::Z,
-            frame: Frame::from_normal(Vec3::Z),
-            uv: Vec2::ZERO,
-            t: 1.0,
-            shape: 0,
-            prim: 0,
-        };
+        let si = si_at(Vec3::splat(0.01));
         let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
-        let from = Scatter {
-            si: &si,
-            wo: Vec3::Z,
-            flags: bsdf.flags(),
-            sampled: BsdfFlags::DIFFUSE_REFLECTION,
-            bsdf: &bsdf,
-            wo_local: Vec3::Z,
-        };
+        let from = diffuse_scatter(&si, &bsdf);
         let v = Vertex {
             depth: 2,
             throughput: Color::splat(throughput),

@@ -276,9 +276,10 @@ mod tests {
     use crate::bsdf::{Bxdf, Diffuse};
     use crate::math::Frame;
 
-    fn si() -> SurfaceInteraction {
+    /// A hit at `p` with normal +z (for the policies' tests here and in the submodules).
+    pub(super) fn si_at(p: Vec3) -> SurfaceInteraction {
         SurfaceInteraction {
-            p: Vec3::ZERO,
+            p,
             p_error: Vec3::ZERO,
             ng: Vec3::Z,
             frame: Frame::from_normal(Vec3::Z),
@@ -289,17 +290,22 @@ mod tests {
         }
     }
 
-    fn q(t: &Classic, depth: u32, tp: f32, albedo: f32) -> f32 {
-        let s = si();
-        let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(albedo) }));
-        let from = Scatter {
-            si: &s,
+    /// The vertex `si` seen from +z, its BSDF sampled diffusely.
+    pub(super) fn diffuse_scatter<'a>(si: &'a SurfaceInteraction, bsdf: &'a Bsdf) -> Scatter<'a> {
+        Scatter {
+            si,
             wo: Vec3::Z,
             flags: bsdf.flags(),
             sampled: BsdfFlags::DIFFUSE_REFLECTION,
-            bsdf: &bsdf,
+            bsdf,
             wo_local: Vec3::Z,
-        };
+        }
+    }
+
+    fn q(t: &Classic, depth: u32, tp: f32, albedo: f32) -> f32 {
+        let s = si_at(Vec3::ZERO);
+        let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(albedo) }));
+        let from = diffuse_scatter(&s, &bsdf);
         let v = Vertex {
             depth: depth + 1,
             throughput: Color::splat(tp),

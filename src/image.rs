@@ -143,3 +143,28 @@ pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
     let mean = rgb("").ok_or_else(|| anyhow::anyhow!("{}: no R, G and B channels", path.display()))?;
     Ok((w, h, mean, rgb("variance.")))
 }
+
+/// An image's channels read back: width, height, and every channel by name (row-major values),
+/// in the file's order.
+pub type ExrChannels = (u32, u32, Vec<(String, Vec<f32>)>);
+
+/// Reads every channel of an EXR's first layer (as converted to f32).
+pub fn read_exr_channels(path: &Path) -> Result<ExrChannels> {
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .with_context(|| format!("cannot read EXR {}", path.display()))?;
+    let size = img.layer_data.size;
+    let chans = img
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .map(|ch| (ch.name.to_string(), ch.sample_data.values_as_f32().collect()))
+        .collect();
+    Ok((size.0 as u32, size.1 as u32, chans))
+}

@@ -3,6 +3,7 @@
 //! The library knows no command line; `main.rs` is a thin front end over it.
 
 pub mod accel;
+pub mod api;
 pub mod bsdf;
 pub mod camera;
 pub mod chi2;
@@ -17,4 +18,5 @@ pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod study;
+pub mod tev;
 pub mod texture;

@@ -4,19 +4,21 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use roulette::api::{self, RenderOptions};
 use roulette::image::{write_exr_with, write_png, ExrMeta};
-use roulette::integrator::termination::learned::{LearnedPolicy, LearnedSpec};
-use roulette::integrator::termination::Classic;
 use roulette::integrator::{PathIntegrator, PathSettings};
-use roulette::render::learned::{render_learned, LearnedBudget, LearnedRender};
-use roulette::render::{render_image, RenderOutput};
-use roulette::scene::{build, Scene, SceneDesc};
+use roulette::math::Color;
+use roulette::render::aov::Aov;
+use roulette::render::RenderOutput;
+use roulette::scene::Scene;
+use roulette::tev;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 mod bench;
+mod preview;
 mod progress;
 mod study_cmd;
 
@@ -80,10 +82,14 @@ struct RenderArgs {
     /// Render for this many seconds instead of a sample count (learned terminations).
     #[arg(long, value_name = "SECONDS")]
     time: Option<f64>,
-    /// Extra EXR channels: splitting (learned terminations: the mean factor of the decisions
-    /// at the first bounce, channel `splitting`).
-    #[arg(long, value_parser = ["splitting"])]
+    /// Extra EXR channels, comma-separated: albedo, normal, depth, position (first-hit values
+    /// averaged with the pixel filter: albedo.R/G/B, N.X/Y/Z, depth.T, P.X/Y/Z), sample_count
+    /// (sample_count.T) and splitting (learned terminations: the mean factor at the first bounce).
+    #[arg(long, value_name = "LIST")]
     aov: Option<String>,
+    /// Send the image to a running tev viewer after every pass (default 127.0.0.1:14158).
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = tev::DEFAULT_ADDRESS)]
+    tev: Option<String>,
     /// At smooth dielectrics: select (one lobe by its Fresnel probability) or split[:K] (both lobes for the
     /// first K dielectric events, default K = 2, then select).
     #[arg(long)]
@@ -149,6 +155,7 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<UserError>().is_some()
+                || e.downcast_ref::<api::OptionError>().is_some()
                 || e.downcast_ref::<roulette::scene::error::SceneError>().is_some()
                 || e.downcast_ref::<roulette::study::InputError>().is_some()
             {
@@ -163,48 +170,10 @@ fn main() -> ExitCode {
 pub fn parse_defines(defs: &[String]) -> Result<HashMap<String, String>> {
     let mut m = HashMap::new();
     for d in defs {
-        let Some((k, v)) = d.split_once('=') else {
-            return Err(user(format!("-D {d}: expected NAME=VALUE")));
-        };
-        if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(user(format!("-D {d}: '{k}' is not a valid parameter name")));
-        }
-        m.insert(k.to_string(), v.to_string());
+        let (k, v) = roulette::api::parse_define(d)?;
+        m.insert(k, v);
     }
     Ok(m)
-}
-
-/// Loads a scene and the integrator settings its file gives, with command-line overrides.
-pub fn load_scene(
-    source: &str,
-    common: &SceneArgs,
-    termination: Option<&str>,
-    dielectric: Option<&str>,
-) -> Result<(SceneDesc, PathSettings)> {
-    let params = parse_defines(&common.defines)?;
-    let desc = build::load(source, &params)?;
-    for w in &desc.warnings {
-        eprintln!("{w}");
-    }
-    let mut settings = PathSettings::from_desc(&desc.integrator)?;
-    if let Some(d) = common.max_depth {
-        settings.max_depth = match d {
-            -1 => None,
-            d if (0..=u32::MAX as i64).contains(&d) => Some(d as u32),
-            d => return Err(user(format!("--max-depth {d}: must be -1 (unbounded) or ≥ 0"))),
-        };
-    }
-    if let Some(r) = common.rr_depth {
-        // Rules without their own start= follow it, wherever the rule came from.
-        settings.rr_depth = r;
-    }
-    if let Some(spec) = termination {
-        settings.termination = spec.parse().map_err(|e| user(format!("--termination {e}")))?;
-    }
-    if let Some(d) = dielectric {
-        settings.dielectric = d.parse().map_err(|e| user(format!("--dielectric {e}")))?;
-    }
-    Ok((desc, settings))
 }
 
 pub fn stem_of(source: &str) -> String {
@@ -217,49 +186,29 @@ pub fn stem_of(source: &str) -> String {
 fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
-    let mut learned = match a.termination.as_deref() {
-        Some(t) if LearnedSpec::is_learned(t) => {
-            Some(t.parse::<LearnedSpec>().map_err(|e| user(format!("--termination {e}")))?)
-        }
-        _ => None,
+    let aovs = match &a.aov {
+        Some(list) => Aov::parse_list(list).map_err(|e| user(format!("--aov {list}: {e}")))?,
+        None => Vec::new(),
     };
-    // A learned strategy pretrains with the scene's classic rule.
-    let classic_term = if learned.is_some() { None } else { a.termination.as_deref() };
-    let (mut desc, mut settings) = load_scene(&a.scene, &a.common, classic_term, a.dielectric.as_deref())?;
-    // The scene file may name a learned termination; the command line wins.
-    if a.termination.is_none() {
-        learned = settings.learned.clone();
-    } else if learned.is_none() {
-        settings.learned = None;
+    let opts = RenderOptions {
+        spp: a.spp,
+        seed: a.seed,
+        termination: a.termination.clone(),
+        dielectric: a.dielectric.clone(),
+        sampling: a.sampling.clone(),
+        max_depth: a.common.max_depth,
+        rr_depth: a.common.rr_depth,
+        time: a.time,
+        threads: a.common.threads,
+        aovs,
+    };
+    let params = parse_defines(&a.common.defines)?;
+    let (mut desc, file_settings) = api::parse(&a.scene, &params)?;
+    for w in &desc.warnings {
+        eprintln!("{w}");
     }
-    if let Some(t) = a.time {
-        if learned.is_none() {
-            return Err(user("--time needs a learned termination (--termination ears or adrrs); use --spp otherwise"));
-        }
-        if !(t.is_finite() && t > 0.0) {
-            return Err(user(format!("--time {t}: must be a positive number of seconds")));
-        }
-        if a.spp.is_some() {
-            return Err(user("give --time or --spp, not both"));
-        }
-    }
-    if a.aov.is_some() && learned.is_none() {
-        return Err(user("--aov splitting needs a learned termination (--termination ears or adrrs)"));
-    }
-    let parse_secs = load_start.elapsed().as_secs_f64();
-    if let Some(spp) = a.spp {
-        desc.spp = build::check_spp(spp).map_err(|e| user(format!("--spp {spp}: {e}")))?;
-    }
-    if let Some(seed) = a.seed {
-        desc.seed = seed;
-    }
-    desc.rect_solid_angle = a.rect_solid_angle;
-    if let Some(s) = &a.sampling {
-        settings.sampling = s.parse().map_err(|e| user(format!("--sampling {e}")))?;
-    }
-    if a.common.threads == Some(0) {
-        return Err(user("--threads must be at least 1"));
-    }
+    // Every option is checked before the BVH is built.
+    let plan = opts.plan(&file_settings, desc.spp, desc.seed)?;
     if !a.exposure.is_finite() {
         return Err(user("--exposure must be a finite number"));
     }
@@ -276,86 +225,58 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             vec![PathBuf::from(format!("{s}.exr")), PathBuf::from(format!("{s}.png"))]
         }
     };
-    let (spp, seed) = (desc.spp, desc.seed);
+    if let Some(addr) = &a.tev {
+        if addr.is_empty() {
+            return Err(user("--tev: give HOST:PORT, or --tev alone for 127.0.0.1:14158"));
+        }
+    }
+    desc.rect_solid_angle = a.rect_solid_angle;
+    let parse_secs = load_start.elapsed().as_secs_f64();
     let bvh_start = std::time::Instant::now();
     let scene = Scene::new(desc);
     let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
-    let integrator = match &learned {
-        Some(spec) => {
-            let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
-            let policy = LearnedPolicy { spec: spec.clone(), classic, learned: None };
-            PathIntegrator::with_policy(settings.clone(), std::sync::Arc::new(policy))
-        }
-        None => PathIntegrator::new(settings.clone()),
-    };
     install_interrupt(
         "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",
     );
-    let total = scene.camera.width as u64 * scene.camera.height as u64 * spp as u64;
+    let total = scene.camera.width as u64 * scene.camera.height as u64 * plan.spp as u64;
     let bar = progress::Progress::new(total, !a.quiet && a.time.is_none());
     let done = AtomicU64::new(0);
     let report = |n: u64| bar.update(done.fetch_add(n, Ordering::Relaxed) + n);
-    let (out, learned_out) = match &learned {
-        Some(spec) => {
-            let budget = match a.time {
-                Some(t) => LearnedBudget::Seconds(t),
-                None => LearnedBudget::Spp(spp),
-            };
-            let r = render_learned(&scene, &settings, spec, budget, seed, a.common.threads, &INTERRUPT, &report);
-            let LearnedRender { output, .. } = &r;
-            let out = RenderOutput {
-                film: output.film.clone(),
-                stats: output.stats.clone(),
-                seconds: output.seconds,
-                interrupted: output.interrupted,
-                spp: output.spp,
-            };
-            (out, Some(r))
+    let mut tev = a.tev.as_deref().map(|addr| preview::TevPreview::new(addr, &stem_of(&a.scene), &scene));
+    let mut send = |img: &[Color]| {
+        if let Some(t) = tev.as_mut() {
+            t.update(img);
         }
-        None => (render_image(&scene, &integrator, spp, seed, a.common.threads, &INTERRUPT, &report), None),
     };
+    let preview: Option<api::Preview> = if a.tev.is_some() { Some(&mut send) } else { None };
+    let r = api::render(&scene, &plan, &INTERRUPT, &report, preview);
     bar.finish();
-    let splitting = learned_out.as_ref().filter(|_| a.aov.is_some()).map(|r| r.splitting.as_slice());
     for p in &outputs {
-        write_output(p, &scene, seed, &out, a.variance, splitting, a.exposure)?;
+        write_output(p, &scene, &r, a.variance, a.exposure)?;
     }
-    print_summary(&a.scene, &scene, &integrator, &out, load_secs, &outputs);
-    if let Some(r) = &learned_out {
-        print_learned(&settings, r);
+    print_summary(&a.scene, &scene, &r.integrator, &r.output, load_secs, &outputs);
+    if let Some(l) = &r.learned {
+        print_learned(&plan.settings, l);
     }
     if let Some(p) = &a.stats {
-        let mut json = stats_json(&integrator.settings, &out);
-        json.scene_termination = integrator.termination().name();
-        json.learned = learned_out.as_ref().map(|r| LearnedJson {
-            iterations: r.iterations.clone(),
-            cache_cells: r.cache_cells,
-            cache_bytes: r.cache_bytes,
-            bookkeeping_seconds: r.bookkeeping_seconds,
-        });
-        std::fs::write(p, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&r.stats())?)
+            .with_context(|| format!("writing {}", p.display()))?;
     }
-    if out.interrupted {
+    if r.output.interrupted {
         bail!("render interrupted; the images hold the samples finished so far");
     }
     Ok(())
 }
 
-fn write_output(
-    p: &Path,
-    scene: &Scene,
-    seed: u64,
-    out: &RenderOutput,
-    variance: bool,
-    splitting: Option<&[f32]>,
-    exposure: f32,
-) -> Result<()> {
+fn write_output(p: &Path, scene: &Scene, r: &api::Rendered, variance: bool, exposure: f32) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
+    let out = &r.output;
     let mean = out.film.mean_image();
     let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {
         let var = variance.then(|| out.film.variance_image());
-        let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed };
-        let extra: Vec<(&str, &[f32])> = splitting.map(|s| ("splitting", s)).into_iter().collect();
+        let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed: r.seed };
+        let extra: Vec<(&str, &[f32])> = r.aovs.iter().map(|c| (c.name.as_str(), c.values.as_slice())).collect();
         write_exr_with(p, w, h, &mean, var.as_deref(), &extra, &meta)
     } else {
         write_png(p, w, h, &mean, exposure)
@@ -363,50 +284,8 @@ fn write_output(
     .with_context(|| format!("writing {}", p.display()))
 }
 
-#[derive(serde::Serialize)]
-struct StatsJson {
-    scene_termination: String,
-    /// First depth at which the roulette rule plays.
-    roulette_start: u32,
-    biased: bool,
-    dielectric: String,
-    spp: u32,
-    seconds: f64,
-    samples: u64,
-    samples_per_second: f64,
-    rays: u64,
-    rays_per_second: f64,
-    rays_per_sample: f64,
-    shadow_rays: u64,
-    paths: u64,
-    ended_by_escape: f64,
-    ended_by_absorption: f64,
-    ended_by_roulette: f64,
-    ended_by_cutoff: f64,
-    mean_path_length: f64,
-    /// path_length_histogram[i] = paths with i scattering events (the last bin: that many or more).
-    path_length_histogram: Vec<u64>,
-    roulette_survivals: u64,
-    mean_roulette_weight: f64,
-    max_roulette_weight: f64,
-    splits: u64,
-    nonfinite_samples: u64,
-    interrupted: bool,
-    /// What a learned termination did, per iteration.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    learned: Option<LearnedJson>,
-}
-
-#[derive(serde::Serialize)]
-struct LearnedJson {
-    iterations: Vec<roulette::render::learned::Iteration>,
-    cache_cells: usize,
-    cache_bytes: usize,
-    bookkeeping_seconds: f64,
-}
-
 /// The learned render's own summary lines.
-fn print_learned(settings: &PathSettings, r: &LearnedRender) {
+fn print_learned(settings: &PathSettings, r: &api::LearnedInfo) {
     let pre: Vec<_> = r.iterations.iter().filter(|i| !i.learned).collect();
     let post: Vec<_> = r.iterations.iter().filter(|i| i.learned).collect();
     let secs = |v: &[&roulette::render::learned::Iteration]| v.iter().map(|i| i.seconds).sum::<f64>();
@@ -436,44 +315,6 @@ fn print_learned(settings: &PathSettings, r: &LearnedRender) {
             last.rel_variance,
             last.image_factor
         );
-    }
-}
-
-fn stats_json(settings: &PathSettings, out: &RenderOutput) -> StatsJson {
-    let s = &out.stats;
-    let paths = s.paths().max(1) as f64;
-    let secs = out.seconds.max(1e-9);
-    StatsJson {
-        scene_termination: settings.termination.to_string(),
-        roulette_start: settings.roulette_start(),
-        biased: settings.is_biased(),
-        dielectric: settings.dielectric.to_string(),
-        spp: out.spp,
-        seconds: out.seconds,
-        samples: s.samples,
-        samples_per_second: s.samples as f64 / secs,
-        rays: s.rays,
-        rays_per_second: s.rays as f64 / secs,
-        rays_per_sample: s.rays as f64 / s.samples.max(1) as f64,
-        shadow_rays: s.shadow_rays,
-        paths: s.paths(),
-        ended_by_escape: s.ended[0] as f64 / paths,
-        ended_by_absorption: s.ended[1] as f64 / paths,
-        ended_by_roulette: s.ended[2] as f64 / paths,
-        ended_by_cutoff: s.ended[3] as f64 / paths,
-        mean_path_length: s.mean_path_length(),
-        path_length_histogram: s.length_hist.to_vec(),
-        roulette_survivals: s.roulette_survivals,
-        mean_roulette_weight: if s.roulette_survivals > 0 {
-            s.roulette_weight_sum / s.roulette_survivals as f64
-        } else {
-            0.0
-        },
-        max_roulette_weight: s.roulette_weight_max,
-        splits: s.splits,
-        nonfinite_samples: s.nonfinite,
-        interrupted: out.interrupted,
-        learned: None,
     }
 }
 

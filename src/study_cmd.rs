@@ -1,13 +1,13 @@
 //! The `study` and `diff` subcommands: argument handling over `roulette::study`.
 
-use crate::{install_interrupt, load_scene, stem_of, user, SceneArgs, INTERRUPT};
+use crate::{install_interrupt, parse_defines, stem_of, user, SceneArgs, INTERRUPT};
 use anyhow::Result;
+use roulette::api::{self, default_cache, Overrides, StudyOptions};
 use roulette::image::{read_exr, write_png_rgb8};
-use roulette::render::in_pool;
-use roulette::scene::{build, Scene};
+
+use roulette::study;
 use roulette::study::metrics::{diff as diff_images, rel_error_map, Diff};
 use roulette::study::report::{falsecolor, log_range};
-use roulette::study::{self, Budget, ReferenceSource, StudyConfig};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -58,67 +58,32 @@ pub struct StudyArgs {
     quiet: bool,
 }
 
-fn default_cache() -> Option<PathBuf> {
-    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|x| !x.is_empty()) {
-        return Some(PathBuf::from(x).join("roulette"));
-    }
-    std::env::var_os("HOME").filter(|x| !x.is_empty()).map(|h| PathBuf::from(h).join(".cache").join("roulette"))
-}
-
 pub fn study(a: StudyArgs) -> Result<()> {
-    let budget = match (a.spp, a.time) {
-        (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(|e| user(format!("--spp {n}: {e}")))?),
-        (None, Some(t)) if t.is_finite() && t > 0.0 && t <= 1e6 => Budget::Seconds(t),
-        (None, Some(t)) => return Err(user(format!("--time {t}: must be a number of seconds in (0, 1e6]"))),
-        (None, None) => return Err(user("give --spp N or --time SECONDS")),
-    };
-    if a.runs == 0 || a.runs > 1000 {
-        return Err(user(format!("--runs {}: must be in 1..=1000", a.runs)));
-    }
-    if a.common.threads == Some(0) {
-        return Err(user("--threads must be at least 1"));
-    }
-    let (desc, settings) = load_scene(&a.scene, &a.common, None, a.dielectric.as_deref())?;
-    let strategies = study::parse_strategies(&a.strategies).map_err(|e| user(format!("--strategies: {e}")))?;
-    let reference = match &a.reference {
-        Some(p) => {
-            if !p.is_file() {
-                return Err(user(format!("--reference {}: no such file", p.display())));
-            }
-            ReferenceSource::File(p.clone())
-        }
-        None => {
-            let termination: roulette::integrator::termination::spec::Spec =
-                a.reference_termination.parse().map_err(|e| user(format!("--reference-termination {e}")))?;
-            if termination.is_biased() {
-                return Err(user(format!(
-                    "--reference-termination {}: the reference needs an unbiased strategy",
-                    a.reference_termination
-                )));
-            }
-            ReferenceSource::Render {
-                spp: build::check_spp(a.reference_spp)
-                    .map_err(|e| user(format!("--reference-spp {}: {e}", a.reference_spp)))?,
-                termination,
-                cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
-            }
-        }
-    };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&a.scene))));
-    let cfg = StudyConfig {
-        scene_name: a.scene.clone(),
-        budget,
+    let opts = StudyOptions {
+        strategies: a.strategies.clone(),
+        spp: a.spp,
+        time: a.time,
         runs: a.runs,
+        reference: a.reference.clone(),
+        reference_spp: a.reference_spp,
+        reference_termination: a.reference_termination.clone(),
+        cache: if a.no_cache { None } else { a.cache_dir.clone().or_else(default_cache) },
+        out: out.clone(),
         seed: a.seed,
-        reference,
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        overrides: Overrides {
+            max_depth: a.common.max_depth,
+            rr_depth: a.common.rr_depth,
+            termination: None,
+            dielectric: a.dielectric.clone(),
+        },
+        threads: a.common.threads,
         verbose: !a.quiet,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
     };
+    let defines = parse_defines(&a.common.defines)?;
     install_interrupt("\ninterrupted: stopping the study");
-    let scene = Scene::new(desc);
-    let (mut result, images) =
-        in_pool(a.common.threads, || study::run(&scene, &settings, &cfg, &strategies, &INTERRUPT))?;
-    study::write_outputs(&out, &mut result, &images)?;
+    let result = api::study(&a.scene, &defines, &opts, &INTERRUPT)?;
     print_table(&result);
     eprintln!(
         "  bookkeeping {:.2}% of render time; wrote {}/index.html, metrics.json, metrics.csv and the EXRs",

@@ -6,6 +6,7 @@
 //! every pixel keeps the samples it has (the film counts samples per pixel). Progress is
 //! reported to the caller's callback; the library draws nothing.
 
+pub mod aov;
 pub mod learned;
 
 use crate::film::{Film, FilmTile};
@@ -172,8 +173,13 @@ pub fn passes(samples: Range<u32>) -> Vec<Range<u32>> {
     v
 }
 
+/// Called with the film after every pass that completed (a live preview's hook).
+pub type PassObserver<'a> = &'a mut (dyn FnMut(&Film) + Send);
+
 /// Renders `samples` on the [`passes`] schedule, giving a learning integrator its records
-/// between passes. Returns the counters and whether every pass completed.
+/// between passes and the observer, if any, the film after each. Returns the counters and
+/// whether every pass completed.
+#[allow(clippy::too_many_arguments)]
 pub fn render_passes(
     scene: &Scene,
     integrator: &dyn Integrator,
@@ -182,6 +188,7 @@ pub fn render_passes(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
     film: &mut Film,
+    mut observe: Option<PassObserver>,
 ) -> (PathStats, bool) {
     let mut stats = PathStats::default();
     for p in passes(samples) {
@@ -191,6 +198,9 @@ pub fn render_passes(
             return (stats, false);
         }
         integrator.end_pass(&out.records);
+        if let Some(f) = observe.as_mut() {
+            f(film);
+        }
     }
     (stats, true)
 }
@@ -215,10 +225,25 @@ pub fn render_image(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
 ) -> RenderOutput {
+    render_image_observed(scene, integrator, spp, seed, threads, cancel, progress, None)
+}
+
+/// [`render_image`], handing the film to `observe` after every pass.
+#[allow(clippy::too_many_arguments)]
+pub fn render_image_observed(
+    scene: &Scene,
+    integrator: &dyn Integrator,
+    spp: u32,
+    seed: u64,
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    observe: Option<PassObserver>,
+) -> RenderOutput {
     let start = std::time::Instant::now();
     let mut film = Film::new(scene.camera.width, scene.camera.height);
     let (stats, completed) =
-        in_pool(threads, || render_passes(scene, integrator, 0..spp, seed, cancel, progress, &mut film));
+        in_pool(threads, || render_passes(scene, integrator, 0..spp, seed, cancel, progress, &mut film, observe));
     RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted: !completed, spp }
 }
 

@@ -1,0 +1,609 @@
+//! The library's front door, shared by the command line and the Python module, so that both
+//! make the same render from the same options: load a scene ([`load`]), check a render's
+//! options against it ([`RenderOptions::plan`]), render ([`render`]: a classic or learned
+//! termination, output variables, a preview hook), the statistics the command line writes
+//! with `--stats` ([`Rendered::stats`]), and studies ([`study`]).
+//!
+//! Options are checked before any work: a bad one is an [`OptionError`] naming it in its
+//! command-line form (`--spp 0: …`); [`OptionError::python_message`] names it as a keyword
+//! argument instead (`spp=0: …`).
+
+use crate::film::Film;
+use crate::integrator::termination::learned::{LearnedPolicy, LearnedSpec};
+use crate::integrator::termination::Classic;
+use crate::integrator::{PathIntegrator, PathSettings};
+use crate::math::Color;
+use crate::render::aov::{render_aovs, Aov, Channel};
+use crate::render::learned::{render_learned_observed, Iteration, LearnedBudget, LearnedRender};
+use crate::render::{in_pool, render_image_observed, RenderOutput};
+use crate::scene::{build, Scene, SceneDesc};
+use crate::study::{self, Budget, ReferenceSource, StudyConfig, StudyResult};
+use anyhow::Result;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// A bad option value or a combination of options that does not go together (the user's
+/// error: exit code 2 on the command line, `ValueError` in Python).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptionError(pub String);
+
+impl std::fmt::Display for OptionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for OptionError {}
+
+impl OptionError {
+    /// The message with options named as Python keyword arguments: `--max-depth 7: …`
+    /// becomes `max_depth=7: …`, a later `--rr-depth` becomes `rr_depth`.
+    pub fn python_message(&self) -> String {
+        python_names(&self.0)
+    }
+}
+
+/// Rewrites command-line option names in `msg` as keyword arguments (see
+/// [`OptionError::python_message`]).
+pub fn python_names(msg: &str) -> String {
+    let mut out = String::new();
+    let mut rest = msg;
+    while let Some(i) = rest.find("--") {
+        out.push_str(&rest[..i]);
+        let after = &rest[i + 2..];
+        let n = after.find(|c: char| !(c.is_ascii_lowercase() || c == '-')).unwrap_or(after.len());
+        if n == 0 {
+            out.push_str("--");
+            rest = after;
+            continue;
+        }
+        out.push_str(&after[..n].replace('-', "_"));
+        rest = &after[n..];
+        // `--opt VALUE:` → `opt=VALUE:` (a value ends at the colon of the message).
+        if let Some(v) = rest.strip_prefix(' ') {
+            if let Some(end) = v.find(": ") {
+                if !v[..end].contains(' ') {
+                    out.push('=');
+                    out.push_str(&v[..end]);
+                    rest = &v[end..];
+                }
+            }
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+fn err(msg: impl Into<String>) -> anyhow::Error {
+    OptionError(msg.into()).into()
+}
+
+/// Checks one `NAME=VALUE` scene parameter (Mitsuba's `-D`).
+pub fn parse_define(d: &str) -> Result<(String, String), OptionError> {
+    let Some((k, v)) = d.split_once('=') else {
+        return Err(OptionError(format!("-D {d}: expected NAME=VALUE")));
+    };
+    check_define_name(k).map_err(|e| OptionError(format!("-D {d}: {e}")))?;
+    Ok((k.to_string(), v.to_string()))
+}
+
+/// A scene parameter's name must be what `$name` can refer to.
+pub fn check_define_name(k: &str) -> Result<(), String> {
+    if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(format!("'{k}' is not a valid parameter name"));
+    }
+    Ok(())
+}
+
+/// A parsed scene file (or built-in scene): the description to build and the integrator
+/// settings its file gives. Warnings (properties nobody read, mapped 0.x names) are in
+/// `desc.warnings`.
+pub fn parse(source: &str, defines: &HashMap<String, String>) -> Result<(SceneDesc, PathSettings)> {
+    let desc = build::load(source, defines)?;
+    let settings = PathSettings::from_desc(&desc.integrator)?;
+    Ok((desc, settings))
+}
+
+/// A scene loaded once and rendered many times: the built scene, its file's settings, sample
+/// count and seed, the loader's warnings and the load time (parsing, meshes, images, BVH).
+pub struct Loaded {
+    pub source: String,
+    pub scene: Scene,
+    pub settings: PathSettings,
+    pub spp: u32,
+    pub seed: u64,
+    pub warnings: Vec<String>,
+    pub load_seconds: f64,
+}
+
+/// Parses and builds a scene. `rect_solid_angle` samples rectangle lights by solid angle.
+pub fn load(source: &str, defines: &HashMap<String, String>, rect_solid_angle: bool) -> Result<Loaded> {
+    let start = std::time::Instant::now();
+    let (mut desc, settings) = parse(source, defines)?;
+    desc.rect_solid_angle = rect_solid_angle;
+    let (spp, seed, warnings) = (desc.spp, desc.seed, desc.warnings.clone());
+    let scene = Scene::new(desc);
+    Ok(Loaded {
+        source: source.to_string(),
+        scene,
+        settings,
+        spp,
+        seed,
+        warnings,
+        load_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Command-line overrides of the integrator a scene file gives (shared by renders and studies).
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    /// Mitsuba's counting; −1 = unbounded.
+    pub max_depth: Option<i64>,
+    pub rr_depth: Option<u32>,
+    /// A classic rule (a learned one goes through [`RenderOptions::termination`]).
+    pub termination: Option<String>,
+    pub dielectric: Option<String>,
+}
+
+impl Overrides {
+    /// The file's settings with these overrides.
+    pub fn apply(&self, file: &PathSettings) -> Result<PathSettings, OptionError> {
+        let mut settings = file.clone();
+        if let Some(d) = self.max_depth {
+            settings.max_depth = match d {
+                -1 => None,
+                d if (0..=u32::MAX as i64).contains(&d) => Some(d as u32),
+                d => return Err(OptionError(format!("--max-depth {d}: must be -1 (unbounded) or ≥ 0"))),
+            };
+        }
+        if let Some(r) = self.rr_depth {
+            // Rules without their own start= follow it, wherever the rule came from.
+            settings.rr_depth = r;
+        }
+        if let Some(spec) = &self.termination {
+            settings.termination = spec.parse().map_err(|e| OptionError(format!("--termination {e}")))?;
+        }
+        if let Some(d) = &self.dielectric {
+            settings.dielectric = d.parse().map_err(|e| OptionError(format!("--dielectric {e}")))?;
+        }
+        Ok(settings)
+    }
+}
+
+/// What a render may override; `None` keeps the scene file's value.
+#[derive(Clone, Debug, Default)]
+pub struct RenderOptions {
+    pub spp: Option<u64>,
+    pub seed: Option<u64>,
+    /// Classic (`rr:albedo`, …) or learned (`ears`, …).
+    pub termination: Option<String>,
+    pub dielectric: Option<String>,
+    /// `mis`, `light` or `bsdf`.
+    pub sampling: Option<String>,
+    pub max_depth: Option<i64>,
+    pub rr_depth: Option<u32>,
+    /// Seconds (learned terminations only).
+    pub time: Option<f64>,
+    /// Worker threads (None: one per core). The image does not depend on it.
+    pub threads: Option<usize>,
+    pub aovs: Vec<Aov>,
+}
+
+/// A render's options checked against its scene: what [`render`] does.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub settings: PathSettings,
+    pub learned: Option<LearnedSpec>,
+    pub spp: u32,
+    pub seed: u64,
+    pub time: Option<f64>,
+    pub threads: Option<usize>,
+    pub aovs: Vec<Aov>,
+}
+
+impl RenderOptions {
+    /// Checks the options against the scene file's settings, sample count and seed.
+    pub fn plan(&self, file: &PathSettings, file_spp: u32, file_seed: u64) -> Result<Plan, OptionError> {
+        let mut learned = match self.termination.as_deref() {
+            Some(t) if LearnedSpec::is_learned(t) => {
+                Some(t.parse::<LearnedSpec>().map_err(|e| OptionError(format!("--termination {e}")))?)
+            }
+            _ => None,
+        };
+        // A learned strategy pretrains with the scene's classic rule.
+        let overrides = Overrides {
+            max_depth: self.max_depth,
+            rr_depth: self.rr_depth,
+            termination: if learned.is_some() { None } else { self.termination.clone() },
+            dielectric: self.dielectric.clone(),
+        };
+        let mut settings = overrides.apply(file)?;
+        // The scene file may name a learned termination; the caller's wins.
+        if self.termination.is_none() {
+            learned = settings.learned.clone();
+        } else if learned.is_none() {
+            settings.learned = None;
+        }
+        if let Some(t) = self.time {
+            if learned.is_none() {
+                return Err(OptionError(
+                    "--time needs a learned termination (--termination ears or adrrs); use --spp otherwise".into(),
+                ));
+            }
+            if !(t.is_finite() && t > 0.0) {
+                return Err(OptionError(format!("--time {t}: must be a positive number of seconds")));
+            }
+            if self.spp.is_some() {
+                return Err(OptionError("give --time or --spp, not both".into()));
+            }
+        }
+        if self.aovs.contains(&Aov::Splitting) && learned.is_none() {
+            return Err(OptionError(
+                "--aov splitting needs a learned termination (--termination ears or adrrs)".into(),
+            ));
+        }
+        let spp = match self.spp {
+            Some(n) => build::check_spp(n).map_err(|e| OptionError(format!("--spp {n}: {e}")))?,
+            None => file_spp,
+        };
+        if let Some(s) = &self.sampling {
+            settings.sampling = s.parse().map_err(|e| OptionError(format!("--sampling {e}")))?;
+        }
+        if self.threads == Some(0) {
+            return Err(OptionError("--threads must be at least 1".into()));
+        }
+        Ok(Plan {
+            settings,
+            learned,
+            spp,
+            seed: self.seed.unwrap_or(file_seed),
+            time: self.time,
+            threads: self.threads,
+            aovs: self.aovs.clone(),
+        })
+    }
+}
+
+/// What a learned render did besides its image.
+pub struct LearnedInfo {
+    pub iterations: Vec<Iteration>,
+    pub cache_cells: usize,
+    pub cache_bytes: usize,
+    pub bookkeeping_seconds: f64,
+    /// Per pixel: the mean factor at the first bounce.
+    pub splitting: Vec<f32>,
+    /// Per pixel: the path tree's size.
+    pub tree: Vec<f32>,
+}
+
+/// A finished (or interrupted) render.
+pub struct Rendered {
+    pub output: RenderOutput,
+    /// The integrator the render used (its settings and the name of its termination).
+    pub integrator: PathIntegrator,
+    pub learned: Option<LearnedInfo>,
+    /// The output variables asked for, channel by channel, in the order asked.
+    pub aovs: Vec<Channel>,
+    pub seed: u64,
+}
+
+/// Called with the image so far (row-major linear RGB) after every pass of a classic render
+/// and every iteration of a learned one.
+pub type Preview<'a> = &'a mut (dyn FnMut(&[Color]) + Send);
+
+/// Renders `scene` as `plan` says. `cancel` stops it within a pixel (the image keeps the
+/// samples it has); `progress` gets the samples each finished tile added.
+pub fn render(
+    scene: &Scene,
+    plan: &Plan,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    mut preview: Option<Preview>,
+) -> Rendered {
+    let settings = &plan.settings;
+    let integrator = match &plan.learned {
+        Some(spec) => {
+            let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
+            let policy = LearnedPolicy { spec: spec.clone(), classic, learned: None };
+            PathIntegrator::with_policy(settings.clone(), Arc::new(policy))
+        }
+        None => PathIntegrator::new(settings.clone()),
+    };
+    let (output, learned) = match &plan.learned {
+        Some(spec) => {
+            let budget = match plan.time {
+                Some(t) => LearnedBudget::Seconds(t),
+                None => LearnedBudget::Spp(plan.spp),
+            };
+            let mut observe = |_: &Iteration, img: &[Color]| {
+                if let Some(p) = preview.as_mut() {
+                    p(img)
+                }
+            };
+            let r = in_pool(plan.threads, || {
+                render_learned_observed(scene, settings, spec, budget, plan.seed, cancel, progress, &mut observe)
+            });
+            let LearnedRender { output, iterations, cache_cells, cache_bytes, bookkeeping_seconds, splitting, tree } =
+                r;
+            (output, Some(LearnedInfo { iterations, cache_cells, cache_bytes, bookkeeping_seconds, splitting, tree }))
+        }
+        None => {
+            let mut observe = |f: &Film| {
+                if let Some(p) = preview.as_mut() {
+                    p(&f.mean_image())
+                }
+            };
+            let observe: Option<crate::render::PassObserver> = Some(&mut observe);
+            (
+                render_image_observed(scene, &integrator, plan.spp, plan.seed, plan.threads, cancel, progress, observe),
+                None,
+            )
+        }
+    };
+    let mut aovs = Vec::new();
+    let traced = in_pool(plan.threads, || render_aovs(scene, &output.film, plan.seed, &plan.aovs));
+    let mut traced = traced.into_iter();
+    for a in &plan.aovs {
+        match a {
+            Aov::Splitting => {
+                let values = learned.as_ref().map(|l| l.splitting.clone()).unwrap_or_default();
+                aovs.push(Channel { name: "splitting".into(), values });
+            }
+            _ => aovs.extend(traced.by_ref().take(a.channels().len())),
+        }
+    }
+    Rendered { output, integrator, learned, aovs, seed: plan.seed }
+}
+
+/// The statistics of a render, as `--stats` writes them (JSON).
+#[derive(serde::Serialize)]
+pub struct StatsJson {
+    pub scene_termination: String,
+    /// First depth at which the roulette rule plays.
+    pub roulette_start: u32,
+    pub biased: bool,
+    pub dielectric: String,
+    pub spp: u32,
+    pub seconds: f64,
+    pub samples: u64,
+    pub samples_per_second: f64,
+    pub rays: u64,
+    pub rays_per_second: f64,
+    pub rays_per_sample: f64,
+    pub shadow_rays: u64,
+    pub paths: u64,
+    pub ended_by_escape: f64,
+    pub ended_by_absorption: f64,
+    pub ended_by_roulette: f64,
+    pub ended_by_cutoff: f64,
+    pub mean_path_length: f64,
+    /// path_length_histogram\[i\] = paths with i scattering events (the last bin: that many or more).
+    pub path_length_histogram: Vec<u64>,
+    pub roulette_survivals: u64,
+    pub mean_roulette_weight: f64,
+    pub max_roulette_weight: f64,
+    pub splits: u64,
+    pub nonfinite_samples: u64,
+    pub interrupted: bool,
+    /// What a learned termination did, per iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned: Option<LearnedJson>,
+}
+
+#[derive(serde::Serialize)]
+pub struct LearnedJson {
+    pub iterations: Vec<Iteration>,
+    pub cache_cells: usize,
+    pub cache_bytes: usize,
+    pub bookkeeping_seconds: f64,
+}
+
+impl Rendered {
+    /// The render's statistics (what `--stats` writes).
+    pub fn stats(&self) -> StatsJson {
+        let out = &self.output;
+        let settings = &self.integrator.settings;
+        let s = &out.stats;
+        let paths = s.paths().max(1) as f64;
+        let secs = out.seconds.max(1e-9);
+        StatsJson {
+            scene_termination: self.integrator.termination().name(),
+            roulette_start: settings.roulette_start(),
+            biased: settings.is_biased(),
+            dielectric: settings.dielectric.to_string(),
+            spp: out.spp,
+            seconds: out.seconds,
+            samples: s.samples,
+            samples_per_second: s.samples as f64 / secs,
+            rays: s.rays,
+            rays_per_second: s.rays as f64 / secs,
+            rays_per_sample: s.rays as f64 / s.samples.max(1) as f64,
+            shadow_rays: s.shadow_rays,
+            paths: s.paths(),
+            ended_by_escape: s.ended[0] as f64 / paths,
+            ended_by_absorption: s.ended[1] as f64 / paths,
+            ended_by_roulette: s.ended[2] as f64 / paths,
+            ended_by_cutoff: s.ended[3] as f64 / paths,
+            mean_path_length: s.mean_path_length(),
+            path_length_histogram: s.length_hist.to_vec(),
+            roulette_survivals: s.roulette_survivals,
+            mean_roulette_weight: if s.roulette_survivals > 0 {
+                s.roulette_weight_sum / s.roulette_survivals as f64
+            } else {
+                0.0
+            },
+            max_roulette_weight: s.roulette_weight_max,
+            splits: s.splits,
+            nonfinite_samples: s.nonfinite,
+            interrupted: out.interrupted,
+            learned: self.learned.as_ref().map(|r| LearnedJson {
+                iterations: r.iterations.clone(),
+                cache_cells: r.cache_cells,
+                cache_bytes: r.cache_bytes,
+                bookkeeping_seconds: r.bookkeeping_seconds,
+            }),
+        }
+    }
+}
+
+/// A study's options (those of `roulette study`).
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// Strategies separated by ';' (`rr:albedo;rr:mitsuba/split:2;ears`).
+    pub strategies: String,
+    pub spp: Option<u64>,
+    pub time: Option<f64>,
+    pub runs: u32,
+    /// A reference EXR; None renders one with `reference_spp` and `reference_termination`.
+    pub reference: Option<PathBuf>,
+    pub reference_spp: u64,
+    pub reference_termination: String,
+    /// Where rendered references are cached (None: no cache).
+    pub cache: Option<PathBuf>,
+    pub out: PathBuf,
+    pub seed: u64,
+    pub overrides: Overrides,
+    pub threads: Option<usize>,
+    pub verbose: bool,
+    /// How the study was asked for (shown on the report page).
+    pub command: String,
+}
+
+impl Default for StudyOptions {
+    fn default() -> Self {
+        StudyOptions {
+            strategies: String::new(),
+            spp: None,
+            time: None,
+            runs: 4,
+            reference: None,
+            reference_spp: 1024,
+            reference_termination: "rr:mitsuba".into(),
+            cache: None,
+            out: PathBuf::from("study"),
+            seed: 1,
+            overrides: Overrides::default(),
+            threads: None,
+            verbose: false,
+            command: String::new(),
+        }
+    }
+}
+
+/// The reference cache's default folder: $XDG_CACHE_HOME/roulette or ~/.cache/roulette.
+pub fn default_cache() -> Option<PathBuf> {
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|x| !x.is_empty()) {
+        return Some(PathBuf::from(x).join("roulette"));
+    }
+    std::env::var_os("HOME").filter(|x| !x.is_empty()).map(|h| PathBuf::from(h).join(".cache").join("roulette"))
+}
+
+/// Runs a study of `source` and writes its outputs (`index.html`, `metrics.json`,
+/// `metrics.csv`, the images) to `opts.out`. An interrupted study writes the strategies it
+/// finished (`result.interrupted`).
+pub fn study(
+    source: &str,
+    defines: &HashMap<String, String>,
+    opts: &StudyOptions,
+    cancel: &AtomicBool,
+) -> Result<StudyResult> {
+    let budget = match (opts.spp, opts.time) {
+        (Some(_), Some(_)) => return Err(err("give --spp or --time, not both")),
+        (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(|e| err(format!("--spp {n}: {e}")))?),
+        (None, Some(t)) if t.is_finite() && t > 0.0 && t <= 1e6 => Budget::Seconds(t),
+        (None, Some(t)) => return Err(err(format!("--time {t}: must be a number of seconds in (0, 1e6]"))),
+        (None, None) => return Err(err("give --spp N or --time SECONDS")),
+    };
+    if opts.runs == 0 || opts.runs > 1000 {
+        return Err(err(format!("--runs {}: must be in 1..=1000", opts.runs)));
+    }
+    if opts.threads == Some(0) {
+        return Err(err("--threads must be at least 1"));
+    }
+    let (desc, file_settings) = parse(source, defines)?;
+    for w in &desc.warnings {
+        eprintln!("{w}");
+    }
+    let settings = opts.overrides.apply(&file_settings)?;
+    let strategies = study::parse_strategies(&opts.strategies).map_err(|e| err(format!("--strategies: {e}")))?;
+    let reference = match &opts.reference {
+        Some(p) => {
+            if !p.is_file() {
+                return Err(err(format!("--reference {}: no such file", p.display())));
+            }
+            ReferenceSource::File(p.clone())
+        }
+        None => {
+            let termination: crate::integrator::termination::spec::Spec =
+                opts.reference_termination.parse().map_err(|e| err(format!("--reference-termination {e}")))?;
+            if termination.is_biased() {
+                return Err(err(format!(
+                    "--reference-termination {}: the reference needs an unbiased strategy",
+                    opts.reference_termination
+                )));
+            }
+            ReferenceSource::Render {
+                spp: build::check_spp(opts.reference_spp)
+                    .map_err(|e| err(format!("--reference-spp {}: {e}", opts.reference_spp)))?,
+                termination,
+                cache: opts.cache.clone(),
+            }
+        }
+    };
+    let cfg = StudyConfig {
+        scene_name: source.to_string(),
+        budget,
+        runs: opts.runs,
+        seed: opts.seed,
+        reference,
+        command: opts.command.clone(),
+        verbose: opts.verbose,
+    };
+    let scene = Scene::new(desc);
+    let (mut result, images) = in_pool(opts.threads, || study::run(&scene, &settings, &cfg, &strategies, cancel))?;
+    study::write_outputs(&opts.out, &mut result, &images)?;
+    Ok(result)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn option_names_become_keyword_arguments() {
+        assert_eq!(
+            python_names("--spp 0: samples per pixel must be at least 1"),
+            "spp=0: samples per pixel must be at least 1"
+        );
+        assert_eq!(
+            python_names("--time needs a learned termination (--termination ears or adrrs); use --spp otherwise"),
+            "time needs a learned termination (termination ears or adrrs); use spp otherwise"
+        );
+        assert_eq!(
+            python_names("--max-depth -3: must be -1 (unbounded) or ≥ 0"),
+            "max_depth=-3: must be -1 (unbounded) or ≥ 0"
+        );
+        assert_eq!(python_names("give --time or --spp, not both"), "give time or spp, not both");
+        assert_eq!(python_names("a -- b"), "a -- b");
+    }
+
+    #[test]
+    fn plans_check_options_before_any_work() {
+        let file = PathSettings::default();
+        let p = RenderOptions { spp: Some(8), seed: Some(3), ..Default::default() }.plan(&file, 64, 0).unwrap();
+        assert_eq!((p.spp, p.seed, p.learned.is_none()), (8, 3, true));
+        let p = RenderOptions::default().plan(&file, 64, 5).unwrap();
+        assert_eq!((p.spp, p.seed), (64, 5));
+        let bad = |o: RenderOptions| o.plan(&file, 64, 0).unwrap_err().0;
+        assert!(bad(RenderOptions { spp: Some(0), ..Default::default() }).starts_with("--spp 0:"));
+        assert!(bad(RenderOptions { time: Some(1.0), ..Default::default() }).contains("needs a learned"));
+        assert!(bad(RenderOptions { threads: Some(0), ..Default::default() }).contains("--threads"));
+        assert!(bad(RenderOptions { aovs: vec![Aov::Splitting], ..Default::default() }).contains("--aov splitting"));
+        let p = RenderOptions { termination: Some("ears".into()), time: Some(2.0), ..Default::default() }
+            .plan(&file, 64, 0)
+            .unwrap();
+        assert!(p.learned.is_some() && p.time == Some(2.0));
+    }
+}

@@ -226,8 +226,13 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         }
     };
     if let Some(addr) = &a.tev {
-        if addr.is_empty() {
-            return Err(user("--tev: give HOST:PORT, or --tev alone for 127.0.0.1:14158"));
+        let port_ok = addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
+        if !port_ok {
+            return Err(user(format!(
+                "--tev {addr}: expected HOST:PORT (e.g. 127.0.0.1:14158), or --tev alone for {}; \
+                 a scene goes before --tev",
+                tev::DEFAULT_ADDRESS
+            )));
         }
     }
     desc.rect_solid_angle = a.rect_solid_angle;

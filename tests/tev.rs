@@ -136,12 +136,53 @@ fn a_missing_tev_is_reported_and_the_render_goes_on() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("cannot reach tev at 127.0.0.1:") && err.contains("without a preview"), "{err}");
     assert!(d.join("a.exr").is_file());
-    // Not an address at all: the same, never a failure of the render.
+    // A host that does not resolve: the same, never a failure of the render.
     let out = Command::new(env!("CARGO_BIN_EXE_roulette"))
         .current_dir(&d)
-        .args(["render", "-D", "res=8", "--spp", "2", "--quiet", "-o", "b.exr", "--tev", "nowhere"])
+        .args(["render", "-D", "res=8", "--spp", "2", "--quiet", "-o", "b.exr", "--tev", "nowhere.invalid:14158"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && err.contains("cannot reach tev at nowhere"), "{err}");
+    assert!(out.status.success() && err.contains("cannot reach tev at nowhere.invalid:14158"), "{err}");
+}
+
+#[test]
+fn a_malformed_address_is_refused() {
+    let d = tmpdir("bad");
+    for bad in ["nowhere", "scene.xml", "host:99999", ":14158"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_roulette"))
+            .current_dir(&d)
+            .args(["render", "--quiet", "--tev", bad])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(&format!("--tev {bad}: expected HOST:PORT")), "{err}");
+    }
+}
+
+#[test]
+fn a_viewer_that_goes_away_is_reported_once_and_the_render_finishes() {
+    let d = tmpdir("gone");
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    // Reads the CreateImage packet (24 + 12 bytes for the name and channels), then closes.
+    let server = std::thread::spawn(move || {
+        let (mut s, _) = listener.accept().unwrap();
+        let mut head = [0u8; 4];
+        s.read_exact(&mut head).unwrap();
+        let mut rest = vec![0u8; u32::from_le_bytes(head) as usize - 4];
+        s.read_exact(&mut rest).unwrap();
+    });
+    let out = Command::new(env!("CARGO_BIN_EXE_roulette"))
+        .current_dir(&d)
+        .args(["render", "-D", "res=64", "--spp", "64", "--quiet", "-o", "a.exr", "--tev", &addr])
+        .output()
+        .unwrap();
+    server.join().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // 64 spp are 11 passes: the writes after the close fail, and that is said once.
+    assert_eq!(err.matches("tev: lost the connection").count(), 1, "{err}");
+    assert!(d.join("a.exr").is_file());
 }

@@ -8,7 +8,10 @@ venv=target/python-venv
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install -q --disable-pip-version-check "./python[test]"
+"$venv/bin/python" -m pip install -q --disable-pip-version-check "./python[test]" mypy
+# The native module's stubs must match it, and the package must type-check against them.
+"$venv/bin/python" -m mypy.stubtest roulette._roulette
+"$venv/bin/python" -m mypy -p roulette
 # The tests compare with the command line's binary (built here if missing).
 [ -x target/release/roulette ] || cargo build --release --quiet
 # From the root: `python -m pytest` in python/ would import the source folder, not the install.

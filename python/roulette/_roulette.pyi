@@ -1,13 +1,15 @@
 """Type stubs of roulette's native module (python/src/lib.rs); the documented API is the
 package's (roulette/__init__.py), which wraps these."""
 
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple, final
 
+__all__ = ["RouletteError", "__version__", "Scene", "load", "study", "diff", "read_exr", "aov_names"]
 __version__: str
 
 class RouletteError(ValueError):
     """Bad input, with the command line's ``file:line:column: message``."""
 
+@final
 class Scene:
     """A scene loaded and built once."""
 
@@ -60,7 +62,7 @@ def study(
     seed: int = 1,
     reference: Optional[str] = None,
     reference_spp: int = 1024,
-    reference_termination: str = "rr:mitsuba",
+    reference_termination: Optional[str] = None,
     cache_dir: Optional[str] = None,
     max_depth: Optional[int] = None,
     rr_depth: Optional[int] = None,

@@ -257,7 +257,7 @@ fn load(
 /// was interrupted.
 #[pyfunction]
 #[pyo3(signature = (source, strategies, *, defines=None, spp=None, time=None, runs=4, out=None,
-                    seed=1, reference=None, reference_spp=1024, reference_termination="rr:mitsuba".to_string(),
+                    seed=1, reference=None, reference_spp=1024, reference_termination=None,
                     cache_dir=None, max_depth=None, rr_depth=None, dielectric=None, threads=None,
                     verbose=false, on_interrupt="raise"))]
 #[allow(clippy::too_many_arguments)]
@@ -273,7 +273,7 @@ fn study(
     seed: u64,
     reference: Option<PathBuf>,
     reference_spp: u64,
-    reference_termination: String,
+    reference_termination: Option<String>,
     cache_dir: Option<PathBuf>,
     max_depth: Option<i64>,
     rr_depth: Option<u32>,
@@ -297,7 +297,8 @@ fn study(
         runs,
         reference,
         reference_spp,
-        reference_termination,
+        // None: the command line's default.
+        reference_termination: reference_termination.unwrap_or_else(|| StudyOptions::default().reference_termination),
         cache: cache_dir,
         out: out.clone(),
         seed,

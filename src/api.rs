@@ -2,7 +2,7 @@
 //! make the same render from the same options: load a scene ([`load`]), check a render's
 //! options against it ([`RenderOptions::plan`]), render ([`render`]: a classic or learned
 //! termination, output variables, a preview hook), the statistics the command line writes
-//! with `--stats` ([`Rendered::stats`]), and studies ([`study`]).
+//! with `--stats` ([`Rendered::stats`]), and studies ([`study()`]).
 //!
 //! Options are checked before any work: a bad one is an [`OptionError`] naming it in its
 //! command-line form (`--spp 0: …`); [`OptionError::python_message`] names it as a keyword

@@ -11,15 +11,18 @@
 use crate::film::Film;
 use crate::integrator::termination::learned::{LearnedPolicy, LearnedSpec};
 use crate::integrator::termination::Classic;
+use crate::integrator::PathStats;
 use crate::integrator::{PathIntegrator, PathSettings};
 use crate::math::Color;
+use crate::partial::{PartHeader, PartOptions, PartStats};
 use crate::render::aov::{render_aovs, Aov, Channel};
 use crate::render::learned::{render_learned_observed, Iteration, LearnedBudget, LearnedRender};
-use crate::render::{in_pool, render_image_observed, RenderOutput};
+use crate::render::{in_pool, render_passes_from, RenderOutput};
 use crate::scene::{build, Scene, SceneDesc};
 use crate::study::{self, Budget, ReferenceSource, StudyConfig, StudyResult};
 use anyhow::Result;
 use std::collections::HashMap;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -189,6 +192,8 @@ pub struct RenderOptions {
     /// Worker threads (None: one per core). The image does not depend on it.
     pub threads: Option<usize>,
     pub aovs: Vec<Aov>,
+    /// `(I, N)`: render only the I-th (from 0) of N disjoint ranges of sample indices.
+    pub shard: Option<(u32, u32)>,
 }
 
 /// A render's options checked against its scene: what [`render`] does.
@@ -201,6 +206,16 @@ pub struct Plan {
     pub time: Option<f64>,
     pub threads: Option<usize>,
     pub aovs: Vec<Aov>,
+    /// The sample indices rendered: `0..spp`, or a shard's part of it.
+    pub samples: Range<u32>,
+    pub shard: Option<(u32, u32)>,
+}
+
+/// The sample indices of shard `i` of `n` of `0..spp`: ⌊i·spp/n⌋ .. ⌊(i+1)·spp/n⌋, so that the
+/// shards are disjoint and their union is every sample.
+pub fn shard_range(spp: u32, i: u32, n: u32) -> Range<u32> {
+    let at = |k: u32| (k as u64 * spp as u64 / n as u64) as u32;
+    at(i)..at(i + 1)
 }
 
 impl RenderOptions {
@@ -254,6 +269,30 @@ impl RenderOptions {
         if self.threads == Some(0) {
             return Err(OptionError("--threads must be at least 1".into()));
         }
+        let samples = match self.shard {
+            None => 0..spp,
+            Some((i, n)) => {
+                if n == 0 || i >= n {
+                    return Err(OptionError(format!(
+                        "--shard {i}/{n}: I must be in 0..N (shards are numbered from 0), N ≥ 1"
+                    )));
+                }
+                if n > spp {
+                    return Err(OptionError(format!("--shard {i}/{n}: more shards than the {spp} samples per pixel")));
+                }
+                if learned.is_some() {
+                    return Err(OptionError(format!(
+                        "--shard {i}/{n}: a learned termination trains on all of its samples and cannot be sharded"
+                    )));
+                }
+                if !self.aovs.is_empty() {
+                    return Err(OptionError(format!(
+                        "--shard {i}/{n}: output variables are made when the shards are merged (roulette merge --aov)"
+                    )));
+                }
+                shard_range(spp, i, n)
+            }
+        };
         Ok(Plan {
             settings,
             learned,
@@ -262,6 +301,8 @@ impl RenderOptions {
             time: self.time,
             threads: self.threads,
             aovs: self.aovs.clone(),
+            samples,
+            shard: self.shard,
         })
     }
 }
@@ -293,6 +334,17 @@ pub struct Rendered {
 /// and every iteration of a learned one.
 pub type Preview<'a> = &'a mut (dyn FnMut(&[Color]) + Send);
 
+/// Called after every completed pass of a classic render with the film, the counters and the
+/// render time so far (a checkpoint's hook).
+pub type Checkpoint<'a> = &'a mut (dyn FnMut(&Film, &PathStats, f64) + Send);
+
+/// A render continued from a checkpoint: its film, counters and render time so far.
+pub struct Resume {
+    pub film: Film,
+    pub stats: PathStats,
+    pub seconds: f64,
+}
+
 /// Renders `scene` as `plan` says. `cancel` stops it within a pixel (the image keeps the
 /// samples it has); `progress` gets the samples each finished tile added.
 pub fn render(
@@ -300,7 +352,22 @@ pub fn render(
     plan: &Plan,
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
+    preview: Option<Preview>,
+) -> Rendered {
+    render_with(scene, plan, None, cancel, progress, preview, None)
+}
+
+/// [`render`], continuing `resume` if given (each pixel from its first missing sample: the
+/// result is the film an uninterrupted render makes, bit for bit, as the film's sums are
+/// exact), and calling `checkpoint` after every pass (classic terminations).
+pub fn render_with(
+    scene: &Scene,
+    plan: &Plan,
+    resume: Option<Resume>,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
     mut preview: Option<Preview>,
+    mut checkpoint: Option<Checkpoint>,
 ) -> Rendered {
     let settings = &plan.settings;
     let integrator = match &plan.learned {
@@ -330,16 +397,40 @@ pub fn render(
             (output, Some(LearnedInfo { iterations, cache_cells, cache_bytes, bookkeeping_seconds, splitting, tree }))
         }
         None => {
-            let mut observe = |f: &Film| {
+            let start = std::time::Instant::now();
+            let (w, h) = (scene.camera.width, scene.camera.height);
+            let (mut film, mut stats, before, first) = match resume {
+                Some(r) => {
+                    let first: Vec<u32> = (0..(w * h) as usize).map(|i| plan.samples.start + r.film.count(i)).collect();
+                    (r.film, r.stats, r.seconds, Some(first))
+                }
+                None => (Film::new(w, h), PathStats::default(), 0.0, None),
+            };
+            let mut observe = |f: &Film, st: &PathStats| {
                 if let Some(p) = preview.as_mut() {
                     p(&f.mean_image())
                 }
+                if let Some(c) = checkpoint.as_mut() {
+                    c(f, st, before + start.elapsed().as_secs_f64())
+                }
             };
             let observe: Option<crate::render::PassObserver> = Some(&mut observe);
-            (
-                render_image_observed(scene, &integrator, plan.spp, plan.seed, plan.threads, cancel, progress, observe),
-                None,
-            )
+            let done = in_pool(plan.threads, || {
+                render_passes_from(
+                    scene,
+                    &integrator,
+                    plan.samples.clone(),
+                    plan.seed,
+                    cancel,
+                    progress,
+                    &mut film,
+                    &mut stats,
+                    first.as_deref(),
+                    observe,
+                )
+            });
+            let seconds = before + start.elapsed().as_secs_f64();
+            (RenderOutput { film, stats, seconds, interrupted: !done, spp: plan.spp }, None)
         }
     };
     let mut aovs = Vec::new();
@@ -355,6 +446,68 @@ pub fn render(
         }
     }
     Rendered { output, integrator, learned, aovs, seed: plan.seed }
+}
+
+/// Everything that changes a render's image besides its samples, as text: two renders (or
+/// parts of one) with the same scene hash and key make the same pixels from the same samples.
+pub fn image_key(scene: &Scene, plan: &Plan) -> String {
+    let i = &plan.settings;
+    format!(
+        "roulette {} {}x{} seed={} spp={} termination={} start={} max_depth={} sampling={} rect={} hide={} \
+         dielectric={}",
+        env!("CARGO_PKG_VERSION"),
+        scene.camera.width,
+        scene.camera.height,
+        plan.seed,
+        plan.spp,
+        i.termination,
+        i.roulette_start(),
+        i.max_depth.map_or(-1, |d| d as i64),
+        i.sampling,
+        scene.rect_solid_angle,
+        i.hide_emitters,
+        i.dielectric
+    )
+}
+
+/// What a partial film says of the render it belongs to (see [`crate::partial`]): `source`
+/// and `defines` as the user gave them, the options and their plan, and the render's state.
+pub struct PartOf<'a> {
+    pub source: &'a str,
+    pub scene: &'a Scene,
+    pub defines: &'a HashMap<String, String>,
+    pub opts: &'a RenderOptions,
+    pub plan: &'a Plan,
+}
+
+/// The header of a partial film with these counters and render time.
+pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool) -> PartHeader {
+    let (scene, plan, opts, defines) = (of.scene, of.plan, of.opts, of.defines);
+    PartHeader {
+        format: crate::partial::FORMAT,
+        renderer: env!("CARGO_PKG_VERSION").to_string(),
+        scene: of.source.to_string(),
+        defines: defines.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+        scene_hash: format!("{:016x}", scene.content_hash),
+        width: scene.camera.width,
+        height: scene.camera.height,
+        seed: plan.seed,
+        spp: plan.spp,
+        samples: [plan.samples.start, plan.samples.end],
+        shard: plan.shard.map(|(i, n)| [i, n]),
+        options: PartOptions {
+            termination: opts.termination.clone(),
+            dielectric: opts.dielectric.clone(),
+            sampling: opts.sampling.clone(),
+            max_depth: opts.max_depth,
+            rr_depth: opts.rr_depth,
+            rect_solid_angle: scene.rect_solid_angle,
+        },
+        image_key: image_key(scene, plan),
+        complete,
+        seconds,
+        stats: PartStats::from(stats),
+    }
 }
 
 /// The statistics of a render, as `--stats` writes them (JSON).

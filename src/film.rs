@@ -119,26 +119,114 @@ fn sample_tent(u: f32, r: f32) -> f32 {
     }
 }
 
+/// Fixed-point scales of the film's sums: a pixel's sum of values is an integer count of
+/// 2^−SUM_SHIFT, its sum of squares one of 2^−SQ_SHIFT. Integer addition is associative, so a
+/// pixel's sums do not depend on the order or grouping its samples were added in (passes,
+/// tiles, threads, shards of the sample range merged later, a render resumed from a
+/// checkpoint): each of those gives the bit-identical image. Values keep full f32 precision
+/// from 2^−40 up in the sums, and squares from 2^−24 up (values from 2^−12) in the squares;
+/// the sums hold up to 2^63 and 2^79.
+pub const SUM_SHIFT: i32 = 64;
+pub const SQ_SHIFT: i32 = 48;
+
+/// `v`·2^shift as an integer (toward zero; subnormals are 0; beyond ±2^126 it saturates).
+#[inline]
+pub fn to_fixed(v: f64, shift: i32) -> i128 {
+    // Fast path (most samples): v·2^(shift − 32) splits into an integer part below 2^52 and a
+    // fraction, each converted exactly by one float-to-i64 instruction.
+    let a = v * pow2(shift - 32);
+    if a.abs() < (1u64 << 52) as f64 {
+        let hi = a.trunc();
+        let lo = ((a - hi) * 4294967296.0) as i64;
+        return ((hi as i64 as i128) << 32) + lo as i128;
+    }
+    to_fixed_wide(v, shift)
+}
+
+/// 2^e for |e| < 1000, exactly (a power of two's bits).
+#[inline(always)]
+const fn pow2(e: i32) -> f64 {
+    f64::from_bits(((1023 + e) as u64) << 52)
+}
+
+#[inline(never)]
+fn to_fixed_wide(v: f64, shift: i32) -> i128 {
+    let bits = v.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    if exp == 0 {
+        return 0;
+    }
+    let mant = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+    // v = mant · 2^(exp − 1075)
+    let e = exp - 1075 + shift;
+    let r = if e >= 0 {
+        if e > 126 - 53 {
+            1i128 << 126
+        } else {
+            mant << e
+        }
+    } else if e > -64 {
+        mant >> -e
+    } else {
+        0
+    };
+    if bits >> 63 != 0 {
+        -r
+    } else {
+        r
+    }
+}
+
+#[inline]
+fn from_fixed(x: i128, shift: i32) -> f64 {
+    x as f64 * pow2(-shift)
+}
+
+/// One pixel's exact sums: Σ value and Σ value² per channel (fixed point, see [`SUM_SHIFT`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PixelSums {
+    pub sum: [i128; 3],
+    pub sum_sq: [i128; 3],
+}
+
+impl PixelSums {
+    #[inline]
+    fn add_value(&mut self, value: Color) {
+        for c in 0..3 {
+            let v = value[c] as f64;
+            self.sum[c] = self.sum[c].saturating_add(to_fixed(v, SUM_SHIFT));
+            self.sum_sq[c] = self.sum_sq[c].saturating_add(to_fixed(v * v, SQ_SHIFT));
+        }
+    }
+
+    #[inline]
+    pub fn add(&mut self, o: &PixelSums) {
+        for c in 0..3 {
+            self.sum[c] = self.sum[c].saturating_add(o.sum[c]);
+            self.sum_sq[c] = self.sum_sq[c].saturating_add(o.sum_sq[c]);
+        }
+    }
+}
+
 /// Running sums per pixel; the mean and the variance of the mean come out at the end.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Film {
     pub width: u32,
     pub height: u32,
-    sum: Vec<[f64; 3]>,
-    sum_sq: Vec<[f64; 3]>,
+    sums: Vec<PixelSums>,
     count: Vec<u32>,
 }
 
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
         let n = width as usize * height as usize;
-        Film { width, height, sum: vec![[0.0; 3]; n], sum_sq: vec![[0.0; 3]; n], count: vec![0; n] }
+        Film { width, height, sums: vec![PixelSums::default(); n], count: vec![0; n] }
     }
 
     /// Bytes a film of this size holds (for refusing absurd resolutions up front).
     pub fn bytes_for(width: u64, height: u64) -> u64 {
         // sums, squares, counts, and the float images written at the end.
-        width * height * (24 + 24 + 4 + 12 + 12 + 4)
+        width * height * (48 + 48 + 4 + 12 + 12 + 4)
     }
 
     /// Adds a tile's sums (the tile's pixels are disjoint from other tiles').
@@ -147,12 +235,18 @@ impl Film {
             for tx in 0..t.width {
                 let k = (ty * t.width + tx) as usize;
                 let i = ((t.y0 + ty) * self.width + t.x0 + tx) as usize;
-                for c in 0..3 {
-                    self.sum[i][c] += t.sum[k][c];
-                    self.sum_sq[i][c] += t.sum_sq[k][c];
-                }
+                self.sums[i].add(&t.sums[k]);
                 self.count[i] += t.count[k];
             }
+        }
+    }
+
+    /// Adds another film's samples (the same size; e.g. another shard of the sample range).
+    pub fn merge(&mut self, o: &Film) {
+        assert_eq!((self.width, self.height), (o.width, o.height));
+        for i in 0..self.count.len() {
+            self.sums[i].add(&o.sums[i]);
+            self.count[i] = self.count[i].saturating_add(o.count[i]);
         }
     }
 
@@ -160,9 +254,21 @@ impl Film {
         self.count[i]
     }
 
+    /// Pixel `i`'s exact sums and sample count.
+    pub fn pixel(&self, i: usize) -> (PixelSums, u32) {
+        (self.sums[i], self.count[i])
+    }
+
+    /// Sets pixel `i`'s exact sums and sample count (a film read back from a file).
+    pub fn set_pixel(&mut self, i: usize, sums: PixelSums, count: u32) {
+        self.sums[i] = sums;
+        self.count[i] = count;
+    }
+
     /// Pixel `i`'s sums: Σ value and Σ value² per channel, and the sample count.
     pub fn sums(&self, i: usize) -> ([f64; 3], [f64; 3], u32) {
-        (self.sum[i], self.sum_sq[i], self.count[i])
+        let p = &self.sums[i];
+        (p.sum.map(|x| from_fixed(x, SUM_SHIFT)), p.sum_sq.map(|x| from_fixed(x, SQ_SHIFT)), self.count[i])
     }
 
     /// A film holding given estimates: per pixel the mean, the variance of that mean and the
@@ -175,9 +281,9 @@ impl Film {
             f.count[i] = count[i];
             for c in 0..3 {
                 let m = mean[i][c] as f64;
-                f.sum[i][c] = m * n;
+                f.sums[i].sum[c] = to_fixed(m * n, SUM_SHIFT);
                 // variance_of_mean = (Σx²/n − m²)/(n − 1).
-                f.sum_sq[i][c] = n * (m * m + var_of_mean[i][c] as f64 * (n - 1.0).max(0.0));
+                f.sums[i].sum_sq[c] = to_fixed(n * (m * m + var_of_mean[i][c] as f64 * (n - 1.0).max(0.0)), SQ_SHIFT);
             }
         }
         f
@@ -185,7 +291,7 @@ impl Film {
 
     pub fn mean(&self, i: usize) -> Color {
         let n = self.count[i].max(1) as f64;
-        let s = self.sum[i];
+        let s = self.sums[i].sum.map(|x| from_fixed(x, SUM_SHIFT));
         Color::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32)
     }
 
@@ -195,10 +301,11 @@ impl Film {
         if n < 2.0 {
             return Color::ZERO;
         }
+        let (sum, sum_sq, _) = self.sums(i);
         let mut v = [0f32; 3];
         for (c, out) in v.iter_mut().enumerate() {
-            let m = self.sum[i][c] / n;
-            let var = ((self.sum_sq[i][c] / n - m * m) * n / (n - 1.0)).max(0.0);
+            let m = sum[c] / n;
+            let var = ((sum_sq[c] / n - m * m) * n / (n - 1.0)).max(0.0);
             *out = (var / n) as f32;
         }
         Color::from(v)
@@ -221,28 +328,21 @@ pub struct FilmTile {
     pub y0: u32,
     pub width: u32,
     pub height: u32,
-    sum: Vec<[f64; 3]>,
-    sum_sq: Vec<[f64; 3]>,
+    sums: Vec<PixelSums>,
     count: Vec<u32>,
 }
 
 impl FilmTile {
     pub fn new(x0: u32, y0: u32, width: u32, height: u32) -> FilmTile {
         let n = (width * height) as usize;
-        FilmTile { x0, y0, width, height, sum: vec![[0.0; 3]; n], sum_sq: vec![[0.0; 3]; n], count: vec![0; n] }
+        FilmTile { x0, y0, width, height, sums: vec![PixelSums::default(); n], count: vec![0; n] }
     }
 
     /// Adds one sample's value at film pixel (x, y), which must lie in the tile.
     #[inline]
     pub fn add(&mut self, x: u32, y: u32, value: Color) {
         let k = ((y - self.y0) * self.width + (x - self.x0)) as usize;
-        let s = &mut self.sum[k];
-        let q = &mut self.sum_sq[k];
-        for c in 0..3 {
-            let v = value[c] as f64;
-            s[c] += v;
-            q[c] += v * v;
-        }
+        self.sums[k].add_value(value);
         self.count[k] += 1;
     }
 }
@@ -311,6 +411,36 @@ mod tests {
             let got = sx2 / n as f64;
             assert!((got - exact).abs() < 0.01 * exact, "E[x²] {got} vs {exact}");
         }
+    }
+
+    #[test]
+    fn fixed_point_is_exact_and_associative() {
+        // Values with few mantissa bits at these scales are exact.
+        for v in [0.0, 1.0, -2.5, 0.1f32 as f64, 3.0e9, 1e-9, -7.25e-3] {
+            let x = to_fixed(v, SUM_SHIFT);
+            assert!((from_fixed(x, SUM_SHIFT) - v).abs() <= v.abs() * 1e-15 + 2f64.powi(-64), "{v}");
+        }
+        assert_eq!(to_fixed(f64::MIN_POSITIVE / 2.0, SUM_SHIFT), 0);
+        assert_eq!(to_fixed(1e300, SUM_SHIFT), 1i128 << 126);
+        assert_eq!(to_fixed(-1e300, SUM_SHIFT), -(1i128 << 126));
+        // Any grouping of the same samples gives the same sums (f64 sums would not).
+        let mut s = Sampler::new(3, 0, 0);
+        let vals: Vec<Color> = (0..1000).map(|_| Color::splat(s.next_1d().powi(8) * 1e3)).collect();
+        let mut a = Film::new(1, 1);
+        let mut t = FilmTile::new(0, 0, 1, 1);
+        vals.iter().for_each(|v| t.add(0, 0, *v));
+        a.merge_tile(&t);
+        let mut b = Film::new(1, 1);
+        for chunk in vals.rchunks(7) {
+            let mut t = FilmTile::new(0, 0, 1, 1);
+            chunk.iter().for_each(|v| t.add(0, 0, *v));
+            let mut f = Film::new(1, 1);
+            f.merge_tile(&t);
+            b.merge(&f);
+        }
+        assert_eq!(a, b);
+        let exact: f64 = vals.iter().map(|v| v.x as f64).sum::<f64>() / 1000.0;
+        assert!((a.mean(0).x as f64 - exact).abs() <= exact * 1e-6);
     }
 
     #[test]

@@ -53,7 +53,27 @@ pub fn write_exr_with(
     other.insert(Text::from("samplesPerPixel"), AttributeValue::I32(meta.spp.min(i32::MAX as u32) as i32));
     other.insert(Text::from("renderTimeSeconds"), AttributeValue::F32(meta.seconds as f32));
     other.insert(Text::from("seed"), AttributeValue::I32(meta.seed as i32));
-    image.write().to_file(path).with_context(|| format!("cannot write {}", path.display()))
+    write_atomic(path, |tmp| image.write().to_file(tmp).map_err(Into::into))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes a file atomically: `write` fills a temporary file beside `path` (same folder, so
+/// the rename cannot cross file systems), which is then renamed over `path`. A process killed
+/// meanwhile leaves the old file (or none) under the name, never a half-written one.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path.file_name().ok_or_else(|| anyhow::anyhow!("{}: not a file name", path.display()))?;
+    let tmp = path.with_file_name(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+    let r = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(Into::into));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
+}
+
+/// [`write_atomic`] of bytes.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic(path, |tmp| std::fs::write(tmp, bytes).map_err(Into::into))
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[inline]
@@ -95,7 +115,7 @@ pub fn write_png(path: &Path, w: u32, h: u32, mean: &[Color], exposure: f32) -> 
 
 pub fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
     let bytes = encode_png(w, h, rgb)?;
-    std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
+    write_bytes_atomic(path, &bytes)
 }
 
 /// Reads the RGB channels of the first layer of an EXR file.

@@ -14,6 +14,7 @@ pub mod image;
 pub mod integrator;
 pub mod lights;
 pub mod math;
+pub mod partial;
 pub mod render;
 pub mod sampler;
 pub mod scene;

@@ -8,6 +8,7 @@ use roulette::api::{self, RenderOptions};
 use roulette::image::{write_exr_with, write_png, ExrMeta};
 use roulette::integrator::{PathIntegrator, PathSettings};
 use roulette::math::Color;
+use roulette::partial::{read_part, write_part};
 use roulette::render::aov::Aov;
 use roulette::render::RenderOutput;
 use roulette::scene::Scene;
@@ -53,13 +54,14 @@ enum Command {
     Study(study_cmd::StudyArgs),
     /// Compare two EXR images (the second is the reference): MSE, relMSE, MAE, max error, means.
     Diff(study_cmd::DiffArgs),
+    /// Merge partial films (shards of one render) into its image, bit-identical to one render.
+    Merge(MergeArgs),
 }
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// Scene file (Mitsuba 3 XML) or builtin:NAME.
-    #[arg(default_value = "builtin:cornell-box")]
-    scene: String,
+    /// Scene file (Mitsuba 3 XML) or builtin:NAME (default builtin:cornell-box).
+    scene: Option<String>,
     /// Output file (.exr or .png); default: <stem>.exr and <stem>.png in the current folder.
     #[arg(short = 'o', long = "output")]
     output: Option<PathBuf>,
@@ -109,6 +111,45 @@ struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Render only shard I (from 0) of N disjoint ranges of the sample indices, to a partial
+    /// film (.rpart) for `roulette merge`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Keep the render's state in FILE.rpart: every --checkpoint-every seconds, and when stopped
+    /// (Ctrl-C, SIGTERM, --time-limit); --resume continues it.
+    #[arg(long, value_name = "FILE.rpart")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds between checkpoints.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    checkpoint_every: f64,
+    /// Continue the render a checkpoint or an interrupted shard holds (its scene and options).
+    #[arg(long, value_name = "FILE.rpart")]
+    resume: Option<PathBuf>,
+    /// Stop after this many seconds of rendering and write what there is (exit status 3).
+    #[arg(long, value_name = "SECONDS")]
+    time_limit: Option<f64>,
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// Partial films (.rpart) of one render: shards covering its samples, in any order.
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
+    /// Output image (.exr or .png), or a partial film (.rpart) holding them all.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Also write the variance of each pixel's mean (EXR channels variance.R/G/B).
+    #[arg(long)]
+    variance: bool,
+    /// Output variables (as `render --aov`, except splitting): the scene is loaded again.
+    #[arg(long, value_name = "LIST")]
+    aov: Option<String>,
+    /// Write the merged path statistics as JSON (the scene is loaded again).
+    #[arg(long, value_name = "FILE.json")]
+    stats: Option<PathBuf>,
+    /// Exposure in stops for PNG output.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
 }
 
 /// Scene parameters and overrides shared by `render` and `study`.
@@ -142,6 +183,16 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
     UserError(msg.into()).into()
 }
 
+/// A render stopped by --time-limit: what it has is written, and it can be resumed (exit 3).
+#[derive(Debug)]
+struct Incomplete(String);
+impl std::fmt::Display for Incomplete {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for Incomplete {}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
@@ -149,9 +200,14 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Study(a) => study_cmd::study(a),
         Command::Diff(a) => study_cmd::diff(a),
+        Command::Merge(a) => cmd_merge(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Incomplete>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(3)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<UserError>().is_some()
@@ -183,45 +239,144 @@ pub fn stem_of(source: &str) -> String {
     Path::new(source).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "render".into())
 }
 
+/// Parses `I/N`.
+fn parse_shard(s: &str) -> Result<(u32, u32)> {
+    let bad = || user(format!("--shard {s}: expected I/N (shard I, from 0, of N), e.g. 0/8"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    Ok((i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?))
+}
+
 fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
-    let aovs = match &a.aov {
-        Some(list) => Aov::parse_list(list).map_err(|e| user(format!("--aov {list}: {e}")))?,
-        None => Vec::new(),
+    let resumed = match &a.resume {
+        Some(p) => Some(read_part(p).map_err(|e| user(format!("--resume {e:#}")))?),
+        None => None,
     };
-    let opts = RenderOptions {
-        spp: a.spp,
-        seed: a.seed,
-        termination: a.termination.clone(),
-        dielectric: a.dielectric.clone(),
-        sampling: a.sampling.clone(),
-        max_depth: a.common.max_depth,
-        rr_depth: a.common.rr_depth,
-        time: a.time,
-        threads: a.common.threads,
-        aovs,
+    let (source, params, opts, rect_solid_angle) = match &resumed {
+        Some((h, _)) => {
+            // The file says what to render; only how (threads, outputs, progress) may be given.
+            let given = [
+                ("SCENE", a.scene.is_some()),
+                ("--spp", a.spp.is_some()),
+                ("--seed", a.seed.is_some()),
+                ("--termination", a.termination.is_some()),
+                ("--dielectric", a.dielectric.is_some()),
+                ("--sampling", a.sampling.is_some()),
+                ("--max-depth", a.common.max_depth.is_some()),
+                ("--rr-depth", a.common.rr_depth.is_some()),
+                ("-D", !a.common.defines.is_empty()),
+                ("--time", a.time.is_some()),
+                ("--aov", a.aov.is_some()),
+                ("--shard", a.shard.is_some()),
+                ("--rect-solid-angle", a.rect_solid_angle),
+            ];
+            if let Some((name, _)) = given.iter().find(|(_, g)| *g) {
+                return Err(user(format!(
+                    "--resume takes the scene and its options from {}: {name} cannot be given with it",
+                    a.resume.as_ref().unwrap().display()
+                )));
+            }
+            let o = &h.options;
+            let opts = RenderOptions {
+                spp: Some(h.spp as u64),
+                seed: Some(h.seed),
+                termination: o.termination.clone(),
+                dielectric: o.dielectric.clone(),
+                sampling: o.sampling.clone(),
+                max_depth: o.max_depth,
+                rr_depth: o.rr_depth,
+                time: None,
+                threads: a.common.threads,
+                aovs: Vec::new(),
+                shard: h.shard.map(|[i, n]| (i, n)),
+            };
+            (h.scene.clone(), h.defines.clone().into_iter().collect(), opts, o.rect_solid_angle)
+        }
+        None => {
+            let aovs = match &a.aov {
+                Some(list) => Aov::parse_list(list).map_err(|e| user(format!("--aov {list}: {e}")))?,
+                None => Vec::new(),
+            };
+            let opts = RenderOptions {
+                spp: a.spp,
+                seed: a.seed,
+                termination: a.termination.clone(),
+                dielectric: a.dielectric.clone(),
+                sampling: a.sampling.clone(),
+                max_depth: a.common.max_depth,
+                rr_depth: a.common.rr_depth,
+                time: a.time,
+                threads: a.common.threads,
+                aovs,
+                shard: a.shard.as_deref().map(parse_shard).transpose()?,
+            };
+            let source = a.scene.clone().unwrap_or_else(|| "builtin:cornell-box".into());
+            (source, parse_defines(&a.common.defines)?, opts, a.rect_solid_angle)
+        }
     };
-    let params = parse_defines(&a.common.defines)?;
-    let (mut desc, file_settings) = api::parse(&a.scene, &params)?;
+    let (mut desc, file_settings) = api::parse(&source, &params)?;
     for w in &desc.warnings {
         eprintln!("{w}");
     }
     // Every option is checked before the BVH is built.
     let plan = opts.plan(&file_settings, desc.spp, desc.seed)?;
+    if let Some((h, _)) = &resumed {
+        let hash = format!("{:016x}", desc.content_hash);
+        if hash != h.scene_hash {
+            return Err(user(format!(
+                "--resume {}: {} changed since the checkpoint was written (its content, or a file it names)",
+                a.resume.as_ref().unwrap().display(),
+                source
+            )));
+        }
+    }
     if !a.exposure.is_finite() {
         return Err(user("--exposure must be a finite number"));
     }
-    let outputs: Vec<PathBuf> = match &a.output {
-        Some(p) => {
-            match p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    if let Some(t) = a.time_limit {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(user(format!("--time-limit {t}: must be a positive number of seconds")));
+        }
+    }
+    if !(a.checkpoint_every.is_finite() && a.checkpoint_every > 0.0) {
+        return Err(user(format!("--checkpoint-every {}: must be a positive number of seconds", a.checkpoint_every)));
+    }
+    if plan.learned.is_some() && (a.checkpoint.is_some() || a.time_limit.is_some()) {
+        return Err(user(
+            "--checkpoint and --time-limit work with classic terminations (a learned render's cache is not \
+             checkpointed yet); --time gives a learned render a time budget",
+        ));
+    }
+    let ext = |p: &Path| p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    for p in a.checkpoint.iter().chain(&a.resume) {
+        if ext(p).as_deref() != Some("rpart") {
+            return Err(user(format!("{}: a partial film's extension is .rpart", p.display())));
+        }
+    }
+    let outputs: Vec<PathBuf> = match (&a.output, plan.shard) {
+        (Some(p), Some(_)) => {
+            if ext(p).as_deref() != Some("rpart") {
+                return Err(user(format!(
+                    "-o {}: a shard writes a partial film: the extension must be .rpart",
+                    p.display()
+                )));
+            }
+            vec![p.clone()]
+        }
+        (None, Some((i, n))) => match &a.resume {
+            Some(p) => vec![p.clone()],
+            None => vec![PathBuf::from(format!("{}.shard-{i}-of-{n}.rpart", stem_of(&source)))],
+        },
+        (Some(p), None) => {
+            match ext(p).as_deref() {
                 Some("exr") | Some("png") => {}
                 _ => return Err(user(format!("-o {}: the extension must be .exr or .png", p.display()))),
             }
             vec![p.clone()]
         }
-        None => {
-            let s = stem_of(&a.scene);
+        (None, None) => {
+            let s = stem_of(&source);
             vec![PathBuf::from(format!("{s}.exr")), PathBuf::from(format!("{s}.png"))]
         }
     };
@@ -235,47 +390,257 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             )));
         }
     }
-    desc.rect_solid_angle = a.rect_solid_angle;
+    desc.rect_solid_angle = rect_solid_angle;
     let parse_secs = load_start.elapsed().as_secs_f64();
     let bvh_start = std::time::Instant::now();
     let scene = Scene::new(desc);
     let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
+    let resume = match resumed {
+        Some((h, film)) => {
+            if h.image_key != api::image_key(&scene, &plan) {
+                return Err(user(format!(
+                    "--resume {}: made by another renderer version or with other options ({})",
+                    a.resume.as_ref().unwrap().display(),
+                    h.image_key
+                )));
+            }
+            if (film.width, film.height) != (scene.camera.width, scene.camera.height) {
+                return Err(user(format!(
+                    "--resume {}: the film's size is not the scene's",
+                    a.resume.as_ref().unwrap().display()
+                )));
+            }
+            Some(api::Resume { film, stats: h.stats.to_stats(), seconds: h.seconds })
+        }
+        None => None,
+    };
+    // A shard's partial film is its own checkpoint; a resumed render keeps its checkpoint in
+    // the file it came from unless told otherwise.
+    let checkpoint_path = a.checkpoint.clone().or_else(|| match plan.shard {
+        Some(_) => Some(outputs[0].clone()),
+        None => a.resume.clone(),
+    });
     install_interrupt(
         "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",
     );
-    let total = scene.camera.width as u64 * scene.camera.height as u64 * plan.spp as u64;
+    let pixels = scene.camera.width as u64 * scene.camera.height as u64;
+    let already: u64 = resume.as_ref().map_or(0, |r| (0..pixels as usize).map(|i| r.film.count(i) as u64).sum());
+    let total = pixels * plan.samples.len() as u64;
     let bar = progress::Progress::new(total, !a.quiet && a.time.is_none());
-    let done = AtomicU64::new(0);
+    let done = AtomicU64::new(already);
     let report = |n: u64| bar.update(done.fetch_add(n, Ordering::Relaxed) + n);
-    let mut tev = a.tev.as_deref().map(|addr| preview::TevPreview::new(addr, &stem_of(&a.scene), &scene));
+    let mut tev = a.tev.as_deref().map(|addr| preview::TevPreview::new(addr, &stem_of(&source), &scene));
     let mut send = |img: &[Color]| {
         if let Some(t) = tev.as_mut() {
             t.update(img);
         }
     };
     let preview: Option<api::Preview> = if a.tev.is_some() { Some(&mut send) } else { None };
-    let r = api::render(&scene, &plan, &INTERRUPT, &report, preview);
+    let part_of = api::PartOf { source: &source, scene: &scene, defines: &params, opts: &opts, plan: &plan };
+    let mut last_checkpoint = std::time::Instant::now();
+    let mut checkpoint_error: Option<anyhow::Error> = None;
+    let mut save = |film: &roulette::film::Film, stats: &roulette::integrator::PathStats, seconds: f64| {
+        if let Some(p) = &checkpoint_path {
+            if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every && checkpoint_error.is_none() {
+                let h = api::part_header(&part_of, stats, seconds, false);
+                if let Err(e) = write_part(p, &h, film) {
+                    checkpoint_error = Some(e);
+                }
+                last_checkpoint = std::time::Instant::now();
+            }
+        }
+    };
+    let checkpoint: Option<api::Checkpoint> = if checkpoint_path.is_some() { Some(&mut save) } else { None };
+    // --time-limit: a watchdog stops the render as Ctrl-C would, after that long.
+    let finished = AtomicBool::new(false);
+    let time_up = AtomicBool::new(false);
+    let r = std::thread::scope(|sc| {
+        if let Some(limit) = a.time_limit {
+            let (finished, time_up) = (&finished, &time_up);
+            sc.spawn(move || {
+                let start = std::time::Instant::now();
+                while !finished.load(Ordering::Relaxed) {
+                    if start.elapsed().as_secs_f64() >= limit {
+                        time_up.store(true, Ordering::SeqCst);
+                        INTERRUPT.store(true, Ordering::SeqCst);
+                        return;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+            });
+        }
+        let r = api::render_with(&scene, &plan, resume, &INTERRUPT, &report, preview, checkpoint);
+        finished.store(true, Ordering::SeqCst);
+        r
+    });
     bar.finish();
-    for p in &outputs {
-        write_output(p, &scene, &r, a.variance, a.exposure)?;
+    if let Some(e) = checkpoint_error {
+        return Err(e.context("writing the checkpoint"));
     }
-    print_summary(&a.scene, &scene, &r.integrator, &r.output, load_secs, &outputs);
+    let complete = !r.output.interrupted;
+    if let Some(p) = &checkpoint_path {
+        write_part(p, &api::part_header(&part_of, &r.output.stats, r.output.seconds, complete), &r.output.film)?;
+    }
+    for p in &outputs {
+        if plan.shard.is_some() {
+            if checkpoint_path.as_ref() == Some(p) {
+                continue;
+            }
+            write_part(p, &api::part_header(&part_of, &r.output.stats, r.output.seconds, complete), &r.output.film)?;
+        } else {
+            write_output(p, &r, a.variance, a.exposure)?;
+        }
+    }
+    print_summary(&source, &scene, &r.integrator, &r.output, load_secs, &outputs);
     if let Some(l) = &r.learned {
         print_learned(&plan.settings, l);
     }
     if let Some(p) = &a.stats {
-        std::fs::write(p, serde_json::to_string_pretty(&r.stats())?)
-            .with_context(|| format!("writing {}", p.display()))?;
+        roulette::image::write_bytes_atomic(p, serde_json::to_string_pretty(&r.stats())?.as_bytes())?;
     }
     if r.output.interrupted {
-        bail!("render interrupted; the images hold the samples finished so far");
+        let how = match &checkpoint_path {
+            Some(p) => format!("; continue with roulette render --resume {}", p.display()),
+            None => String::new(),
+        };
+        if time_up.load(Ordering::SeqCst) {
+            return Err(Incomplete(format!(
+                "stopped at --time-limit {} s; the outputs hold the samples finished so far{how}",
+                a.time_limit.unwrap_or(0.0)
+            ))
+            .into());
+        }
+        bail!("render interrupted; the outputs hold the samples finished so far{how}");
     }
     Ok(())
 }
 
-fn write_output(p: &Path, scene: &Scene, r: &api::Rendered, variance: bool, exposure: f32) -> Result<()> {
-    let (w, h) = (scene.camera.width, scene.camera.height);
+fn cmd_merge(a: MergeArgs) -> Result<()> {
+    let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("exr") | Some("png") | Some("rpart")) {
+        return Err(user(format!("-o {}: the extension must be .exr, .png or .rpart", a.output.display())));
+    }
+    let mut parts = Vec::new();
+    for p in &a.parts {
+        let (h, film) = read_part(p).map_err(|e| user(format!("{e:#}")))?;
+        parts.push((p.clone(), h, film));
+    }
+    let (p0, h0, _) = &parts[0];
+    for (p, h, _) in &parts[1..] {
+        let mismatch = [
+            ("the renderer version", h.renderer != h0.renderer),
+            ("the scene", h.scene_hash != h0.scene_hash),
+            ("the image size", (h.width, h.height) != (h0.width, h0.height)),
+            ("the seed", h.seed != h0.seed),
+            ("the samples per pixel", h.spp != h0.spp),
+            ("the options", h.image_key != h0.image_key),
+        ];
+        if let Some((what, _)) = mismatch.iter().find(|(_, m)| *m) {
+            return Err(user(format!(
+                "{} and {} are not parts of one render: {what} differs",
+                p0.display(),
+                p.display()
+            )));
+        }
+    }
+    for (p, h, _) in &parts {
+        if !h.complete {
+            return Err(user(format!(
+                "{} is incomplete (stopped before its samples were done): finish it with roulette render --resume {}",
+                p.display(),
+                p.display()
+            )));
+        }
+    }
+    // The parts' sample ranges must tile 0..spp exactly.
+    let mut ranges: Vec<(u32, u32, &PathBuf)> = parts.iter().map(|(p, h, _)| (h.samples[0], h.samples[1], p)).collect();
+    ranges.sort();
+    let mut at = 0u32;
+    for (i, &(s, e, p)) in ranges.iter().enumerate() {
+        if s < at {
+            let prev = ranges[i - 1].2;
+            return Err(user(format!(
+                "{} and {} overlap (samples {s}..{at} are in both)",
+                prev.display(),
+                p.display()
+            )));
+        }
+        if s > at {
+            return Err(user(format!("samples {at}..{s} of {} are in no part: a shard is missing", h0.spp)));
+        }
+        at = e;
+    }
+    if at != h0.spp {
+        return Err(user(format!("samples {at}..{} of {} are in no part: a shard is missing", h0.spp, h0.spp)));
+    }
+    let mut film = roulette::film::Film::new(h0.width, h0.height);
+    let mut stats = roulette::integrator::PathStats::default();
+    let mut seconds = 0.0;
+    for (_, h, f) in &parts {
+        film.merge(f);
+        stats.merge(&h.stats.to_stats());
+        seconds += h.seconds;
+    }
+    let output = RenderOutput { film, stats, seconds, interrupted: false, spp: h0.spp };
+    if ext.as_deref() == Some("rpart") {
+        let mut h = h0.clone();
+        h.samples = [0, h0.spp];
+        h.shard = None;
+        h.seconds = seconds;
+        h.stats = (&output.stats).into();
+        write_part(&a.output, &h, &output.film)?;
+        eprintln!("merged {} parts ({} spp) into {}", parts.len(), h0.spp, a.output.display());
+        return Ok(());
+    }
+    // Output variables and statistics need the scene (and its settings) again.
+    let aovs = match &a.aov {
+        Some(list) => Aov::parse_list(list).map_err(|e| user(format!("--aov {list}: {e}")))?,
+        None => Vec::new(),
+    };
+    if aovs.contains(&Aov::Splitting) {
+        return Err(user("--aov splitting: a learned render is never sharded"));
+    }
+    let (integrator, channels) = if a.stats.is_some() || !aovs.is_empty() {
+        let defines: HashMap<String, String> = h0.defines.clone().into_iter().collect();
+        let loaded = api::load(&h0.scene, &defines, h0.options.rect_solid_angle)?;
+        if format!("{:016x}", loaded.scene.content_hash) != h0.scene_hash {
+            return Err(user(format!("{}: the scene changed since the parts were rendered", h0.scene)));
+        }
+        let o = &h0.options;
+        let opts = RenderOptions {
+            spp: Some(h0.spp as u64),
+            seed: Some(h0.seed),
+            termination: o.termination.clone(),
+            dielectric: o.dielectric.clone(),
+            sampling: o.sampling.clone(),
+            max_depth: o.max_depth,
+            rr_depth: o.rr_depth,
+            ..Default::default()
+        };
+        let plan = opts.plan(&loaded.settings, loaded.spp, loaded.seed)?;
+        let channels = roulette::render::aov::render_aovs(&loaded.scene, &output.film, h0.seed, &aovs);
+        (PathIntegrator::new(plan.settings), channels)
+    } else {
+        (PathIntegrator::new(PathSettings::default()), Vec::new())
+    };
+    let r = api::Rendered { output, integrator, learned: None, aovs: channels, seed: h0.seed };
+    write_output(&a.output, &r, a.variance, a.exposure)?;
+    if let Some(p) = &a.stats {
+        roulette::image::write_bytes_atomic(p, serde_json::to_string_pretty(&r.stats())?.as_bytes())?;
+    }
+    eprintln!(
+        "merged {} parts ({} spp, {:.3} s of rendering) into {}",
+        parts.len(),
+        h0.spp,
+        seconds,
+        a.output.display()
+    );
+    Ok(())
+}
+
+fn write_output(p: &Path, r: &api::Rendered, variance: bool, exposure: f32) -> Result<()> {
     let out = &r.output;
+    let (w, h) = (out.film.width, out.film.height);
     let mean = out.film.mean_image();
     let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {

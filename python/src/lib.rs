@@ -211,8 +211,19 @@ impl Scene {
             }
             None => Vec::new(),
         };
-        let opts =
-            RenderOptions { spp, seed, termination, dielectric, sampling, max_depth, rr_depth, time, threads, aovs };
+        let opts = RenderOptions {
+            spp,
+            seed,
+            termination,
+            dielectric,
+            sampling,
+            max_depth,
+            rr_depth,
+            time,
+            threads,
+            aovs,
+            shard: None,
+        };
         let loaded = &self.loaded;
         let plan = opts
             .plan(&loaded.settings, loaded.spp, loaded.seed)

@@ -467,7 +467,7 @@ fn run(
                     }
                 }
             };
-            let job = RenderJob { samples: done..done + k, seed, cancel, progress };
+            let job = RenderJob { samples: done..done + k, seed, cancel, progress, resume: None };
             let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, &trainer, &blocks, inv_norm, use_learned);
             let (out, tiles) = render_digested(scene, &integrator, &job, &mut film, &digest);
             it_render += t0.elapsed().as_secs_f64();

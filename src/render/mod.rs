@@ -28,6 +28,9 @@ pub struct RenderJob<'a> {
     pub seed: u64,
     pub cancel: &'a AtomicBool,
     pub progress: &'a (dyn Fn(u64) + Sync),
+    /// A resumed render: per pixel, the first sample index it still lacks (its samples of
+    /// this job below that index are skipped).
+    pub resume: Option<&'a [u32]>,
 }
 
 /// What one call of [`render`] did.
@@ -128,10 +131,11 @@ fn render_tile(
                 return (tile, stats, records);
             }
             let pixel = y as u64 * cam.width as u64 + x as u64;
+            let first = job.resume.map_or(job.samples.start, |r| r[pixel as usize].max(job.samples.start));
             // The image relative to this pixel's centre (the filter stays inside it).
             let lo = Vec2::new(-(x as f32 + 0.5), -(y as f32 + 0.5));
             let hi = Vec2::new(cam.width as f32 - x as f32 - 0.5, cam.height as f32 - y as f32 - 0.5);
-            for s in job.samples.clone() {
+            for s in first..job.samples.end {
                 let mut sampler = Sampler::new(job.seed, pixel, s as u64);
                 let u = sampler.next_2d();
                 let (offset, fw) = scene.filter.sample_within(u, lo, hi, || sampler.next_2d());
@@ -173,8 +177,9 @@ pub fn passes(samples: Range<u32>) -> Vec<Range<u32>> {
     v
 }
 
-/// Called with the film after every pass that completed (a live preview's hook).
-pub type PassObserver<'a> = &'a mut (dyn FnMut(&Film) + Send);
+/// Called with the film and the counters so far after every pass that completed (a live
+/// preview's or a checkpoint's hook).
+pub type PassObserver<'a> = &'a mut (dyn FnMut(&Film, &PathStats) + Send);
 
 /// Renders `samples` on the [`passes`] schedule, giving a learning integrator its records
 /// between passes and the observer, if any, the film after each. Returns the counters and
@@ -188,21 +193,40 @@ pub fn render_passes(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
     film: &mut Film,
-    mut observe: Option<PassObserver>,
+    observe: Option<PassObserver>,
 ) -> (PathStats, bool) {
     let mut stats = PathStats::default();
+    let done = render_passes_from(scene, integrator, samples, seed, cancel, progress, film, &mut stats, None, observe);
+    (stats, done)
+}
+
+/// [`render_passes`] continuing a film and its counters: with `resume`, each pixel starts at
+/// its first missing sample (see [`RenderJob::resume`]).
+#[allow(clippy::too_many_arguments)]
+pub fn render_passes_from(
+    scene: &Scene,
+    integrator: &dyn Integrator,
+    samples: Range<u32>,
+    seed: u64,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    film: &mut Film,
+    stats: &mut PathStats,
+    resume: Option<&[u32]>,
+    mut observe: Option<PassObserver>,
+) -> bool {
     for p in passes(samples) {
-        let out = render(scene, integrator, &RenderJob { samples: p, seed, cancel, progress }, film);
+        let out = render(scene, integrator, &RenderJob { samples: p, seed, cancel, progress, resume }, film);
         stats.merge(&out.stats);
         if !out.completed {
-            return (stats, false);
+            return false;
         }
         integrator.end_pass(&out.records);
         if let Some(f) = observe.as_mut() {
-            f(film);
+            f(film, stats);
         }
     }
-    (stats, true)
+    true
 }
 
 /// A whole image: the film, the counters, the render time and whether it was cancelled.

@@ -327,7 +327,7 @@ fn reference(
             let integrator = PathIntegrator::new(ref_settings);
             let start = Instant::now();
             let mut film = Film::new(w, h);
-            let job = RenderJob { samples: 0..*spp, seed, cancel, progress: &|_| {} };
+            let job = RenderJob { samples: 0..*spp, seed, cancel, progress: &|_| {}, resume: None };
             let ok = render(scene, &integrator, &job, &mut film).completed;
             let (img, var) = (film.mean_image(), film.variance_image());
             let secs = start.elapsed().as_secs_f64();
@@ -385,7 +385,7 @@ fn run_once(
             break;
         }
         let t0 = Instant::now();
-        let job = RenderJob { samples: acc.spp..acc.spp + n, seed, cancel, progress: &|_| {} };
+        let job = RenderJob { samples: acc.spp..acc.spp + n, seed, cancel, progress: &|_| {}, resume: None };
         let out = render(scene, integrator, &job, &mut acc.film);
         acc.stats.merge(&out.stats);
         acc.spp += n;
@@ -778,10 +778,7 @@ pub fn write_outputs(dir: &Path, study: &mut StudyResult, images: &StudyImages) 
     let render_total: f64 = study.strategies.iter().map(|r| r.render_seconds).sum();
     let book_total: f64 = study.strategies.iter().map(|r| r.bookkeeping_seconds).sum::<f64>() + book;
     study.bookkeeping_share = book_total / render_total.max(1e-12);
-    let write = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = dir.join(name);
-        std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))
-    };
+    let write = |name: &str, bytes: &[u8]| -> Result<()> { crate::image::write_bytes_atomic(&dir.join(name), bytes) };
     write("index.html", page.as_bytes())?;
     // The plots and images also as files, for documents that cite a study.
     let (pt, ps) = report::plots(study)?;

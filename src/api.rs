@@ -653,15 +653,8 @@ pub fn default_cache() -> Option<PathBuf> {
     std::env::var_os("HOME").filter(|x| !x.is_empty()).map(|h| PathBuf::from(h).join(".cache").join("roulette"))
 }
 
-/// Runs a study of `source` and writes its outputs (`index.html`, `metrics.json`,
-/// `metrics.csv`, the images) to `opts.out`. An interrupted study writes the strategies it
-/// finished (`result.interrupted`).
-pub fn study(
-    source: &str,
-    defines: &HashMap<String, String>,
-    opts: &StudyOptions,
-    cancel: &AtomicBool,
-) -> Result<StudyResult> {
+/// A study's budget, with its runs and threads checked.
+pub fn study_budget(opts: &StudyOptions) -> Result<(Budget, u32)> {
     let budget = match (opts.spp, opts.time) {
         (Some(_), Some(_)) => return Err(err("give --spp or --time, not both")),
         (Some(n), _) => Budget::Spp(build::check_spp(n).map_err(|e| err(format!("--spp {n}: {e}")))?),
@@ -675,13 +668,12 @@ pub fn study(
     if opts.threads == Some(0) {
         return Err(err("--threads must be at least 1"));
     }
-    let (desc, file_settings) = parse(source, defines)?;
-    for w in &desc.warnings {
-        eprintln!("{w}");
-    }
-    let settings = opts.overrides.apply(&file_settings)?;
-    let strategies = study::parse_strategies(&opts.strategies).map_err(|e| err(format!("--strategies: {e}")))?;
-    let reference = match &opts.reference {
+    Ok((budget, opts.runs))
+}
+
+/// Where a study's reference comes from, checked.
+pub fn check_reference(opts: &StudyOptions) -> Result<ReferenceSource> {
+    Ok(match &opts.reference {
         Some(p) => {
             if !p.is_file() {
                 return Err(err(format!("--reference {}: no such file", p.display())));
@@ -704,11 +696,30 @@ pub fn study(
                 cache: opts.cache.clone(),
             }
         }
-    };
+    })
+}
+
+/// Runs a study of `source` and writes its outputs (`index.html`, `metrics.json`,
+/// `metrics.csv`, the images) to `opts.out`. An interrupted study writes the strategies it
+/// finished (`result.interrupted`).
+pub fn study(
+    source: &str,
+    defines: &HashMap<String, String>,
+    opts: &StudyOptions,
+    cancel: &AtomicBool,
+) -> Result<StudyResult> {
+    let (budget, runs) = study_budget(opts)?;
+    let (desc, file_settings) = parse(source, defines)?;
+    for w in &desc.warnings {
+        eprintln!("{w}");
+    }
+    let settings = opts.overrides.apply(&file_settings)?;
+    let strategies = study::parse_strategies(&opts.strategies).map_err(|e| err(format!("--strategies: {e}")))?;
+    let reference = check_reference(opts)?;
     let cfg = StudyConfig {
         scene_name: source.to_string(),
         budget,
-        runs: opts.runs,
+        runs,
         seed: opts.seed,
         reference,
         command: opts.command.clone(),

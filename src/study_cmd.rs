@@ -5,21 +5,22 @@ use anyhow::Result;
 use roulette::api::{self, default_cache, Overrides, StudyOptions};
 use roulette::image::{read_exr, write_png_rgb8};
 
-use roulette::study;
 use roulette::study::metrics::{diff as diff_images, rel_error_map, Diff};
 use roulette::study::report::{falsecolor, log_range};
+use roulette::study::{self, plan};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct StudyArgs {
     /// Scene file (Mitsuba 3 XML) or builtin:NAME (cornell-box, white-room, dark-room, glass, furnace).
-    scene: String,
+    #[arg(required_unless_present_any = ["job", "collect"])]
+    scene: Option<String>,
     /// Strategies separated by ';', each a --termination SPEC, optionally /DIELECTRIC
     /// (e.g. 'cutoff:5;rr:albedo;rr:mitsuba;rr:mitsuba/split:2').
-    #[arg(long)]
-    strategies: String,
+    #[arg(long, required_unless_present_any = ["job", "collect"])]
+    strategies: Option<String>,
     /// Equal samples: every run renders N samples per pixel.
-    #[arg(long, conflicts_with = "time", required_unless_present = "time")]
+    #[arg(long, conflicts_with = "time")]
     spp: Option<u64>,
     /// Equal time: every run renders in passes until SECONDS of rendering are spent.
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
@@ -56,12 +57,49 @@ pub struct StudyArgs {
     /// No progress lines.
     #[arg(long)]
     quiet: bool,
+    /// Do not run the study: write it as independent jobs into DIR (plan.json, Slurm scripts;
+    /// `bash DIR/submit-slurm.sh` submits them), for --job and --collect.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["job", "collect"])]
+    plan: Option<PathBuf>,
+    /// Do one job of the plan in DIR: `reference`, or a run's number (0 .. strategies × runs).
+    #[arg(long, num_args = 2, value_names = ["DIR", "JOB"], conflicts_with = "collect")]
+    job: Option<Vec<String>>,
+    /// Read the results of the plan in DIR and write the study's outputs (into DIR, or --out).
+    #[arg(long, value_name = "DIR")]
+    collect: Option<PathBuf>,
 }
 
 pub fn study(a: StudyArgs) -> Result<()> {
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&a.scene))));
+    if let Some(job) = &a.job {
+        let dir = PathBuf::from(&job[0]);
+        let which: plan::Job = job[1].parse().map_err(|e: String| user(format!("--job {} {e}", job[0])))?;
+        if a.common.threads == Some(0) {
+            return Err(user("--threads must be at least 1"));
+        }
+        install_interrupt("\ninterrupted: stopping the job (nothing is written)");
+        if !plan::run_plan_job(&dir, which, a.common.threads, &INTERRUPT)? {
+            anyhow::bail!("job interrupted; nothing written");
+        }
+        if !a.quiet {
+            eprintln!("study job {} of {} done", job[1], dir.display());
+        }
+        return Ok(());
+    }
+    if let Some(dir) = &a.collect {
+        let out = a.out.clone().unwrap_or_else(|| dir.clone());
+        let result = plan::collect(dir, &out)?;
+        print_table(&result);
+        eprintln!("  wrote {}/index.html, metrics.json, metrics.csv and the EXRs", out.display());
+        return Ok(());
+    }
+    let scene = a.scene.clone().unwrap_or_default();
+    let strategies = a.strategies.clone().unwrap_or_default();
+    if a.spp.is_none() && a.time.is_none() {
+        return Err(user("give --spp N or --time SECONDS"));
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(format!("study-{}", stem_of(&scene))));
     let opts = StudyOptions {
-        strategies: a.strategies.clone(),
+        strategies,
         spp: a.spp,
         time: a.time,
         runs: a.runs,
@@ -82,8 +120,21 @@ pub fn study(a: StudyArgs) -> Result<()> {
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let defines = parse_defines(&a.common.defines)?;
+    if let Some(dir) = &a.plan {
+        let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("roulette"));
+        let p = plan::write_plan(&scene, &defines, &opts, dir, &exe)?;
+        eprintln!(
+            "wrote {d}/plan.json: {} jobs and the reference. Submit them to Slurm with `bash {d}/submit-slurm.sh`, \
+             or run `roulette study --job {d} reference`, then `roulette study --job {d} J` for J in 0..{}, then \
+             `roulette study --collect {d}`",
+            p.jobs,
+            p.jobs,
+            d = dir.display()
+        );
+        return Ok(());
+    }
     install_interrupt("\ninterrupted: stopping the study");
-    let result = api::study(&a.scene, &defines, &opts, &INTERRUPT)?;
+    let result = api::study(&scene, &defines, &opts, &INTERRUPT)?;
     print_table(&result);
     eprintln!(
         "  bookkeeping {:.2}% of render time; wrote {}/index.html, metrics.json, metrics.csv and the EXRs",

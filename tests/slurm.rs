@@ -100,3 +100,49 @@ fn the_slurm_recipe_renders_shards_and_merges_them_bit_for_bit() {
     let parts = std::fs::read_dir(d.join("parts")).unwrap().count();
     assert_eq!(parts, 4);
 }
+
+#[test]
+fn a_study_plan_runs_on_slurm_and_collects_the_local_numbers() {
+    let required = std::env::var_os("ROULETTE_REQUIRE_SLURM").is_some_and(|v| v == "1");
+    if !cluster_up() {
+        assert!(!required, "ROULETTE_REQUIRE_SLURM=1 but no Slurm cluster answers (start one with .ci/slurm.sh start)");
+        eprintln!("skipped: no Slurm cluster answers `sinfo`");
+        return;
+    }
+    let d = std::env::temp_dir().join(format!("roulette-slurm-study-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let study =
+        ["study", "builtin:furnace", "-D", "res=16", "--strategies", "rr:albedo;cutoff:2", "--spp", "8", "--runs", "2"];
+    let study = [&study[..], &["--reference-spp", "64", "--no-cache", "--quiet"]].concat();
+    let roulette = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_roulette")).current_dir(&d).args(args).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    roulette(&[&study[..], &["--out", "local"]].concat());
+    roulette(&[&study[..], &["--plan", "plan"]].concat());
+    // The generated script submits the reference, the runs and the collection.
+    let out = Command::new("bash").current_dir(&d).arg("plan/submit-slurm.sh").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let collect = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    let start = Instant::now();
+    loop {
+        let q = Command::new("squeue").args(["-h", "-j", &collect]).output().unwrap();
+        if String::from_utf8_lossy(&q.stdout).trim().is_empty() {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "the study's jobs did not finish within 300 s");
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let read = |p: &str| -> serde_json::Value {
+        let text =
+            std::fs::read_to_string(d.join(p)).unwrap_or_else(|e| panic!("{p}: {e} (Slurm output in {})", d.display()));
+        serde_json::from_str(&text).unwrap()
+    };
+    let (a, b) = (read("local/metrics.json"), read("plan/metrics.json"));
+    let strategies = |m: &serde_json::Value| -> Vec<(serde_json::Value, serde_json::Value, serde_json::Value)> {
+        let list = m["strategies"].as_array().unwrap();
+        list.iter().map(|s| (s["name"].clone(), s["metrics"].clone(), s["rel_mse_per_run"].clone())).collect()
+    };
+    assert_eq!(strategies(&a), strategies(&b));
+}

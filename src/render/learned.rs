@@ -40,7 +40,7 @@ pub enum LearnedBudget {
 }
 
 /// What one iteration did.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Iteration {
     pub spp: u32,
     /// Render time (passes only).

@@ -8,6 +8,7 @@
 //! timed as render time; the measuring is timed apart as bookkeeping and reported.
 
 pub mod metrics;
+pub mod plan;
 pub mod report;
 
 use crate::film::Film;
@@ -141,7 +142,7 @@ pub fn parse_strategies(list: &str) -> std::result::Result<Vec<Strategy>, String
 }
 
 /// A point of a convergence curve: after `spp` samples per pixel and `seconds` of rendering.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CurvePoint {
     pub spp: f64,
     pub seconds: f64,
@@ -522,6 +523,63 @@ fn mean_curve(curves: &[Vec<CurvePoint>]) -> Vec<CurvePoint> {
     out
 }
 
+/// One run's result: its images (and a learned run's maps), counters, curve and times.
+pub struct JobOutput {
+    pub run: RunOutput,
+    pub stats: PathStats,
+    pub curve: Vec<CurvePoint>,
+    pub render_seconds: f64,
+    pub bookkeeping_seconds: f64,
+}
+
+/// The study's reference: the image, the variance of its pixels (when known) and where it
+/// came from.
+pub struct Reference {
+    pub image: Vec<Color>,
+    pub var: Option<Vec<Color>>,
+    pub description: String,
+}
+
+/// The reference of a study (given, cached, or rendered now).
+pub fn make_reference(
+    scene: &Scene,
+    settings: &PathSettings,
+    cfg: &StudyConfig,
+    cancel: &AtomicBool,
+) -> Result<Reference> {
+    let (image, var, description) = reference(scene, settings, cfg, cancel)?;
+    Ok(Reference { image, var, description })
+}
+
+/// One run of strategy `st` with `seed`, over the scene whose other settings are
+/// `settings`; None if interrupted.
+pub fn run_job(
+    scene: &Scene,
+    settings: &PathSettings,
+    st: &Strategy,
+    seed: u64,
+    budget: Budget,
+    reference: &[Color],
+    cancel: &AtomicBool,
+) -> Option<JobOutput> {
+    let st_settings = st.settings(settings);
+    let once = match &st.learned {
+        Some(l) => run_learned_once(scene, &st_settings, l, seed, budget, reference, cancel),
+        None => run_once(scene, &PathIntegrator::new(st_settings), seed, budget, reference, cancel)
+            .map(|(f, s, c, rs, bs)| (f, s, c, rs, bs, None)),
+    };
+    let (film, stats, curve, rs, bs, learned_run) = once?;
+    let run = RunOutput {
+        mean: film.mean_image(),
+        var: film.variance_image(),
+        spp: film_spp(&curve),
+        seconds: rs,
+        seed,
+        learned: learned_run,
+    };
+    Some(JobOutput { run, stats, curve, render_seconds: rs, bookkeeping_seconds: bs })
+}
+
 /// Runs the study: one integrator per strategy over the one scene, whose other settings are
 /// `settings`. Stops (keeping the strategies done) when `cancel` is set.
 pub fn run(
@@ -534,8 +592,48 @@ pub fn run(
     if cfg.runs == 0 {
         return Err(InputError("a study needs at least one run".into()).into());
     }
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let (reference, reference_var, ref_desc) = reference(scene, settings, cfg, cancel)?;
+    let reference = make_reference(scene, settings, cfg, cancel)?;
+    let mut done = Vec::new();
+    let mut interrupted = false;
+    'strategies: for st in strategies {
+        if cancel.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let mut runs = Vec::new();
+        for k in 0..cfg.runs {
+            let seed = cfg.seed.wrapping_add(k as u64);
+            let Some(out) = run_job(scene, settings, st, seed, cfg.budget, &reference.image, cancel) else {
+                interrupted = true;
+                break 'strategies;
+            };
+            log(
+                cfg,
+                format!("  {} run {}/{}: {} spp in {:.2} s", st.name, k + 1, cfg.runs, out.run.spp, out.render_seconds),
+            );
+            runs.push(out);
+        }
+        done.push(runs);
+    }
+    if interrupted && done.is_empty() {
+        bail!("study interrupted before its first strategy was done; nothing written");
+    }
+    let size = (scene.camera.width, scene.camera.height);
+    Ok(assemble(cfg, settings, size, strategies, done, reference, interrupted))
+}
+
+/// The study's result from its runs: `done[i]` holds the runs of `strategies[i]` (fewer
+/// strategies than given when it was interrupted), measured against `reference`.
+pub fn assemble(
+    cfg: &StudyConfig,
+    settings: &PathSettings,
+    (w, h): (u32, u32),
+    strategies: &[Strategy],
+    done: Vec<Vec<JobOutput>>,
+    reference: Reference,
+    interrupted: bool,
+) -> (StudyResult, StudyImages) {
+    let Reference { image: reference, var: reference_var, description: ref_desc } = reference;
     let mut results = Vec::new();
     let mut images = Vec::new();
     let mut notes = Vec::new();
@@ -545,48 +643,24 @@ pub fn run(
              the study measures error against that cut-off image"
         ));
     }
-    let mut interrupted = false;
-    'strategies: for st in strategies {
-        if cancel.load(Ordering::Relaxed) {
-            interrupted = true;
-            break;
-        }
+    for (st, jobs) in strategies.iter().zip(done) {
         let st_settings = st.settings(settings);
-        let integrator = PathIntegrator::new(st_settings.clone());
         let mut runs = Vec::new();
         let mut curves = Vec::new();
         let mut stats = PathStats::default();
         let (mut render_s, mut book_s) = (0.0, 0.0);
-        for k in 0..cfg.runs {
-            let seed = cfg.seed.wrapping_add(k as u64);
-            let once = match &st.learned {
-                Some(l) => run_learned_once(scene, &st_settings, l, seed, cfg.budget, &reference, cancel),
-                None => run_once(scene, &integrator, seed, cfg.budget, &reference, cancel)
-                    .map(|(f, s, c, rs, bs)| (f, s, c, rs, bs, None)),
-            };
-            let Some((film, s, curve, rs, bs, learned_run)) = once else {
-                interrupted = true;
-                break 'strategies;
-            };
-            log(cfg, format!("  {} run {}/{}: {} spp in {rs:.2} s", st.name, k + 1, cfg.runs, film_spp(&curve)));
-            stats.merge(&s);
-            render_s += rs;
-            book_s += bs;
-            runs.push(RunOutput {
-                mean: film.mean_image(),
-                var: film.variance_image(),
-                spp: film_spp(&curve),
-                seconds: rs,
-                seed,
-                learned: learned_run,
-            });
-            curves.push(curve);
+        for j in jobs {
+            stats.merge(&j.stats);
+            render_s += j.render_seconds;
+            book_s += j.bookkeeping_seconds;
+            runs.push(j.run);
+            curves.push(j.curve);
         }
         let t0 = Instant::now();
         let ri: Vec<RunImage> = runs.iter().map(|r| RunImage { mean: &r.mean, var_of_mean: &r.var }).collect();
         let m = runs_metrics(&ri, &reference, reference_var.as_deref());
         book_s += t0.elapsed().as_secs_f64();
-        let kf = cfg.runs as f64;
+        let kf = runs.len() as f64;
         let secs = render_s / kf;
         let per_run: Vec<f64> = curves.iter().map(|c| c.last().map_or(0.0, |p| p.rel_mse)).collect();
         let rel_mse_se = if per_run.len() >= 2 {
@@ -628,9 +702,6 @@ pub fn run(
         images.push(runs);
     }
     if interrupted {
-        if results.is_empty() {
-            bail!("study interrupted before its first strategy was done; nothing written");
-        }
         notes.push(format!(
             "interrupted: {} of {} strategies measured (the one in progress was left out)",
             results.len(),
@@ -681,7 +752,7 @@ pub fn run(
         notes,
         interrupted,
     };
-    Ok((study, StudyImages { reference, reference_var, runs: images }))
+    (study, StudyImages { reference, reference_var, runs: images })
 }
 
 fn film_spp(curve: &[CurvePoint]) -> u32 {

@@ -119,7 +119,31 @@ pub fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
 }
 
 /// Reads the RGB channels of the first layer of an EXR file.
+/// EXR images larger than this are refused when read (a header that lies).
+pub const MAX_EXR_BYTES: u64 = 4 << 30;
+
+/// Reads an EXR's header and refuses it when its layers would decode to more than
+/// [`MAX_EXR_BYTES`] (before the decoder allocates them).
+fn exr_guard(path: &Path) -> Result<()> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("cannot read EXR {}", path.display()))?;
+    for layer in &meta.headers {
+        let (w, h) = (layer.layer_size.0 as u64, layer.layer_size.1 as u64);
+        let bytes = w * h * 4 * layer.channels.list.len().max(4) as u64;
+        if bytes > MAX_EXR_BYTES {
+            anyhow::bail!(
+                "EXR {}: the header claims {w}×{h} pixels, {:.1} GiB decoded (limit {} GiB); refusing",
+                path.display(),
+                bytes as f64 / (1u64 << 30) as f64,
+                MAX_EXR_BYTES >> 30
+            );
+        }
+    }
+    Ok(())
+}
+
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Color>)> {
+    exr_guard(path)?;
     let img = read_first_rgba_layer_from_file(
         path,
         |res, _| (res.0, res.1, vec![Color::ZERO; res.0 * res.1]),
@@ -138,6 +162,7 @@ pub type ExrWithVariance = (u32, u32, Vec<Color>, Option<Vec<Color>>);
 /// Reads an EXR's RGB channels and, when present, its `variance.R/G/B` channels (as written by
 /// `--variance`).
 pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
+    exr_guard(path)?;
     let img = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -170,6 +195,7 @@ pub type ExrChannels = (u32, u32, Vec<(String, Vec<f32>)>);
 
 /// Reads every channel of an EXR's first layer (as converted to f32).
 pub fn read_exr_channels(path: &Path) -> Result<ExrChannels> {
+    exr_guard(path)?;
     let img = read()
         .no_deep_data()
         .largest_resolution_level()

@@ -190,6 +190,27 @@ pub fn load_ply(path: &Path) -> Result<TriangleMesh, String> {
     } else {
         r.read_to_end(&mut rest).map_err(|e| format!("cannot read PLY data: {e}"))?;
     }
+    // A header may claim more than the file holds (10^12 faces in a small file): every
+    // element needs at least its scalars (and its lists' counts), so the claim is checked
+    // against the data before anything is read or allocated.
+    let available = if fmt == Format::Ascii { text_tokens.len() as u128 } else { rest.len() as u128 };
+    let mut needed: u128 = 0;
+    for el in &elements {
+        let per: u128 = el
+            .props
+            .iter()
+            .map(|p| if fmt == Format::Ascii { 1 } else { p.list.map_or(p.ty, |ct| ct).size() as u128 })
+            .sum();
+        needed = needed.saturating_add((el.count as u128).saturating_mul(per));
+        if needed > available {
+            return Err(format!(
+                "PLY header claims {} {} elements, at least {needed} {} of data, but the file holds {available}",
+                el.count,
+                el.name,
+                if fmt == Format::Ascii { "values" } else { "bytes" }
+            ));
+        }
+    }
     let mut cursor = std::io::Cursor::new(rest);
     let mut read = |ty: Scalar| -> Result<f64, String> {
         if fmt == Format::Ascii {
@@ -336,9 +357,16 @@ pub fn load_serialized(path: &Path, shape_index: usize) -> Result<(TriangleMesh,
         return Err(format!("shape {shape_index}: bad offset {offset}"));
     }
     let mut z = flate2::read::ZlibDecoder::new(&bytes[offset + 4..table]);
+    // Read as the data comes (a header's counts may lie: no buffer is sized by them alone).
     let mut read = |k: usize| -> Result<Vec<u8>, String> {
-        let mut b = vec![0; k];
-        z.read_exact(&mut b).map_err(|e| format!("shape {shape_index}: corrupt compressed data ({e})"))?;
+        let mut b = Vec::new();
+        (&mut z)
+            .take(k as u64)
+            .read_to_end(&mut b)
+            .map_err(|e| format!("shape {shape_index}: corrupt compressed data ({e})"))?;
+        if b.len() != k {
+            return Err(format!("shape {shape_index}: the compressed data ends early"));
+        }
         Ok(b)
     };
     let flags = u32::from_le_bytes(read(4)?.try_into().unwrap());

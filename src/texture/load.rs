@@ -70,6 +70,12 @@ fn load_png(bytes: &[u8], raw: bool) -> Result<Image, String> {
     // Palettes and bit depths below 8 become 8-bit grey or RGB(A); 16 bits stay 16.
     dec.set_transformations(png::Transformations::EXPAND);
     let mut reader = dec.read_info().map_err(|e| format!("PNG: {e}"))?;
+    check_decoded_size(
+        "PNG",
+        reader.info().width as u64,
+        reader.info().height as u64,
+        reader.output_buffer_size() as u64,
+    )?;
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).map_err(|e| format!("PNG: {e}"))?;
     let (w, h) = (info.width as usize, info.height as usize);
@@ -90,6 +96,9 @@ fn load_jpeg(bytes: &[u8], raw: bool) -> Result<Image, String> {
     use zune_jpeg::zune_core::options::DecoderOptions;
     let opts = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::RGB);
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(bytes, opts);
+    dec.decode_headers().map_err(|e| format!("JPEG: {e:?}"))?;
+    let (w, h) = dec.dimensions().ok_or("JPEG: no image header")?;
+    check_decoded_size("JPEG", w as u64, h as u64, w as u64 * h as u64 * 3)?;
     let px = dec.decode().map_err(|e| format!("JPEG: {e:?}"))?;
     let info = dec.info().ok_or("JPEG: no image header")?;
     let (w, h) = (info.width as usize, info.height as usize);
@@ -99,6 +108,22 @@ fn load_jpeg(bytes: &[u8], raw: bool) -> Result<Image, String> {
     }
     let vals: Vec<u32> = px.iter().map(|&b| b as u32).collect();
     Ok(from_ints(w, h, &vals, samples, 255.0, !raw))
+}
+
+/// Decoded images larger than this are refused (a header that lies, or an absurd texture).
+pub const MAX_DECODED_BYTES: u64 = 4 << 30;
+
+/// Refuses an image whose header claims more than [`MAX_DECODED_BYTES`] decoded, before the
+/// decoder allocates it.
+fn check_decoded_size(format: &str, w: u64, h: u64, bytes: u64) -> Result<(), String> {
+    if bytes > MAX_DECODED_BYTES {
+        return Err(format!(
+            "{format}: the header claims {w}×{h} pixels, {:.1} GiB decoded (limit {} GiB); refusing",
+            bytes as f64 / (1u64 << 30) as f64,
+            MAX_DECODED_BYTES >> 30
+        ));
+    }
+    Ok(())
 }
 
 fn load_exr(path: &Path) -> Result<Image, String> {
@@ -145,6 +170,13 @@ pub fn load_rgbe(bytes: &[u8]) -> Result<Image, String> {
         return Err(format!("Radiance HDR: absurd resolution '{res}'"));
     }
     let short = || "Radiance HDR: the file ends early".to_string();
+    // Each scanline takes at least 4 bytes per pixel flat, or its 4-byte head and 4 channels
+    // of runs of at most 127 pixels in 2 bytes each: a header claiming more is refused before
+    // anything is allocated.
+    let min_line = if (8..=32767).contains(&w) { 4 + 4 * 2 * w.div_ceil(127) } else { 4 * w };
+    if (h as u128) * (min_line as u128) > (bytes.len() - pos) as u128 {
+        return Err(format!("Radiance HDR: the header claims {w}×{h} pixels, more than the file's data can hold"));
+    }
     let mut data = Vec::with_capacity(w * h * 3);
     let mut scan = vec![[0u8; 4]; w];
     for _ in 0..h {

@@ -315,6 +315,26 @@ fn headers_that_claim_too_much_are_refused_before_allocating() {
     std::fs::write(dir.join("claims.png"), &png).unwrap();
     let e = refused(&dir.join("claims.png"), |p| roulette::texture::load::load(p, false).map(|_| ()));
     assert!(e.contains("claims 100000×100000 pixels") && e.contains("claims.png"), "{e}");
+    // An EXR whose data window says 100000 × 100000 (its pixels are those of 4 × 4).
+    let exr = dir.join("claims.exr");
+    let px = vec![roulette::math::Color::splat(0.5); 16];
+    let meta = roulette::image::ExrMeta { spp: 1, seconds: 0.0, seed: 0 };
+    roulette::image::write_exr(&exr, 4, 4, &px, None, &meta).unwrap();
+    let mut bytes = std::fs::read(&exr).unwrap();
+    for attr in [&b"dataWindow\0box2i\0"[..], &b"displayWindow\0box2i\0"[..]] {
+        let at = bytes.windows(attr.len()).position(|w| w == attr).unwrap() + attr.len() + 4;
+        bytes[at + 8..at + 12].copy_from_slice(&99_999i32.to_le_bytes());
+        bytes[at + 12..at + 16].copy_from_slice(&99_999i32.to_le_bytes());
+    }
+    std::fs::write(&exr, &bytes).unwrap();
+    for reader in
+        [(|p| roulette::image::read_exr_channels(p).map(|_| ()).map_err(|e| format!("{e:#}"))) as Reader, |p| {
+            roulette::texture::load::load(p, false).map(|_| ())
+        }]
+    {
+        let e = refused(&exr, reader);
+        assert!(e.contains("claims 100000×100000 pixels") && e.contains("claims.exr"), "{e}");
+    }
     // A Radiance HDR header claiming 10000 × 10000 (1.2 GB of floats) over two scanlines of data.
     let mut hdr = hdr_rle();
     let at = hdr.windows(9).position(|w| w == b"-Y 2 +X 8").unwrap();

@@ -261,7 +261,10 @@ mod tests {
         for x in 0..8 {
             assert_eq!(&img.data[3 * x..3 * x + 3], &[1.0, x as f32 / 128.0, 0.0]);
         }
-        assert!(load_rgbe(&rgbe_file(8, 1, &body[..10])).unwrap_err().contains("ends early"));
+        // Cut short: below the least a scanline takes, refused up front; above it, found when
+        // the data runs out.
+        assert!(load_rgbe(&rgbe_file(8, 1, &body[..10])).unwrap_err().contains("more than the file's data can hold"));
+        assert!(load_rgbe(&rgbe_file(8, 1, &body[..14])).unwrap_err().contains("ends early"));
         assert!(load_rgbe(b"P6\n").is_err());
     }
 

@@ -62,7 +62,9 @@ pub fn python_names(msg: &str) -> String {
             rest = after;
             continue;
         }
-        out.push_str(&after[..n].replace('-', "_"));
+        // `--aov` is the keyword `aovs`.
+        let name = after[..n].replace('-', "_");
+        out.push_str(if name == "aov" { "aovs" } else { &name });
         rest = &after[n..];
         // `--opt VALUE:` → `opt=VALUE:` (a value ends at the colon of the message).
         if let Some(v) = rest.strip_prefix(' ') {
@@ -486,7 +488,12 @@ pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool)
     PartHeader {
         format: crate::partial::FORMAT,
         renderer: env!("CARGO_PKG_VERSION").to_string(),
-        scene: of.source.to_string(),
+        // A file is named by its absolute path: a resume or merge may run elsewhere.
+        scene: if of.source.starts_with("builtin:") {
+            of.source.to_string()
+        } else {
+            std::fs::canonicalize(of.source).map_or_else(|_| of.source.to_string(), |p| p.display().to_string())
+        },
         defines: defines.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
         scene_hash: format!("{:016x}", scene.content_hash),
         width: scene.camera.width,
@@ -502,6 +509,7 @@ pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool)
             max_depth: opts.max_depth,
             rr_depth: opts.rr_depth,
             rect_solid_angle: scene.rect_solid_angle,
+            aovs: opts.aovs.iter().map(|a| a.name().to_string()).collect(),
         },
         image_key: image_key(scene, plan),
         complete,
@@ -751,6 +759,7 @@ mod tests {
         );
         assert_eq!(python_names("give --time or --spp, not both"), "give time or spp, not both");
         assert_eq!(python_names("a -- b"), "a -- b");
+        assert!(python_names("--aov splitting needs a learned termination").starts_with("aovs splitting"));
     }
 
     #[test]

@@ -23,16 +23,21 @@ mod preview;
 mod progress;
 mod study_cmd;
 
-/// Set by the Ctrl-C handler; renders and studies stop within a pixel when it is set.
+/// Set by the Ctrl-C (and SIGTERM) handler, and by --time-limit; renders and studies stop
+/// within a pixel when it is set.
 pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
 
-/// Installs the Ctrl-C handler: the first press asks the work in flight to stop and keep
-/// what it has, a second one exits at once.
+/// Signals received (apart from --time-limit, which sets only INTERRUPT).
+static SIGNALS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+
+/// Installs the Ctrl-C/SIGTERM handler: the first signal asks the work in flight to stop and
+/// keep what it has, a second one exits at once.
 pub fn install_interrupt(message: &'static str) {
     let _ = ctrlc::set_handler(move || {
-        if INTERRUPT.swap(true, Ordering::SeqCst) {
+        if SIGNALS.fetch_add(1, Ordering::SeqCst) > 0 {
             std::process::exit(130);
         }
+        INTERRUPT.store(true, Ordering::SeqCst);
         eprintln!("{message}");
     });
 }
@@ -288,7 +293,12 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 rr_depth: o.rr_depth,
                 time: None,
                 threads: a.common.threads,
-                aovs: Vec::new(),
+                aovs: o
+                    .aovs
+                    .iter()
+                    .map(|s| s.parse::<Aov>())
+                    .collect::<std::result::Result<_, _>>()
+                    .map_err(|e| user(format!("--resume: {e}")))?,
                 shard: h.shard.map(|[i, n]| (i, n)),
             };
             (h.scene.clone(), h.defines.clone().into_iter().collect(), opts, o.rect_solid_angle)
@@ -438,13 +448,14 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let preview: Option<api::Preview> = if a.tev.is_some() { Some(&mut send) } else { None };
     let part_of = api::PartOf { source: &source, scene: &scene, defines: &params, opts: &opts, plan: &plan };
     let mut last_checkpoint = std::time::Instant::now();
-    let mut checkpoint_error: Option<anyhow::Error> = None;
     let mut save = |film: &roulette::film::Film, stats: &roulette::integrator::PathStats, seconds: f64| {
         if let Some(p) = &checkpoint_path {
-            if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every && checkpoint_error.is_none() {
+            if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every {
                 let h = api::part_header(&part_of, stats, seconds, false);
+                // A failed write (a full disk, a file server away) is said and tried again at
+                // the next interval: the render goes on.
                 if let Err(e) = write_part(p, &h, film) {
-                    checkpoint_error = Some(e);
+                    eprintln!("warning: checkpoint {}: {e:#}; trying again in {} s", p.display(), a.checkpoint_every);
                 }
                 last_checkpoint = std::time::Instant::now();
             }
@@ -474,12 +485,12 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         r
     });
     bar.finish();
-    if let Some(e) = checkpoint_error {
-        return Err(e.context("writing the checkpoint"));
-    }
     let complete = !r.output.interrupted;
+    // The outputs first: a checkpoint that cannot be written must not cost the image.
+    let mut checkpoint_error = None;
     if let Some(p) = &checkpoint_path {
-        write_part(p, &api::part_header(&part_of, &r.output.stats, r.output.seconds, complete), &r.output.film)?;
+        let h = api::part_header(&part_of, &r.output.stats, r.output.seconds, complete);
+        checkpoint_error = write_part(p, &h, &r.output.film).err().map(|e| e.context("writing the checkpoint"));
     }
     for p in &outputs {
         if plan.shard.is_some() {
@@ -497,6 +508,9 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     }
     if let Some(p) = &a.stats {
         roulette::image::write_bytes_atomic(p, serde_json::to_string_pretty(&r.stats())?.as_bytes())?;
+    }
+    if let Some(e) = checkpoint_error {
+        return Err(e);
     }
     if r.output.interrupted {
         let how = match &checkpoint_path {

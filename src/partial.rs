@@ -14,8 +14,9 @@
 //! | 8 | u64 FNV-1a hash of every byte before it |
 //!
 //! A pixel's samples are the sample indices `samples[0] .. samples[0] + count` of its range:
-//! passes render sample indices in increasing order and a cancelled pass leaves each pixel
-//! either done or untouched, so the count says exactly which samples a pixel has.
+//! passes render sample indices in increasing order, a cancelled pass leaves each pixel
+//! either done or untouched, and every sample counts (a NaN one as 0), so the count says
+//! exactly which samples a pixel has.
 
 use crate::film::{Film, PixelSums};
 use crate::hash::Fnv64;
@@ -69,6 +70,9 @@ pub struct PartOptions {
     pub max_depth: Option<i64>,
     pub rr_depth: Option<u32>,
     pub rect_solid_angle: bool,
+    /// Output variables (they do not change the film; a resumed render writes them too).
+    #[serde(default)]
+    pub aovs: Vec<String>,
 }
 
 /// [`PathStats`] in a serialisable form.

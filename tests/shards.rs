@@ -136,10 +136,14 @@ fn a_render_stopped_twice_and_resumed_is_the_uninterrupted_render() {
     let d = tmpdir("resume");
     // About 2 s on 2 cores: the limits below stop it twice on the way.
     let scene = ["render", "builtin:cornell-box", "-D", "res=48", "--spp", "1024", "--seed", "2", "--quiet"];
-    ok(&d, &[&scene[..], &["-o", "full.exr", "--variance"]].concat());
-    let args =
-        [&scene[..], &["-o", "p1.exr", "--checkpoint", "c.rpart", "--checkpoint-every", "0.05", "--time-limit", "0.3"]]
-            .concat();
+    // Output variables too: a resume writes those the render was asked for.
+    ok(&d, &[&scene[..], &["-o", "full.exr", "--variance", "--aov", "albedo,sample_count"]].concat());
+    let args = [
+        &scene[..],
+        &["-o", "p1.exr", "--aov", "albedo,sample_count", "--checkpoint", "c.rpart", "--checkpoint-every", "0.05"],
+        &["--time-limit", "0.3"],
+    ]
+    .concat();
     fails(&d, &args, 3, &["stopped at --time-limit 0.3 s", "--resume c.rpart"]);
     let (h, film) = roulette::partial::read_part(&d.join("c.rpart")).unwrap();
     assert!(!h.complete && film.count(0) < 1024, "the limit came after the whole render");

@@ -113,9 +113,14 @@ fn interruptible<T: Send>(
             }
             if let (Some(cb), None) = (progress, &failure) {
                 if let Err(e) = cb.call1((done.load(Ordering::Relaxed), total)) {
-                    // A failing callback stops the render and is raised.
                     cancel.store(true, Ordering::SeqCst);
-                    failure = Some(e);
+                    if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                        // Ctrl-C landed while the callback ran: an interrupt like any other.
+                        interrupt.get_or_insert(e);
+                    } else {
+                        // A failing callback stops the render and is raised.
+                        failure = Some(e);
+                    }
                 }
             }
             if finished {

@@ -149,11 +149,11 @@ fn render_tile(
                 };
                 let l = integrator.li(scene, ray, tmax, &mut sampler, &mut cx) * fw;
                 stats.samples += 1;
-                if !is_finite3(l) {
-                    // Counted in stats.nonfinite by the integrator; never written to the image.
-                    continue;
-                }
-                tile.add(x, y, l);
+                // A NaN or infinite sample (counted in stats.nonfinite by the integrator) counts
+                // as a sample of 0, as in pbrt-v4: its value never reaches the image, and a
+                // pixel's count is the number of samples it took (resumes and output variables
+                // rely on that).
+                tile.add(x, y, if is_finite3(l) { l } else { crate::math::Color::ZERO });
             }
         }
     }

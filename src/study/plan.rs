@@ -202,6 +202,21 @@ pub fn read_plan(dir: &Path) -> Result<StudyPlan> {
     let text = std::fs::read_to_string(&p).map_err(|e| input(format!("{}: cannot read ({e})", p.display())))?;
     let plan: StudyPlan =
         serde_json::from_str(&text).map_err(|e| input(format!("{}: not a study plan ({e})", p.display())))?;
+    let budget_ok = match (plan.spp, plan.seconds) {
+        (Some(n), None) => n >= 1,
+        (None, Some(t)) => t.is_finite() && t > 0.0,
+        _ => false,
+    };
+    if plan.runs == 0
+        || plan.strategies.is_empty()
+        || plan.jobs != plan.strategies.len() * plan.runs as usize
+        || !budget_ok
+    {
+        return Err(input(format!(
+            "{}: inconsistent plan (runs, strategies, jobs or budget); write it again with `roulette study … --plan`",
+            p.display()
+        )));
+    }
     if plan.format != FORMAT || plan.renderer != env!("CARGO_PKG_VERSION") {
         return Err(input(format!(
             "{}: written by roulette {} (format {}); this is roulette {}",

@@ -58,12 +58,17 @@ pub fn write_exr_with(
 }
 
 /// Writes a file atomically: `write` fills a temporary file beside `path` (same folder, so
-/// the rename cannot cross file systems), which is then renamed over `path`. A process killed
-/// meanwhile leaves the old file (or none) under the name, never a half-written one.
+/// the rename cannot cross file systems), which is synced to disk and then renamed over
+/// `path`. A process killed meanwhile leaves the old file (or none) under the name, never a
+/// half-written one.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let name = path.file_name().ok_or_else(|| anyhow::anyhow!("{}: not a file name", path.display()))?;
     let tmp = path.with_file_name(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let r = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(Into::into));
+    // The data reaches the disk before the name does (fsync, then rename), so that a crash
+    // of the machine cannot leave an empty file under the name either.
+    let r = write(&tmp)
+        .and_then(|()| std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(Into::into))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(Into::into));
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

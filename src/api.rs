@@ -244,10 +244,10 @@ impl RenderOptions {
             settings.learned = None;
         }
         if let Some(t) = self.time {
-            if learned.is_none() {
-                return Err(OptionError(
-                    "--time needs a learned termination (--termination ears or adrrs); use --spp otherwise".into(),
-                ));
+            if let Some((i, n)) = self.shard {
+                return Err(OptionError(format!(
+                    "--time with --shard {i}/{n}: shards split a sample count; give --spp (or --time-limit to stop)"
+                )));
             }
             if !(t.is_finite() && t > 0.0) {
                 return Err(OptionError(format!("--time {t}: must be a positive number of seconds")));
@@ -417,22 +417,28 @@ pub fn render_with(
                 }
             };
             let observe: Option<crate::render::PassObserver> = Some(&mut observe);
-            let done = in_pool(plan.threads, || {
-                render_passes_from(
-                    scene,
-                    &integrator,
-                    plan.samples.clone(),
-                    plan.seed,
-                    cancel,
-                    progress,
-                    &mut film,
-                    &mut stats,
-                    first.as_deref(),
-                    observe,
-                )
+            let (done, spp) = in_pool(plan.threads, || match plan.time {
+                Some(t) => {
+                    timed_passes(scene, &integrator, t, plan.seed, cancel, progress, &mut film, &mut stats, observe)
+                }
+                None => {
+                    let done = render_passes_from(
+                        scene,
+                        &integrator,
+                        plan.samples.clone(),
+                        plan.seed,
+                        cancel,
+                        progress,
+                        &mut film,
+                        &mut stats,
+                        first.as_deref(),
+                        observe,
+                    );
+                    (done, plan.spp)
+                }
             });
             let seconds = before + start.elapsed().as_secs_f64();
-            (RenderOutput { film, stats, seconds, interrupted: !done, spp: plan.spp }, None)
+            (RenderOutput { film, stats, seconds, interrupted: !done, spp }, None)
         }
     };
     let mut aovs = Vec::new();
@@ -448,6 +454,54 @@ pub fn render_with(
         }
     }
     Rendered { output, integrator, learned, aovs, seed: plan.seed }
+}
+
+/// A classic render for `seconds` of rendering: passes of 1, 1, 2, 4, … spp (at most 64 more
+/// each), the last shortened at the measured rate to end near the budget. Returns whether it
+/// finished (not cancelled) and the samples per pixel it rendered. Not a pure function of
+/// the options: how many samples fit depends on the machine.
+#[allow(clippy::too_many_arguments)]
+fn timed_passes(
+    scene: &Scene,
+    integrator: &PathIntegrator,
+    seconds: f64,
+    seed: u64,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    film: &mut Film,
+    stats: &mut PathStats,
+    mut observe: Option<crate::render::PassObserver>,
+) -> (bool, u32) {
+    use crate::integrator::Integrator;
+    let start = std::time::Instant::now();
+    let (mut spp, mut next) = (0u32, 1u32);
+    loop {
+        let elapsed = start.elapsed().as_secs_f64();
+        if elapsed >= seconds || spp == u32::MAX {
+            return (true, spp);
+        }
+        let want = next - spp;
+        let n = if spp == 0 {
+            want
+        } else {
+            let rate = spp as f64 / elapsed.max(1e-9);
+            want.min((((seconds - elapsed) * rate).ceil() as u32).max(1))
+        };
+        let job = crate::render::RenderJob { samples: spp..spp + n, seed, cancel, progress, resume: None };
+        let out = crate::render::render(scene, integrator, &job, film);
+        stats.merge(&out.stats);
+        if !out.completed {
+            return (false, spp);
+        }
+        spp += n;
+        integrator.end_pass(&out.records);
+        if let Some(f) = observe.as_mut() {
+            f(film, stats);
+        }
+        if spp >= next {
+            next = next.saturating_mul(2).min(spp.saturating_add(64));
+        }
+    }
 }
 
 /// Everything that changes a render's image besides its samples, as text: two renders (or
@@ -771,7 +825,9 @@ mod tests {
         assert_eq!((p.spp, p.seed), (64, 5));
         let bad = |o: RenderOptions| o.plan(&file, 64, 0).unwrap_err().0;
         assert!(bad(RenderOptions { spp: Some(0), ..Default::default() }).starts_with("--spp 0:"));
-        assert!(bad(RenderOptions { time: Some(1.0), ..Default::default() }).contains("needs a learned"));
+        let p = RenderOptions { time: Some(1.0), ..Default::default() }.plan(&file, 64, 0).unwrap();
+        assert!(p.learned.is_none() && p.time == Some(1.0));
+        assert!(bad(RenderOptions { time: Some(1.0), shard: Some((0, 2)), ..Default::default() }).contains("--shard"));
         assert!(bad(RenderOptions { threads: Some(0), ..Default::default() }).contains("--threads"));
         assert!(bad(RenderOptions { aovs: vec![Aov::Splitting], ..Default::default() }).contains("--aov splitting"));
         let p = RenderOptions { termination: Some("ears".into()), time: Some(2.0), ..Default::default() }

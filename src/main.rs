@@ -86,7 +86,8 @@ struct RenderArgs {
     /// Learned: ears, ears:rr, ears:nosplit-primary, adrrs, adrrs:rr (see the README).
     #[arg(long)]
     termination: Option<String>,
-    /// Render for this many seconds instead of a sample count (learned terminations).
+    /// Render for this many seconds of rendering instead of a sample count (the samples that
+    /// fit depend on the machine: not bit-reproducible).
     #[arg(long, value_name = "SECONDS")]
     time: Option<f64>,
     /// Extra EXR channels, comma-separated: albedo, normal, depth, position (first-hit values
@@ -351,6 +352,11 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     }
     if !(a.checkpoint_every.is_finite() && a.checkpoint_every > 0.0) {
         return Err(user(format!("--checkpoint-every {}: must be a positive number of seconds", a.checkpoint_every)));
+    }
+    if plan.time.is_some() && (a.checkpoint.is_some() || a.resume.is_some()) {
+        return Err(user(
+            "--time with --checkpoint: a time budget is not resumed; give --spp, and --time-limit to stop a render",
+        ));
     }
     if plan.learned.is_some() && (a.checkpoint.is_some() || a.time_limit.is_some()) {
         return Err(user(

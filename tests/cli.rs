@@ -241,7 +241,9 @@ fn learned_termination_renders_reports_and_rejects_bad_input() {
     // Bad input: exit 2 with the flag and the valid forms named.
     expect_error(&d, &["--termination", "ears:zap"], &["--termination", "ears:zap", "learned forms"]);
     expect_error(&d, &["--termination", "ears,min=0"], &["min=0", "(0, 1]"]);
-    expect_error(&d, &["--time", "5"], &["--time needs a learned termination"]);
+    expect_error(&d, &["--time", "5", "--checkpoint", "c.rpart"], &["--time with --checkpoint"]);
+    expect_error(&d, &["--time", "5", "--shard", "0/2"], &["--time with --shard 0/2"]);
+    expect_error(&d, &["--time", "inf"], &["--time inf", "positive"]);
     expect_error(&d, &["--termination", "ears", "--time", "0"], &["--time 0", "positive"]);
     expect_error(&d, &["--termination", "ears", "--time", "1", "--spp", "4"], &["--time or --spp"]);
     expect_error(&d, &["--aov", "splitting"], &["--aov splitting needs a learned termination"]);
@@ -282,4 +284,19 @@ fn a_scene_file_may_name_a_learned_termination() {
     assert!(err.contains("termination rr:albedo") && !err.contains("learned:"), "{err}");
     std::fs::write(d.join("bad.xml"), integ("ears,max=0")).unwrap();
     expect_error(&d, &["bad.xml"], &["bad.xml:2:", "termination 'ears,max=0'", "max=0"]);
+}
+
+#[test]
+fn a_classic_render_for_a_time_budget() {
+    let d = tmpdir("timed");
+    let (code, err) = render_in(&d, &["-D", "res=16", "--time", "0.4", "--quiet", "-o", "t.exr", "--stats", "t.json"]);
+    assert_eq!(code, 0, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("t.json")).unwrap()).unwrap();
+    // Passes until the budget is spent: many samples fit in 0.4 s at 16², and the time is
+    // the budget's (the last pass is shortened to end near it; 3 s allows a loaded machine).
+    let (spp, secs) = (s["spp"].as_u64().unwrap(), s["seconds"].as_f64().unwrap());
+    assert!(spp > 8 && (0.35..3.0).contains(&secs), "{spp} spp in {secs} s");
+    assert_eq!(s["samples"].as_u64().unwrap(), spp * 256);
+    let (_, _, px) = roulette::image::read_exr(&d.join("t.exr")).unwrap();
+    assert!(px.iter().all(|p| p.is_finite() && p.max_element() > 0.0));
 }

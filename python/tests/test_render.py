@@ -90,8 +90,8 @@ def test_bad_input_raises_the_command_lines_message(cli, tmp_path):
         scene.render(spp=0)
     with pytest.raises(roulette.RouletteError, match=r"termination"):
         scene.render(termination="rr:sometimes")
-    with pytest.raises(roulette.RouletteError, match=r"time needs a learned termination"):
-        scene.render(time=1.0)
+    with pytest.raises(roulette.RouletteError, match=r"time=0: must be a positive number of seconds"):
+        scene.render(time=0)
     with pytest.raises(roulette.RouletteError, match=r"aovs: 'shadows'"):
         scene.render(aovs=["shadows"])
     with pytest.raises(roulette.RouletteError, match=r"on_interrupt"):

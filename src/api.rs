@@ -507,23 +507,34 @@ fn timed_passes(
 /// Everything that changes a render's image besides its samples, as text: two renders (or
 /// parts of one) with the same scene hash and key make the same pixels from the same samples.
 pub fn image_key(scene: &Scene, plan: &Plan) -> String {
-    let i = &plan.settings;
     format!(
-        "roulette {} {}x{} seed={} spp={} termination={} start={} max_depth={} sampling={} rect={} hide={} \
-         dielectric={}",
+        "roulette {} {}x{} seed={} spp={} {}",
         env!("CARGO_PKG_VERSION"),
         scene.camera.width,
         scene.camera.height,
         plan.seed,
         plan.spp,
-        i.termination,
-        i.roulette_start(),
-        i.max_depth.map_or(-1, |d| d as i64),
-        i.sampling,
-        scene.rect_solid_angle,
-        i.hide_emitters,
-        i.dielectric
+        study::settings_text(scene, &plan.settings)
     )
+}
+
+/// The options a partial film was made with, to continue it (or to load its scene's
+/// settings again for a merge).
+pub fn options_of_part(h: &PartHeader, threads: Option<usize>) -> Result<RenderOptions, OptionError> {
+    let o = &h.options;
+    Ok(RenderOptions {
+        spp: Some(h.spp as u64),
+        seed: Some(h.seed),
+        termination: o.termination.clone(),
+        dielectric: o.dielectric.clone(),
+        sampling: o.sampling.clone(),
+        max_depth: o.max_depth,
+        rr_depth: o.rr_depth,
+        time: None,
+        threads,
+        aovs: Aov::parse_list(&o.aovs.join(",")).map_err(OptionError)?,
+        shard: h.shard.map(|[i, n]| (i, n)),
+    })
 }
 
 /// What a partial film says of the render it belongs to (see [`crate::partial`]): `source`

@@ -167,24 +167,12 @@ pub type ExrWithVariance = (u32, u32, Vec<Color>, Option<Vec<Color>>);
 /// Reads an EXR's RGB channels and, when present, its `variance.R/G/B` channels (as written by
 /// `--variance`).
 pub fn read_exr_with_variance(path: &Path) -> Result<ExrWithVariance> {
-    exr_guard(path)?;
-    let img = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .with_context(|| format!("cannot read EXR {}", path.display()))?;
-    let size = img.layer_data.size;
-    let (w, h) = (size.0 as u32, size.1 as u32);
-    let n = size.0 * size.1;
-    let chans = &img.layer_data.channel_data.list;
+    let (w, h, chans) = read_exr_channels(path)?;
+    let n = w as usize * h as usize;
     // Three channels named `prefix`R/G/B, as one image (None if any is missing).
     let rgb = |prefix: &str| -> Option<Vec<Color>> {
         let get = |c: &str| {
-            let ch = chans.iter().find(|ch| ch.name.to_string() == format!("{prefix}{c}"))?;
-            let v: Vec<f32> = ch.sample_data.values_as_f32().collect();
+            let (_, v) = chans.iter().find(|(name, _)| *name == format!("{prefix}{c}"))?;
             (v.len() == n).then_some(v)
         };
         let (r, g, b) = (get("R")?, get("G")?, get("B")?);

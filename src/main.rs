@@ -283,26 +283,8 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                     a.resume.as_ref().unwrap().display()
                 )));
             }
-            let o = &h.options;
-            let opts = RenderOptions {
-                spp: Some(h.spp as u64),
-                seed: Some(h.seed),
-                termination: o.termination.clone(),
-                dielectric: o.dielectric.clone(),
-                sampling: o.sampling.clone(),
-                max_depth: o.max_depth,
-                rr_depth: o.rr_depth,
-                time: None,
-                threads: a.common.threads,
-                aovs: o
-                    .aovs
-                    .iter()
-                    .map(|s| s.parse::<Aov>())
-                    .collect::<std::result::Result<_, _>>()
-                    .map_err(|e| user(format!("--resume: {e}")))?,
-                shard: h.shard.map(|[i, n]| (i, n)),
-            };
-            (h.scene.clone(), h.defines.clone().into_iter().collect(), opts, o.rect_solid_angle)
+            let opts = api::options_of_part(h, a.common.threads).map_err(|e| user(format!("--resume: {e}")))?;
+            (h.scene.clone(), h.defines.clone().into_iter().collect(), opts, h.options.rect_solid_angle)
         }
         None => {
             let aovs = match &a.aov {
@@ -626,16 +608,11 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         if format!("{:016x}", loaded.scene.content_hash) != h0.scene_hash {
             return Err(user(format!("{}: the scene changed since the parts were rendered", h0.scene)));
         }
-        let o = &h0.options;
+        // The whole render's settings: no shard, and the variables asked of the merge.
         let opts = RenderOptions {
-            spp: Some(h0.spp as u64),
-            seed: Some(h0.seed),
-            termination: o.termination.clone(),
-            dielectric: o.dielectric.clone(),
-            sampling: o.sampling.clone(),
-            max_depth: o.max_depth,
-            rr_depth: o.rr_depth,
-            ..Default::default()
+            shard: None,
+            aovs: Vec::new(),
+            ..api::options_of_part(h0, None).map_err(|e| user(format!("{}: {e}", p0.display())))?
         };
         let plan = opts.plan(&loaded.settings, loaded.spp, loaded.seed)?;
         let channels = roulette::render::aov::render_aovs(&loaded.scene, &output.film, h0.seed, &aovs);

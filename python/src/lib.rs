@@ -203,19 +203,8 @@ impl Scene {
         if on_interrupt != "raise" && on_interrupt != "return" {
             return Err(RouletteError::new_err(format!("on_interrupt='{on_interrupt}': must be 'raise' or 'return'")));
         }
-        let aovs = match aovs {
-            Some(list) => {
-                let mut v = Vec::new();
-                for a in &list {
-                    let a: Aov = a.parse().map_err(|e: String| RouletteError::new_err(format!("aovs: {e}")))?;
-                    if !v.contains(&a) {
-                        v.push(a);
-                    }
-                }
-                v
-            }
-            None => Vec::new(),
-        };
+        let aovs = Aov::parse_list(&aovs.unwrap_or_default().join(","))
+            .map_err(|e| RouletteError::new_err(format!("aovs: {e}")))?;
         let opts = RenderOptions {
             spp,
             seed,

@@ -65,7 +65,7 @@ impl Aov {
     /// Parses a comma-separated list (`albedo,normal`), keeping the first of repeats.
     pub fn parse_list(s: &str) -> Result<Vec<Aov>, String> {
         let mut v = Vec::new();
-        for part in s.split(',').map(str::trim) {
+        for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let a: Aov = part.parse()?;
             if !v.contains(&a) {
                 v.push(a);

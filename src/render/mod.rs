@@ -249,25 +249,10 @@ pub fn render_image(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
 ) -> RenderOutput {
-    render_image_observed(scene, integrator, spp, seed, threads, cancel, progress, None)
-}
-
-/// [`render_image`], handing the film to `observe` after every pass.
-#[allow(clippy::too_many_arguments)]
-pub fn render_image_observed(
-    scene: &Scene,
-    integrator: &dyn Integrator,
-    spp: u32,
-    seed: u64,
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-    progress: &(dyn Fn(u64) + Sync),
-    observe: Option<PassObserver>,
-) -> RenderOutput {
     let start = std::time::Instant::now();
     let mut film = Film::new(scene.camera.width, scene.camera.height);
     let (stats, completed) =
-        in_pool(threads, || render_passes(scene, integrator, 0..spp, seed, cancel, progress, &mut film, observe));
+        in_pool(threads, || render_passes(scene, integrator, 0..spp, seed, cancel, progress, &mut film, None));
     RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted: !completed, spp }
 }
 

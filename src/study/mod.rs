@@ -265,11 +265,21 @@ pub fn reference_key(scene: &Scene, settings: &PathSettings, spp: u32, seed: u64
     let mut h = Fnv64::new();
     h.write_str(env!("CARGO_PKG_VERSION"));
     h.write_u64(scene.content_hash);
-    let i = settings;
     h.write_str(&format!(
-        "{}x{} spp={spp} seed={seed} t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={}",
+        "{}x{} spp={spp} seed={seed} {}",
         scene.camera.width,
         scene.camera.height,
+        settings_text(scene, settings)
+    ));
+    h.finish()
+}
+
+/// The settings that change a render's image (besides size, samples and seed), as text: the
+/// termination, where roulette starts, max_depth, direct-light sampling, rectangle-light
+/// sampling, hidden emitters and the dielectric mode.
+pub fn settings_text(scene: &Scene, i: &PathSettings) -> String {
+    format!(
+        "t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={}",
         i.termination,
         i.roulette_start(),
         i.max_depth.map_or(-1, |d| d as i64),
@@ -277,8 +287,7 @@ pub fn reference_key(scene: &Scene, settings: &PathSettings, spp: u32, seed: u64
         scene.rect_solid_angle,
         i.hide_emitters,
         i.dielectric
-    ));
-    h.finish()
+    )
 }
 
 fn log(cfg: &StudyConfig, msg: String) {

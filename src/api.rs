@@ -16,7 +16,9 @@ use crate::integrator::{PathIntegrator, PathSettings};
 use crate::math::Color;
 use crate::partial::{PartHeader, PartOptions, PartStats};
 use crate::render::aov::{render_aovs, Aov, Channel};
-use crate::render::learned::{render_learned_observed, Iteration, LearnedBudget, LearnedRender};
+use crate::render::learned::{
+    render_learned_from, spp_schedule, Iteration, LearnedBudget, LearnedRender, LearnedState, StateObserver,
+};
 use crate::render::{in_pool, render_passes_from, RenderOutput};
 use crate::scene::{build, Scene, SceneDesc};
 use crate::study::{self, Budget, ReferenceSource, StudyConfig, StudyResult};
@@ -336,15 +338,32 @@ pub struct Rendered {
 /// and every iteration of a learned one.
 pub type Preview<'a> = &'a mut (dyn FnMut(&[Color]) + Send);
 
-/// Called after every completed pass of a classic render with the film, the counters and the
-/// render time so far (a checkpoint's hook).
-pub type Checkpoint<'a> = &'a mut (dyn FnMut(&Film, &PathStats, f64) + Send);
+/// What a checkpoint's hook is given after every completed pass, and once more at the end.
+pub struct Snapshot<'a> {
+    /// The film so far (for a learned render, that of the iteration in flight).
+    pub film: &'a Film,
+    /// The counters and the render time so far, over all runs.
+    pub stats: PathStats,
+    pub seconds: f64,
+    /// A learned render's state ([`LearnedState::encode`] gives what a resume needs with the
+    /// film).
+    pub learned: Option<&'a LearnedState>,
+    /// The render's last state: it finished, or was interrupted.
+    pub last: bool,
+    /// It finished.
+    pub complete: bool,
+}
 
-/// A render continued from a checkpoint: its film, counters and render time so far.
+/// A checkpoint's hook (see [`Snapshot`]).
+pub type Checkpoint<'a> = &'a mut (dyn FnMut(&Snapshot) + Send);
+
+/// A render continued from a checkpoint: its film, counters and render time so far, and a
+/// learned render's state (whose film is then that of the iteration in flight).
 pub struct Resume {
     pub film: Film,
     pub stats: PathStats,
     pub seconds: f64,
+    pub learned: Option<LearnedState>,
 }
 
 /// Renders `scene` as `plan` says. `cancel` stops it within a pixel (the image keeps the
@@ -361,7 +380,8 @@ pub fn render(
 
 /// [`render`], continuing `resume` if given (each pixel from its first missing sample: the
 /// result is the film an uninterrupted render makes, bit for bit, as the film's sums are
-/// exact), and calling `checkpoint` after every pass (classic terminations).
+/// exact; a learned render continues its state as it was), and calling `checkpoint` after
+/// every pass and at the end.
 pub fn render_with(
     scene: &Scene,
     plan: &Plan,
@@ -391,8 +411,36 @@ pub fn render_with(
                     p(img)
                 }
             };
+            let wants = checkpoint.is_some();
+            let mut save = |st: &LearnedState, last: bool| {
+                if let Some(c) = checkpoint.as_mut() {
+                    let complete = last && st.iteration as usize == spp_schedule(plan.spp).len();
+                    let film = &st.film;
+                    c(&Snapshot {
+                        film,
+                        stats: st.total_stats(),
+                        seconds: st.seconds,
+                        learned: Some(st),
+                        last,
+                        complete,
+                    })
+                }
+            };
+            let state_hook: Option<StateObserver> = if wants { Some(&mut save) } else { None };
+            let resumed = resume.and_then(|r| r.learned);
             let r = in_pool(plan.threads, || {
-                render_learned_observed(scene, settings, spec, budget, plan.seed, cancel, progress, &mut observe)
+                render_learned_from(
+                    scene,
+                    settings,
+                    spec,
+                    budget,
+                    plan.seed,
+                    cancel,
+                    progress,
+                    &mut observe,
+                    resumed,
+                    state_hook,
+                )
             });
             let LearnedRender { output, iterations, cache_cells, cache_bytes, bookkeeping_seconds, splitting, tree } =
                 r;
@@ -413,7 +461,8 @@ pub fn render_with(
                     p(&f.mean_image())
                 }
                 if let Some(c) = checkpoint.as_mut() {
-                    c(f, st, before + start.elapsed().as_secs_f64())
+                    let seconds = before + start.elapsed().as_secs_f64();
+                    c(&Snapshot { film: f, stats: st.clone(), seconds, learned: None, last: false, complete: false })
                 }
             };
             let observe: Option<crate::render::PassObserver> = Some(&mut observe);
@@ -438,6 +487,10 @@ pub fn render_with(
                 }
             });
             let seconds = before + start.elapsed().as_secs_f64();
+            if let Some(c) = checkpoint.as_mut() {
+                let stats = stats.clone();
+                c(&Snapshot { film: &film, stats, seconds, learned: None, last: true, complete: done })
+            }
             (RenderOutput { film, stats, seconds, interrupted: !done, spp }, None)
         }
     };
@@ -487,7 +540,8 @@ fn timed_passes(
             let rate = spp as f64 / elapsed.max(1e-9);
             want.min((((seconds - elapsed) * rate).ceil() as u32).max(1))
         };
-        let job = crate::render::RenderJob { samples: spp..spp + n, seed, cancel, progress, resume: None };
+        let job =
+            crate::render::RenderJob { samples: spp..spp + n, seed, cancel, progress, resume: None, retrace: false };
         let out = crate::render::render(scene, integrator, &job, film);
         stats.merge(&out.stats);
         if !out.completed {
@@ -580,6 +634,7 @@ pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool)
         complete,
         seconds,
         stats: PartStats::from(stats),
+        state_bytes: 0,
     }
 }
 

@@ -5,6 +5,7 @@
 pub mod accel;
 pub mod api;
 pub mod bsdf;
+pub mod bytes;
 pub mod camera;
 pub mod chi2;
 pub mod film;

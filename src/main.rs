@@ -8,7 +8,7 @@ use roulette::api::{self, RenderOptions};
 use roulette::image::{write_exr_with, write_png, ExrMeta};
 use roulette::integrator::{PathIntegrator, PathSettings};
 use roulette::math::Color;
-use roulette::partial::{read_part, write_part};
+use roulette::partial::{read_part, read_part_state, write_part};
 use roulette::render::aov::Aov;
 use roulette::render::RenderOutput;
 use roulette::scene::Scene;
@@ -256,11 +256,11 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
     let resumed = match &a.resume {
-        Some(p) => Some(read_part(p).map_err(|e| user(format!("--resume {e:#}")))?),
+        Some(p) => Some(read_part_state(p).map_err(|e| user(format!("--resume {e:#}")))?),
         None => None,
     };
     let (source, params, opts, rect_solid_angle) = match &resumed {
-        Some((h, _)) => {
+        Some((h, _, _)) => {
             // The file says what to render; only how (threads, outputs, progress) may be given.
             let given = [
                 ("SCENE", a.scene.is_some()),
@@ -314,7 +314,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     }
     // Every option is checked before the BVH is built.
     let plan = opts.plan(&file_settings, desc.spp, desc.seed)?;
-    if let Some((h, _)) = &resumed {
+    if let Some((h, _, _)) = &resumed {
         let hash = format!("{:016x}", desc.content_hash);
         if hash != h.scene_hash {
             return Err(user(format!(
@@ -338,12 +338,6 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     if plan.time.is_some() && (a.checkpoint.is_some() || a.resume.is_some()) {
         return Err(user(
             "--time with --checkpoint: a time budget is not resumed; give --spp, and --time-limit to stop a render",
-        ));
-    }
-    if plan.learned.is_some() && (a.checkpoint.is_some() || a.time_limit.is_some()) {
-        return Err(user(
-            "--checkpoint and --time-limit work with classic terminations (a learned render's cache is not \
-             checkpointed yet); --time gives a learned render a time budget",
         ));
     }
     let ext = |p: &Path| p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
@@ -394,7 +388,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let scene = Scene::new(desc);
     let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
     let resume = match resumed {
-        Some((h, film)) => {
+        Some((h, film, state)) => {
             if h.image_key != api::image_key(&scene, &plan) {
                 return Err(user(format!(
                     "--resume {}: made by another renderer version or with other options ({})",
@@ -408,7 +402,21 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                     a.resume.as_ref().unwrap().display()
                 )));
             }
-            Some(api::Resume { film, stats: h.stats.to_stats(), seconds: h.seconds })
+            let name = a.resume.as_ref().unwrap().display();
+            let learned = match (&plan.learned, state.is_empty()) {
+                (None, true) => None,
+                (Some(spec), false) => Some(
+                    roulette::render::learned::LearnedState::decode(&state, film.clone(), &scene, spec, plan.spp)
+                        .map_err(|e| user(format!("--resume {name}: {e:#}")))?,
+                ),
+                (Some(_), true) => {
+                    return Err(user(format!("--resume {name}: a learned render's part without its state")))
+                }
+                (None, false) => {
+                    return Err(user(format!("--resume {name}: a classic render's part with a learned state")))
+                }
+            };
+            Some(api::Resume { film, stats: h.stats.to_stats(), seconds: h.seconds, learned })
         }
         None => None,
     };
@@ -422,7 +430,11 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         "\ninterrupted: finishing the pixels in flight and writing the samples so far (Ctrl-C again to abort)",
     );
     let pixels = scene.camera.width as u64 * scene.camera.height as u64;
-    let already: u64 = resume.as_ref().map_or(0, |r| (0..pixels as usize).map(|i| r.film.count(i) as u64).sum());
+    // Samples done (a learned render traces its interrupted pass again: it counts from before it).
+    let already: u64 = resume.as_ref().map_or(0, |r| match &r.learned {
+        Some(st) => st.done as u64 * pixels,
+        None => (0..pixels as usize).map(|i| r.film.count(i) as u64).sum(),
+    });
     let total = pixels * plan.samples.len() as u64;
     let bar = progress::Progress::new(total, !a.quiet && a.time.is_none());
     let done = AtomicU64::new(already);
@@ -436,13 +448,19 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let preview: Option<api::Preview> = if a.tev.is_some() { Some(&mut send) } else { None };
     let part_of = api::PartOf { source: &source, scene: &scene, defines: &params, opts: &opts, plan: &plan };
     let mut last_checkpoint = std::time::Instant::now();
-    let mut save = |film: &roulette::film::Film, stats: &roulette::integrator::PathStats, seconds: f64| {
+    // The last write's error (the render's end): reported after the outputs are written.
+    let mut checkpoint_error = None;
+    let mut save = |snap: &api::Snapshot| {
         if let Some(p) = &checkpoint_path {
-            if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every {
-                let h = api::part_header(&part_of, stats, seconds, false);
-                // A failed write (a full disk, a file server away) is said and tried again at
-                // the next interval: the render goes on.
-                if let Err(e) = write_part(p, &h, film) {
+            if snap.last || last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every {
+                let h = api::part_header(&part_of, &snap.stats, snap.seconds, snap.complete);
+                let state = snap.learned.map(|st| st.encode());
+                let written = write_part(p, &h, snap.film, state.as_deref());
+                if snap.last {
+                    checkpoint_error = written.err().map(|e| e.context("writing the checkpoint"));
+                } else if let Err(e) = written {
+                    // A failed write (a full disk, a file server away) is said and tried again
+                    // at the next interval: the render goes on.
                     eprintln!("warning: checkpoint {}: {e:#}; trying again in {} s", p.display(), a.checkpoint_every);
                 }
                 last_checkpoint = std::time::Instant::now();
@@ -474,18 +492,15 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     });
     bar.finish();
     let complete = !r.output.interrupted;
-    // The outputs first: a checkpoint that cannot be written must not cost the image.
-    let mut checkpoint_error = None;
-    if let Some(p) = &checkpoint_path {
-        let h = api::part_header(&part_of, &r.output.stats, r.output.seconds, complete);
-        checkpoint_error = write_part(p, &h, &r.output.film).err().map(|e| e.context("writing the checkpoint"));
-    }
+    // The checkpoint was written at the end (a failure is reported after the outputs: it must
+    // not cost the image).
     for p in &outputs {
         if plan.shard.is_some() {
             if checkpoint_path.as_ref() == Some(p) {
                 continue;
             }
-            write_part(p, &api::part_header(&part_of, &r.output.stats, r.output.seconds, complete), &r.output.film)?;
+            let h = api::part_header(&part_of, &r.output.stats, r.output.seconds, complete);
+            write_part(p, &h, &r.output.film, None)?;
         } else {
             write_output(p, &r, a.variance, a.exposure)?;
         }
@@ -546,6 +561,14 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         }
     }
     for (p, h, _) in &parts {
+        if h.state_bytes > 0 {
+            return Err(user(format!(
+                "{} is a learned render's checkpoint (its pixels are one iteration's): it is not merged; \
+                 roulette render --resume {} writes its image",
+                p.display(),
+                p.display()
+            )));
+        }
         if !h.complete {
             return Err(user(format!(
                 "{} is incomplete (stopped before its samples were done): finish it with roulette render --resume {}",
@@ -590,7 +613,7 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         h.shard = None;
         h.seconds = seconds;
         h.stats = (&output.stats).into();
-        write_part(&a.output, &h, &output.film)?;
+        write_part(&a.output, &h, &output.film, None)?;
         eprintln!("merged {} parts ({} spp) into {}", parts.len(), h0.spp, a.output.display());
         return Ok(());
     }

@@ -11,7 +11,12 @@
 //! | 4 | u32 L, the header's length (at most 1 MiB) |
 //! | L | the header, JSON ([`PartHeader`]) |
 //! | W·H·100 | per pixel, row by row: u32 sample count, then i128 Σ value (R, G, B) in units of 2^−64 and i128 Σ value² (R, G, B) in units of 2^−48 (the film's exact sums, [`crate::film::SUM_SHIFT`]) |
+//! | S | a learned render's state (`state_bytes` in the header, 0 otherwise): [`crate::render::learned::LearnedState::encode`] |
 //! | 8 | u64 FNV-1a hash of every byte before it |
+//!
+//! A learned render's checkpoint holds, as its pixels, the film of the iteration in flight,
+//! and the rest of the render (the cache, the combined image, the estimate, the counters) as
+//! its state; it is resumed, never merged.
 //!
 //! A pixel's samples are the sample indices `samples[0] .. samples[0] + count` of its range:
 //! passes render sample indices in increasing order, a cancelled pass leaves each pixel
@@ -59,6 +64,9 @@ pub struct PartHeader {
     /// Render time so far (all runs of this part).
     pub seconds: f64,
     pub stats: PartStats,
+    /// Bytes of a learned render's state after the pixels.
+    #[serde(default)]
+    pub state_bytes: u64,
 }
 
 /// The render options a part was made with, as the command line or Python gave them.
@@ -133,10 +141,13 @@ impl PartStats {
 
 /// Writes a part atomically: to a temporary file beside `path`, then renamed over it, so that
 /// a killed process never leaves a half-written part under the name.
-pub fn write_part(path: &Path, header: &PartHeader, film: &Film) -> Result<()> {
-    let json = serde_json::to_vec(header)?;
+/// `state` is a learned render's (its length goes into the header's `state_bytes`).
+pub fn write_part(path: &Path, header: &PartHeader, film: &Film, state: Option<&[u8]>) -> Result<()> {
+    let state = state.unwrap_or_default();
+    let header = PartHeader { state_bytes: state.len() as u64, ..header.clone() };
+    let json = serde_json::to_vec(&header)?;
     let n = film.width as usize * film.height as usize;
-    let mut bytes = Vec::with_capacity(8 + 4 + json.len() + n * PIXEL_BYTES + 8);
+    let mut bytes = Vec::with_capacity(8 + 4 + json.len() + n * PIXEL_BYTES + state.len() + 8);
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&(json.len() as u32).to_le_bytes());
     bytes.extend_from_slice(&json);
@@ -147,14 +158,21 @@ pub fn write_part(path: &Path, header: &PartHeader, film: &Film) -> Result<()> {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
     }
+    bytes.extend_from_slice(state);
     let mut h = Fnv64::new();
     h.write(&bytes);
     bytes.extend_from_slice(&h.finish().to_le_bytes());
     crate::image::write_bytes_atomic(path, &bytes)
 }
 
-/// Reads a part, checking its magic, sizes and hash before trusting any of it.
+/// Reads a part, checking its magic, sizes and hash before trusting any of it (a learned
+/// render's state, if it has one, is checked and left out: see [`read_part_state`]).
 pub fn read_part(path: &Path) -> Result<(PartHeader, Film)> {
+    read_part_state(path).map(|(h, f, _)| (h, f))
+}
+
+/// [`read_part`] with a learned render's state (empty if it has none).
+pub fn read_part_state(path: &Path) -> Result<(PartHeader, Film, Vec<u8>)> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let bad = |what: &str| anyhow!("{}: not a roulette partial film ({what})", path.display());
     if bytes.len() < 8 + 4 + 8 || &bytes[..8] != MAGIC {
@@ -175,10 +193,18 @@ pub fn read_part(path: &Path) -> Result<(PartHeader, Film)> {
         bail!("{}: partial film format {} (this roulette reads format {FORMAT})", path.display(), header.format);
     }
     let n = header.width as usize * header.height as usize;
-    let pixels = &body[12 + len..];
-    if pixels.len() != n.checked_mul(PIXEL_BYTES).ok_or_else(|| bad("size overflow"))? {
-        return Err(bad(&format!("{} bytes of pixels for {}×{}", pixels.len(), header.width, header.height)));
+    let rest = &body[12 + len..];
+    let want = n.checked_mul(PIXEL_BYTES).ok_or_else(|| bad("size overflow"))?;
+    let state = usize::try_from(header.state_bytes).map_err(|_| bad("state size overflow"))?;
+    if Some(rest.len()) != want.checked_add(state) {
+        return Err(bad(&format!(
+            "{} bytes of pixels and state for {}×{} pixels and {state} bytes of state",
+            rest.len(),
+            header.width,
+            header.height
+        )));
     }
+    let (pixels, state) = rest.split_at(want);
     let mut film = Film::new(header.width, header.height);
     let range = header.samples[1].saturating_sub(header.samples[0]);
     for (i, px) in pixels.chunks_exact(PIXEL_BYTES).enumerate() {
@@ -190,7 +216,7 @@ pub fn read_part(path: &Path) -> Result<(PartHeader, Film)> {
         let sums = PixelSums { sum: [v(0), v(1), v(2)], sum_sq: [v(3), v(4), v(5)] };
         film.set_pixel(i, sums, count);
     }
-    Ok((header, film))
+    Ok((header, film, state.to_vec()))
 }
 
 #[cfg(test)]
@@ -217,6 +243,7 @@ mod tests {
             complete: true,
             seconds: 0.5,
             stats: PartStats::default(),
+            state_bytes: 0,
         }
     }
 
@@ -231,9 +258,14 @@ mod tests {
         }
         film.merge_tile(&t);
         let p = dir.join("a.rpart");
-        write_part(&p, &header(), &film).unwrap();
+        write_part(&p, &header(), &film, None).unwrap();
         let (h, f) = read_part(&p).unwrap();
-        assert_eq!((h, f), (header(), film));
+        assert_eq!((h, f), (header(), film.clone()));
+        // A learned render's state follows the pixels, its length in the header.
+        let q = dir.join("s.rpart");
+        write_part(&q, &header(), &film, Some(b"state")).unwrap();
+        let (h, f, state) = read_part_state(&q).unwrap();
+        assert_eq!((h.state_bytes, &f, &state[..]), (5, &film, &b"state"[..]));
         let bytes = std::fs::read(&p).unwrap();
         for (name, b) in [
             ("truncated", bytes[..bytes.len() - 9].to_vec()),

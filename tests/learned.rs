@@ -7,10 +7,10 @@ mod common;
 use common::*;
 use roulette::integrator::termination::learned::LearnedSpec;
 use roulette::integrator::{PathSettings, Sampling};
-use roulette::render::learned::{render_learned, LearnedBudget, LearnedRender};
+use roulette::render::learned::{render_learned, render_learned_from, LearnedBudget, LearnedRender, LearnedState};
 use roulette::scene::{build, Scene, SceneDesc};
 use std::collections::HashMap;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
 /// (8k samples) splits cells and uses valid bins below the first level, and the path tree
@@ -179,6 +179,67 @@ fn a_cancelled_learned_render_keeps_its_samples() {
     assert!(r.output.spp >= 20 && r.output.spp < 64, "{}", r.output.spp);
     let img = r.output.film.mean_image();
     assert!(img.iter().all(|c| c.is_finite() && c.x > 0.0));
+}
+
+#[test]
+fn a_learned_render_resumed_from_mid_pass_is_the_uninterrupted_render() {
+    // Cancelled inside a pass: 32×32 pixels in four tiles of 256, after 20 spp (iterations
+    // 0–7 of 1 spp, 8–13 of 2) and two tiles of iteration 14's 2-spp pass. The last state
+    // holds the film with the pixels that pass finished, and all else from before the pass.
+    // Encoded, decoded and resumed (on another thread count), the render must end with the
+    // film, counters, weights and maps of the uninterrupted one, bit for bit; a damaged
+    // state is refused.
+    let (desc, s) = furnace_at(32, 0.8, AREA, "", 64);
+    let scene = Scene::new(desc);
+    let spec: LearnedSpec = "ears,split-at=40,valid-at=80,breadth=8,pretrain=2".parse().unwrap();
+    let budget = LearnedBudget::Spp(64);
+    let full = render_learned(&scene, &s, &spec, budget, 7, Some(2), &AtomicBool::new(false), &|_| {});
+    let cancel = AtomicBool::new(false);
+    let done = AtomicU64::new(0);
+    let progress = |n: u64| {
+        if done.fetch_add(n, Ordering::SeqCst) + n >= 20 * 1024 + 2 * 2 * 256 {
+            cancel.store(true, Ordering::SeqCst);
+        }
+    };
+    let mut last: Option<Vec<u8>> = None;
+    let mut film = None;
+    let mut hook = |st: &LearnedState, end: bool| {
+        if end {
+            last = Some(st.encode());
+            film = Some(st.film.clone());
+        }
+    };
+    let r = roulette::render::in_pool(Some(1), || {
+        render_learned_from(&scene, &s, &spec, budget, 7, &cancel, &progress, &mut |_, _| {}, None, Some(&mut hook))
+    });
+    assert!(r.output.interrupted);
+    let (bytes, film) = (last.unwrap(), film.unwrap());
+    let st = LearnedState::decode(&bytes, film.clone(), &scene, &spec, 64).unwrap();
+    assert_eq!((st.iteration, st.spp, st.done), (14, 0, 20), "the state is at the pass's start");
+    let partial = (0..1024).filter(|&i| film.count(i) == 2).count();
+    assert!((256..1024).contains(&partial), "{partial} pixels have the interrupted pass: not mid-pass");
+    assert!((0..1024).all(|i| film.count(i) == 0 || film.count(i) == 2));
+    let resumed = roulette::render::in_pool(Some(2), || {
+        let never = AtomicBool::new(false);
+        render_learned_from(&scene, &s, &spec, budget, 7, &never, &|_| {}, &mut |_, _| {}, Some(st), None)
+    });
+    assert!(!resumed.output.interrupted);
+    assert!(resumed.output.film == full.output.film, "the resumed film is not the uninterrupted one");
+    assert_eq!(resumed.output.stats.samples, full.output.stats.samples);
+    assert_eq!(resumed.output.stats.rays, full.output.stats.rays);
+    assert_eq!(resumed.output.stats.splits, full.output.stats.splits);
+    assert_eq!(resumed.splitting, full.splitting);
+    assert_eq!(resumed.tree, full.tree);
+    let weights =
+        |r: &LearnedRender| r.iterations.iter().map(|i| (i.spp, i.weight, i.image_factor)).collect::<Vec<_>>();
+    assert_eq!(weights(&resumed), weights(&full));
+    // Damage: cut short, a byte changed in the head, and another schedule.
+    assert!(LearnedState::decode(&bytes[..bytes.len() - 1], film.clone(), &scene, &spec, 64).is_err());
+    let mut bad = bytes.clone();
+    bad[8] = b'[';
+    assert!(LearnedState::decode(&bad, film.clone(), &scene, &spec, 64).is_err());
+    let e = LearnedState::decode(&bytes, film.clone(), &scene, &spec, 16).err().unwrap().to_string();
+    assert!(e.contains("schedule of 16 spp"), "{e}");
 }
 
 #[test]

@@ -21,13 +21,16 @@
 //! B ≥ 60 s), at least one pass each, and the last takes the remainder.
 
 use super::{in_pool, render_digested, RenderJob, RenderOutput};
+use crate::bytes::{Put, Reader};
 use crate::film::Film;
-use crate::integrator::termination::cache::{Blocks, Moments, Trainer};
+use crate::integrator::termination::cache::{BlockViews, Blocks, Moments, Trainer, Views};
 use crate::integrator::termination::learned::{Combine, Estimate, Learned, LearnedPolicy, LearnedSpec};
 use crate::integrator::termination::{Classic, VertexRecord};
 use crate::integrator::{PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
+use crate::partial::PartStats;
 use crate::scene::Scene;
+use anyhow::{bail, Context, Result};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
@@ -202,6 +205,31 @@ struct Combiner {
 }
 
 impl Combiner {
+    fn encode(&self, b: &mut Vec<u8>) {
+        for i in 0..self.sum.len() {
+            for v in self.sum[i].iter().chain(&self.sum_w2x[i]).chain(&self.sum_w2x2[i]) {
+                b.put_f64(*v);
+            }
+            b.put_f64(self.weight[i]);
+            b.put_f64(self.weight2[i]);
+            b.put_u32(self.count[i]);
+        }
+    }
+
+    fn decode(n: usize, r: &mut Reader) -> Result<Combiner> {
+        let mut c = Combiner::new(n);
+        r.expect(n, 11 * 8 + 4)?;
+        for i in 0..n {
+            for v in c.sum[i].iter_mut().chain(&mut c.sum_w2x[i]).chain(&mut c.sum_w2x2[i]) {
+                *v = r.f64()?;
+            }
+            c.weight[i] = r.f64()?;
+            c.weight2[i] = r.f64()?;
+            c.count[i] = r.u32()?;
+        }
+        Ok(c)
+    }
+
     fn new(n: usize) -> Combiner {
         Combiner {
             sum: vec![[0.0; 3]; n],
@@ -354,6 +382,256 @@ const V_FLOOR: f64 = 1e-8;
 /// counted against a time budget).
 pub type Observer<'a> = &'a mut (dyn FnMut(&Iteration, &[Color]) + Send);
 
+/// Called with the render's state after every pass, and once more at the end (`true`: the
+/// render finished, or was interrupted, and this is its last state): a checkpoint's hook.
+pub type StateObserver<'a> = &'a mut (dyn FnMut(&LearnedState, bool) + Send);
+
+/// A learned render between two passes: everything the rest of it depends on, so that a render
+/// continued from it ([`LearnedState::decode`], [`render_learned_from`]) ends with the image an
+/// uninterrupted one makes, bit for bit (with an spp budget: a time budget is not resumed).
+pub struct LearnedState {
+    /// The iteration in flight (the schedule's length once all are done).
+    pub iteration: u32,
+    /// Its samples per pixel so far.
+    pub spp: u32,
+    /// The render's samples per pixel so far: the sample index the next pass starts at.
+    pub done: u32,
+    /// The iteration's film. After an interrupted pass it holds what that pass gave to the
+    /// pixels it finished (each pixel has `spp` samples, or those and the pass's), while all
+    /// else is as it was before the pass: a resume traces the pass again, adding to the film
+    /// only the samples it lacks ([`RenderJob::retrace`]).
+    pub film: Film,
+    trainer: Trainer,
+    blocks: Blocks,
+    combiner: Combiner,
+    estimate: Option<Vec<Color>>,
+    learned: Option<Arc<Learned>>,
+    /// Counters of the finished iterations, and of the one in flight.
+    pub stats: PathStats,
+    pub it_stats: PathStats,
+    pub iterations: Vec<Iteration>,
+    split_sum: Vec<f64>,
+    split_count: Vec<u32>,
+    tree_sum: Vec<u64>,
+    q_sum: f64,
+    q_count: u64,
+    book: f64,
+    render_secs: f64,
+    it_render: f64,
+    book_start: f64,
+    until: f64,
+    /// Seconds the render has taken so far, over all its runs.
+    pub seconds: f64,
+}
+
+/// The scalars of a [`LearnedState`], written as JSON before its arrays.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct StateHead {
+    width: u32,
+    height: u32,
+    iteration: u32,
+    spp: u32,
+    done: u32,
+    stats: PartStats,
+    it_stats: PartStats,
+    iterations: Vec<Iteration>,
+    q_sum: f64,
+    q_count: u64,
+    book: f64,
+    render_secs: f64,
+    it_render: f64,
+    book_start: f64,
+    until: f64,
+    seconds: f64,
+    /// F of the policy in force (and with it the estimate and the views); None before the
+    /// first iteration's end.
+    image_factor: Option<f32>,
+}
+
+/// Most bytes the JSON head of a state may take.
+const MAX_HEAD: usize = 64 << 20;
+
+impl LearnedState {
+    /// The state before the first pass.
+    pub fn new(scene: &Scene, spec: &LearnedSpec) -> LearnedState {
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let n = (w * h) as usize;
+        LearnedState {
+            iteration: 0,
+            spp: 0,
+            done: 0,
+            film: Film::new(w, h),
+            trainer: Trainer::new(scene.bounds, spec.cache),
+            blocks: Blocks::new(w, h),
+            combiner: Combiner::new(n),
+            estimate: None,
+            learned: None,
+            stats: PathStats::default(),
+            it_stats: PathStats::default(),
+            iterations: Vec::new(),
+            split_sum: vec![0.0; n],
+            split_count: vec![0; n],
+            tree_sum: vec![0; n],
+            q_sum: 0.0,
+            q_count: 0,
+            book: 0.0,
+            render_secs: 0.0,
+            it_render: 0.0,
+            book_start: 0.0,
+            until: 0.0,
+            seconds: 0.0,
+        }
+    }
+
+    /// Counters of the whole render so far.
+    pub fn total_stats(&self) -> PathStats {
+        let mut s = self.stats.clone();
+        s.merge(&self.it_stats);
+        s
+    }
+
+    /// Everything but the film (which a checkpoint keeps as its pixels), as bytes: the
+    /// scalars as JSON, then the arrays (little-endian; see [`crate::bytes`]).
+    pub fn encode(&self) -> Vec<u8> {
+        let head = StateHead {
+            width: self.film.width,
+            height: self.film.height,
+            iteration: self.iteration,
+            spp: self.spp,
+            done: self.done,
+            stats: PartStats::from(&self.stats),
+            it_stats: PartStats::from(&self.it_stats),
+            iterations: self.iterations.clone(),
+            q_sum: self.q_sum,
+            q_count: self.q_count,
+            book: self.book,
+            render_secs: self.render_secs,
+            it_render: self.it_render,
+            book_start: self.book_start,
+            until: self.until,
+            seconds: self.seconds,
+            image_factor: self.learned.as_ref().map(|l| l.image_factor),
+        };
+        let json = serde_json::to_vec(&head).expect("a state head serialises");
+        let n = self.split_sum.len();
+        let mut b = Vec::with_capacity(8 + json.len() + n * 160 + self.trainer.memory_bytes());
+        b.put_u64(json.len() as u64);
+        b.extend_from_slice(&json);
+        self.trainer.encode(&mut b);
+        self.blocks.encode(&mut b);
+        self.combiner.encode(&mut b);
+        if let Some(e) = &self.estimate {
+            for c in e {
+                for k in 0..3 {
+                    b.put_f32(c[k]);
+                }
+            }
+        }
+        for i in 0..n {
+            b.put_f64(self.split_sum[i]);
+            b.put_u32(self.split_count[i]);
+            b.put_u64(self.tree_sum[i]);
+        }
+        if let Some(l) = &self.learned {
+            l.views.encode(&mut b);
+            l.blocks.encode(&mut b);
+        }
+        b
+    }
+
+    /// The state [`LearnedState::encode`] wrote for `scene` and `spec`, with the iteration's
+    /// `film`, checked against the schedule of `spp` samples per pixel.
+    pub fn decode(bytes: &[u8], film: Film, scene: &Scene, spec: &LearnedSpec, spp: u32) -> Result<LearnedState> {
+        let mut r = Reader::new(bytes);
+        let len = r.u64()? as usize;
+        if len > MAX_HEAD {
+            bail!("the learned state's head claims {len} bytes");
+        }
+        let head: StateHead = serde_json::from_slice(r.take(len)?).context("the learned state's head")?;
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        if (head.width, head.height, film.width, film.height) != (w, h, w, h) {
+            bail!("the learned state is of a {}×{} image, the scene's is {w}×{h}", head.width, head.height);
+        }
+        let n = (w * h) as usize;
+        // Where the schedule says the render is.
+        let schedule = spp_schedule(spp);
+        let planned = schedule.get(head.iteration as usize).copied();
+        let before: u32 = schedule.iter().take(head.iteration as usize).sum();
+        let in_range = match planned {
+            Some(k) => head.spp <= k,
+            None => head.iteration as usize == schedule.len() && head.spp == 0,
+        };
+        if !in_range || head.done != before + head.spp || head.iterations.len() != head.iteration as usize {
+            bail!(
+                "the learned state (iteration {}, {} spp of it, {} in all) is not on the schedule of {spp} spp",
+                head.iteration,
+                head.spp,
+                head.done
+            );
+        }
+        let next = planned.map_or(0, |k| (k - head.spp).min(PASS_SPP));
+        if let Some(i) = (0..n).find(|&i| !(head.spp..=head.spp + next).contains(&film.count(i))) {
+            bail!("pixel {i} of the learned state's film has {} samples, not {}", film.count(i), head.spp);
+        }
+        let trainer = Trainer::decode(scene.bounds, spec.cache, &mut r)?;
+        let blocks = Blocks::decode(w, h, &mut r)?;
+        let combiner = Combiner::decode(n, &mut r)?;
+        let estimate = match head.image_factor {
+            Some(_) => Some(r.vec(n, 12, |r| Ok(Color::new(r.f32()?, r.f32()?, r.f32()?)))?),
+            None => None,
+        };
+        r.expect(n, 20)?;
+        let (mut split_sum, mut split_count, mut tree_sum) = (vec![0.0; n], vec![0; n], vec![0; n]);
+        for i in 0..n {
+            split_sum[i] = r.f64()?;
+            split_count[i] = r.u32()?;
+            tree_sum[i] = r.u64()?;
+        }
+        let learned = match (head.image_factor, &estimate) {
+            (Some(image_factor), Some(est)) => {
+                let views = Views::decode(scene.bounds, &mut r)?;
+                let blocks = BlockViews::decode(w, h, &mut r)?;
+                Some(Arc::new(Learned { views, blocks, inv_norm: inv_norm(est, spec.eps), image_factor }))
+            }
+            _ => None,
+        };
+        r.finish()?;
+        Ok(LearnedState {
+            iteration: head.iteration,
+            spp: head.spp,
+            done: head.done,
+            film,
+            trainer,
+            blocks,
+            combiner,
+            estimate,
+            learned,
+            stats: head.stats.to_stats(),
+            it_stats: head.it_stats.to_stats(),
+            iterations: head.iterations,
+            split_sum,
+            split_count,
+            tree_sum,
+            q_sum: head.q_sum,
+            q_count: head.q_count,
+            book: head.book,
+            render_secs: head.render_secs,
+            it_render: head.it_render,
+            book_start: head.book_start,
+            until: head.until,
+            seconds: head.seconds,
+        })
+    }
+}
+
+/// 1/(Ĩ + ε) per pixel: what the decisions divide by.
+fn inv_norm(estimate: &[Color], eps: f32) -> Vec<Color> {
+    estimate.iter().map(|&m| Color::ONE / (m + Color::splat(eps))).collect()
+}
+
+/// Most samples per pixel of one pass.
+const PASS_SPP: u32 = 16;
+
 /// Renders with a learned policy on the schedule of `budget` (see the module documentation).
 #[allow(clippy::too_many_arguments)]
 pub fn render_learned(
@@ -366,12 +644,14 @@ pub fn render_learned(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
 ) -> LearnedRender {
-    in_pool(threads, || run(scene, settings, spec, budget, seed, cancel, progress, None))
+    in_pool(threads, || run(scene, settings, spec, budget, seed, cancel, progress, None, None, None))
 }
 
-/// [`render_learned`] on the caller's pool, with an observer of each iteration.
+/// [`render_learned`] on the caller's pool, with an observer of each iteration, continuing
+/// `resume` if given (made with the same scene, settings, spec, budget and seed) and giving
+/// `checkpoint` the state after every pass.
 #[allow(clippy::too_many_arguments)]
-pub fn render_learned_observed(
+pub fn render_learned_from(
     scene: &Scene,
     settings: &PathSettings,
     spec: &LearnedSpec,
@@ -380,8 +660,10 @@ pub fn render_learned_observed(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
     observe: Observer,
+    resume: Option<LearnedState>,
+    checkpoint: Option<StateObserver>,
 ) -> LearnedRender {
-    run(scene, settings, spec, budget, seed, cancel, progress, Some(observe))
+    run(scene, settings, spec, budget, seed, cancel, progress, Some(observe), resume, checkpoint)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -394,123 +676,135 @@ fn run(
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
     mut observe: Option<Observer>,
+    resume: Option<LearnedState>,
+    mut checkpoint: Option<StateObserver>,
 ) -> LearnedRender {
     let start = Instant::now();
     let (w, h) = (scene.camera.width, scene.camera.height);
     let npix = (w * h) as usize;
     let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
-    let mut trainer = Trainer::new(scene.bounds, spec.cache);
-    let mut blocks = Blocks::new(w, h);
-    let mut combiner = Combiner::new(npix);
-    let mut estimate: Option<Vec<Color>> = None;
-    let mut learned: Option<Arc<Learned>> = None;
-    let mut stats = PathStats::default();
-    let mut iterations = Vec::new();
-    let (mut split_sum, mut split_count) = (vec![0f64; npix], vec![0u32; npix]);
-    let mut tree_sum = vec![0u64; npix];
-    let mut book = 0.0f64;
-    let mut render_secs = 0.0f64;
+    // A resumed render's first pass traces again the samples its film has of that pass.
+    let mut retrace: Option<Vec<u32>> =
+        resume.as_ref().map(|st| (0..npix).map(|i| st.done + st.film.count(i) - st.spp).collect());
+    let mut st = resume.unwrap_or_else(|| LearnedState::new(scene, spec));
+    let before = st.seconds;
     let schedule = match budget {
         LearnedBudget::Spp(n) => spp_schedule(n),
         LearnedBudget::Seconds(_) => Vec::new(),
     };
-    let mut done = 0u32;
     let mut interrupted = false;
-    let mut until = 0.0f64;
-    for i in 0u32.. {
+    loop {
+        let i = st.iteration;
         let planned = match budget {
             LearnedBudget::Spp(_) => match schedule.get(i as usize) {
                 Some(&k) => k,
                 None => break,
             },
             LearnedBudget::Seconds(b) => {
-                if render_secs + book >= b {
+                if st.render_secs + st.book >= b {
                     break;
                 }
                 let d = iteration_seconds(i, b);
-                until += d;
-                if until > b - d {
-                    until = b;
+                st.until += d;
+                if st.until > b - d {
+                    st.until = b;
                 }
                 u32::MAX
             }
         };
         let use_learned = i >= spec.pretrain;
-        let book_start = book;
         let policy = Arc::new(LearnedPolicy {
             spec: spec.clone(),
             classic: classic.clone(),
-            learned: if use_learned { learned.clone() } else { None },
+            learned: if use_learned { st.learned.clone() } else { None },
         });
         let integrator = PathIntegrator::with_policy(settings.clone(), policy);
-        // 1/(Ĩ + ε) in force: that of the last build (none before the first iteration).
-        let inv_norm: Option<&[Color]> = learned.as_ref().map(|l| l.inv_norm.as_slice());
-        let mut film = Film::new(w, h);
-        let mut it_stats = PathStats::default();
-        let (mut q_sum, mut q_count) = (0f64, 0u64);
-        let mut it_render = 0.0f64;
-        let mut spp = 0u32;
         loop {
+            let more = match budget {
+                LearnedBudget::Spp(_) => st.spp < planned,
+                LearnedBudget::Seconds(_) => {
+                    st.spp == 0 || (st.render_secs + st.it_render + st.book < st.until && st.done < u32::MAX)
+                }
+            };
+            if !more {
+                break;
+            }
             let t0 = Instant::now();
             // Passes of up to 16 spp (records stay in their tile, so memory does not grow with
             // it); on a time budget, about half of what the iteration's time left allows at
             // the last pass's rate, at least 1.
             let k = match budget {
-                LearnedBudget::Spp(_) => (planned - spp).min(16),
+                LearnedBudget::Spp(_) => (planned - st.spp).min(PASS_SPP),
                 LearnedBudget::Seconds(_) => {
-                    let left = until - (render_secs + it_render + book);
-                    let rate = spp as f64 / it_render.max(1e-9);
-                    if spp == 0 {
+                    let left = st.until - (st.render_secs + st.it_render + st.book);
+                    let rate = st.spp as f64 / st.it_render.max(1e-9);
+                    if st.spp == 0 {
                         1
                     } else {
-                        ((0.5 * left * rate) as u32).clamp(1, 16)
+                        ((0.5 * left * rate) as u32).clamp(1, PASS_SPP)
                     }
                 }
             };
-            let job = RenderJob { samples: done..done + k, seed, cancel, progress, resume: None };
-            let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, &trainer, &blocks, inv_norm, use_learned);
-            let (out, tiles) = render_digested(scene, &integrator, &job, &mut film, &digest);
-            it_render += t0.elapsed().as_secs_f64();
-            it_stats.merge(&out.stats);
+            let job = RenderJob {
+                samples: st.done..st.done + k,
+                seed,
+                cancel,
+                progress,
+                resume: retrace.as_deref(),
+                retrace: retrace.is_some(),
+            };
+            // 1/(Ĩ + ε) in force: that of the last build (none before the first iteration).
+            let inv_norm: Option<&[Color]> = st.learned.as_ref().map(|l| l.inv_norm.as_slice());
+            let (trainer, blocks) = (&st.trainer, &st.blocks);
+            let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, trainer, blocks, inv_norm, use_learned);
+            let (out, tiles) = render_digested(scene, &integrator, &job, &mut st.film, &digest);
+            retrace = None;
+            st.it_render += t0.elapsed().as_secs_f64();
+            if !out.completed {
+                // The state before this pass but for the film: what a resume continues.
+                interrupted = true;
+                if let Some(c) = checkpoint.as_mut() {
+                    st.seconds = before + start.elapsed().as_secs_f64();
+                    c(&st, true);
+                }
+            }
+            st.it_stats.merge(&out.stats);
             let t1 = Instant::now();
             // Merged in tile order: deterministic.
             for t in &tiles {
                 for (key, m) in &t.cells {
-                    trainer.add_moments(*key, m);
+                    st.trainer.add_moments(*key, m);
                 }
                 for (b, m) in &t.blocks {
-                    blocks.add_moments(*b as usize, m);
+                    st.blocks.add_moments(*b as usize, m);
                 }
-                q_sum += t.q_sum;
-                q_count += t.q_count;
+                st.q_sum += t.q_sum;
+                st.q_count += t.q_count;
                 for &(px, q, n) in &t.split {
-                    split_sum[px as usize] += q;
-                    split_count[px as usize] += n;
+                    st.split_sum[px as usize] += q;
+                    st.split_count[px as usize] += n;
                 }
                 for &(px, n) in &t.tree {
-                    tree_sum[px as usize] += n as u64;
+                    st.tree_sum[px as usize] += n as u64;
                 }
             }
-            book += t1.elapsed().as_secs_f64();
-            spp += k;
-            done += k;
-            if !out.completed {
-                interrupted = true;
+            st.book += t1.elapsed().as_secs_f64();
+            st.spp += k;
+            st.done += k;
+            if interrupted {
                 break;
             }
-            let more = match budget {
-                LearnedBudget::Spp(_) => spp < planned,
-                LearnedBudget::Seconds(_) => render_secs + it_render + book < until && done < u32::MAX,
-            };
-            if !more {
-                break;
+            if let Some(c) = checkpoint.as_mut() {
+                st.seconds = before + start.elapsed().as_secs_f64();
+                c(&st, false);
             }
         }
-        render_secs += it_render;
-        stats.merge(&it_stats);
+        st.render_secs += st.it_render;
+        st.stats.merge(&st.it_stats);
         let t2 = Instant::now();
+        let film = &st.film;
         let own;
-        let against: &[Color] = match &estimate {
+        let against: &[Color] = match &st.estimate {
             Some(e) => e,
             None => {
                 own = pixel_estimate(&film.mean_image(), w, h, spec.estimate);
@@ -520,60 +814,83 @@ fn run(
         // F from V with the outliers left out (the paper's reason: a few fireflies would make
         // F small and roulette too eager); the weights from V with every pixel, so that an
         // iteration is not weighted up for having missed its rare bright samples.
-        let v = relative_variance(&film, against, spec.eps, spec.trim);
-        let v_all = relative_variance(&film, against, spec.eps, 0.0);
-        let c = it_stats.rays as f64 / it_stats.samples.max(1) as f64;
+        let v = relative_variance(film, against, spec.eps, spec.trim);
+        let v_all = relative_variance(film, against, spec.eps, 0.0);
+        let c = st.it_stats.rays as f64 / st.it_stats.samples.max(1) as f64;
+        let spp = st.spp;
         // Each checkerboard square is weighted by the other's V: a pixel's weight is then
         // independent of its own samples (a firefly cannot lower its own weight).
         let weights = match spec.combine {
             Combine::Variance => {
-                let v_sq = |q| relative_variance_of(&film, against, spec.eps, 0.0, Some(q)).max(V_FLOOR);
+                let v_sq = |q| relative_variance_of(film, against, spec.eps, 0.0, Some(q)).max(V_FLOOR);
                 [spp as f64 / v_sq(1), spp as f64 / v_sq(0)]
             }
             Combine::Spp => [spp as f64; 2],
         };
         let weight = 0.5 * (weights[0] + weights[1]);
-        combiner.add(&film, weights);
-        let views = trainer.build();
+        st.combiner.add(film, weights);
+        let views = st.trainer.build();
         let image_factor = (c / v.max(V_FLOOR)).sqrt();
-        let so_far = combiner.mean();
+        let so_far = st.combiner.mean();
         let est = pixel_estimate(&so_far, w, h, spec.estimate);
-        let inv: Vec<Color> = est.iter().map(|&m| Color::ONE / (m + Color::splat(spec.eps))).collect();
-        learned =
-            Some(Arc::new(Learned { views, blocks: blocks.build(), inv_norm: inv, image_factor: image_factor as f32 }));
-        estimate = Some(est);
-        book += t2.elapsed().as_secs_f64();
-        iterations.push(Iteration {
+        st.learned = Some(Arc::new(Learned {
+            views,
+            blocks: st.blocks.build(),
+            inv_norm: inv_norm(&est, spec.eps),
+            image_factor: image_factor as f32,
+        }));
+        st.estimate = Some(est);
+        st.book += t2.elapsed().as_secs_f64();
+        st.iterations.push(Iteration {
             spp,
-            seconds: it_render,
-            bookkeeping_seconds: book - book_start,
+            seconds: st.it_render,
+            bookkeeping_seconds: st.book - st.book_start,
             learned: use_learned,
             rel_variance: v,
             rel_variance_all: v_all,
             rays_per_sample: c,
             weight,
             image_factor,
-            mean_factor: if q_count > 0 { q_sum / q_count as f64 } else { 1.0 },
-            paths_per_sample: (it_stats.samples + it_stats.splits) as f64 / it_stats.samples.max(1) as f64,
-            cells: trainer.cells(),
+            mean_factor: if st.q_count > 0 { st.q_sum / st.q_count as f64 } else { 1.0 },
+            paths_per_sample: (st.it_stats.samples + st.it_stats.splits) as f64 / st.it_stats.samples.max(1) as f64,
+            cells: st.trainer.cells(),
         });
-        if let (Some(f), Some(it)) = (observe.as_deref_mut(), iterations.last()) {
+        if let (Some(f), Some(it)) = (observe.as_deref_mut(), st.iterations.last()) {
             f(it, &so_far);
         }
         if interrupted {
             break;
         }
+        // The next iteration starts afresh.
+        st.iteration += 1;
+        st.spp = 0;
+        st.film = Film::new(w, h);
+        st.it_stats = PathStats::default();
+        st.it_render = 0.0;
+        (st.q_sum, st.q_count) = (0.0, 0);
+        st.book_start = st.book;
     }
-    let splitting =
-        split_sum.iter().zip(&split_count).map(|(&s, &k)| if k > 0 { (s / k as f64) as f32 } else { 0.0 }).collect();
-    let film = combiner.film(w, h);
-    let tree = (0..npix).map(|i| tree_sum[i] as f32 / film.count(i).max(1) as f32).collect();
+    let seconds = before + start.elapsed().as_secs_f64();
+    if !interrupted {
+        if let Some(c) = checkpoint.as_mut() {
+            st.seconds = seconds;
+            c(&st, true);
+        }
+    }
+    let splitting = st
+        .split_sum
+        .iter()
+        .zip(&st.split_count)
+        .map(|(&s, &k)| if k > 0 { (s / k as f64) as f32 } else { 0.0 })
+        .collect();
+    let film = st.combiner.film(w, h);
+    let tree = (0..npix).map(|i| st.tree_sum[i] as f32 / film.count(i).max(1) as f32).collect();
     LearnedRender {
-        output: RenderOutput { film, stats, seconds: start.elapsed().as_secs_f64(), interrupted, spp: done },
-        iterations,
-        cache_cells: trainer.cells(),
-        cache_bytes: trainer.memory_bytes(),
-        bookkeeping_seconds: book,
+        output: RenderOutput { film, stats: st.stats, seconds, interrupted, spp: st.done },
+        iterations: st.iterations,
+        cache_cells: st.trainer.cells(),
+        cache_bytes: st.trainer.memory_bytes(),
+        bookkeeping_seconds: st.book,
         splitting,
         tree,
     }

@@ -31,6 +31,10 @@ pub struct RenderJob<'a> {
     /// A resumed render: per pixel, the first sample index it still lacks (its samples of
     /// this job below that index are skipped).
     pub resume: Option<&'a [u32]>,
+    /// With `resume`: the samples below a pixel's first missing one are traced again (their
+    /// vertex records and counters count, as a learner that lost them needs) but not added to
+    /// the film, which has them already.
+    pub retrace: bool,
 }
 
 /// What one call of [`render`] did.
@@ -131,7 +135,8 @@ fn render_tile(
                 return (tile, stats, records);
             }
             let pixel = y as u64 * cam.width as u64 + x as u64;
-            let first = job.resume.map_or(job.samples.start, |r| r[pixel as usize].max(job.samples.start));
+            let missing = job.resume.map_or(job.samples.start, |r| r[pixel as usize].max(job.samples.start));
+            let first = if job.retrace { job.samples.start } else { missing };
             // The image relative to this pixel's centre (the filter stays inside it).
             let lo = Vec2::new(-(x as f32 + 0.5), -(y as f32 + 0.5));
             let hi = Vec2::new(cam.width as f32 - x as f32 - 0.5, cam.height as f32 - y as f32 - 0.5);
@@ -153,7 +158,9 @@ fn render_tile(
                 // as a sample of 0, as in pbrt-v4: its value never reaches the image, and a
                 // pixel's count is the number of samples it took (resumes and output variables
                 // rely on that).
-                tile.add(x, y, if is_finite3(l) { l } else { crate::math::Color::ZERO });
+                if s >= missing {
+                    tile.add(x, y, if is_finite3(l) { l } else { crate::math::Color::ZERO });
+                }
             }
         }
     }
@@ -216,7 +223,8 @@ pub fn render_passes_from(
     mut observe: Option<PassObserver>,
 ) -> bool {
     for p in passes(samples) {
-        let out = render(scene, integrator, &RenderJob { samples: p, seed, cancel, progress, resume }, film);
+        let out =
+            render(scene, integrator, &RenderJob { samples: p, seed, cancel, progress, resume, retrace: false }, film);
         stats.merge(&out.stats);
         if !out.completed {
             return false;

@@ -337,7 +337,7 @@ fn reference(
             let integrator = PathIntegrator::new(ref_settings);
             let start = Instant::now();
             let mut film = Film::new(w, h);
-            let job = RenderJob { samples: 0..*spp, seed, cancel, progress: &|_| {}, resume: None };
+            let job = RenderJob { samples: 0..*spp, seed, cancel, progress: &|_| {}, resume: None, retrace: false };
             let ok = render(scene, &integrator, &job, &mut film).completed;
             let (img, var) = (film.mean_image(), film.variance_image());
             let secs = start.elapsed().as_secs_f64();
@@ -395,7 +395,8 @@ fn run_once(
             break;
         }
         let t0 = Instant::now();
-        let job = RenderJob { samples: acc.spp..acc.spp + n, seed, cancel, progress: &|_| {}, resume: None };
+        let job =
+            RenderJob { samples: acc.spp..acc.spp + n, seed, cancel, progress: &|_| {}, resume: None, retrace: false };
         let out = render(scene, integrator, &job, &mut acc.film);
         acc.stats.merge(&out.stats);
         acc.spp += n;
@@ -478,7 +479,7 @@ fn run_learned_once(
         Budget::Spp(n) => learned::LearnedBudget::Spp(n),
         Budget::Seconds(t) => learned::LearnedBudget::Seconds(t),
     };
-    let r = learned::render_learned_observed(scene, settings, spec, b, seed, cancel, &|_| {}, &mut observe);
+    let r = learned::render_learned_from(scene, settings, spec, b, seed, cancel, &|_| {}, &mut observe, None, None);
     if r.output.interrupted {
         return None;
     }

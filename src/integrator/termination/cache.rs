@@ -17,7 +17,9 @@
 //! Moments are f64 and added in record order (tile order), so training is deterministic.
 
 use crate::accel::Aabb;
+use crate::bytes::{Put, Reader};
 use crate::math::{Color, Vec3};
+use anyhow::{bail, Result};
 
 /// Direction bins per cell.
 pub const BINS: usize = 16;
@@ -50,6 +52,26 @@ impl Moments {
             self.sum_sq[c] += o.sum_sq[c];
         }
         self.cost += o.cost;
+    }
+
+    /// Bytes [`Moments::encode`] writes.
+    pub const BYTES: usize = 8 * 8;
+
+    pub fn encode(&self, b: &mut Vec<u8>) {
+        b.put_f64(self.weight);
+        for v in self.sum.iter().chain(&self.sum_sq) {
+            b.put_f64(*v);
+        }
+        b.put_f64(self.cost);
+    }
+
+    pub fn decode(r: &mut Reader) -> Result<Moments> {
+        let weight = r.f64()?;
+        let mut v = [0f64; 6];
+        for x in &mut v {
+            *x = r.f64()?;
+        }
+        Ok(Moments { weight, sum: [v[0], v[1], v[2]], sum_sq: [v[3], v[4], v[5]], cost: r.f64()? })
     }
 
     fn scaled(&self, k: f64) -> Moments {
@@ -101,6 +123,34 @@ pub struct View {
     pub variance_per_cost: Color,
     pub weight: f32,
     pub valid: bool,
+}
+
+impl View {
+    const BYTES: usize = 10 * 4 + 1;
+
+    fn encode(&self, b: &mut Vec<u8>) {
+        for c in [self.mean, self.second_per_cost, self.variance_per_cost] {
+            for k in 0..3 {
+                b.put_f32(c[k]);
+            }
+        }
+        b.put_f32(self.weight);
+        b.put_u8(self.valid as u8);
+    }
+
+    fn decode(r: &mut Reader) -> Result<View> {
+        let mut c = [Color::ZERO; 3];
+        for x in &mut c {
+            *x = Color::new(r.f32()?, r.f32()?, r.f32()?);
+        }
+        let weight = r.f32()?;
+        let valid = match r.u8()? {
+            0 => false,
+            1 => true,
+            v => bail!("a cache view's flag is {v}"),
+        };
+        Ok(View { mean: c[0], second_per_cost: c[1], variance_per_cost: c[2], weight, valid })
+    }
 }
 
 /// Sizes and thresholds of the cache.
@@ -186,6 +236,33 @@ fn octant(u: &mut Vec3) -> u32 {
         }
     }
     k
+}
+
+/// Checks a decoded tree: every cell's children come after it and inside it.
+fn check_tree(children: &[Children]) -> Result<()> {
+    if children.is_empty() {
+        bail!("the cache has no cells");
+    }
+    for (c, &first) in children.iter().enumerate() {
+        if first != 0 && (first as usize <= c || first as usize + 8 > children.len()) {
+            bail!("cache cell {c} names children at {first} (of {} cells)", children.len());
+        }
+    }
+    Ok(())
+}
+
+fn encode_children(children: &[Children], b: &mut Vec<u8>) {
+    b.put_u64(children.len() as u64);
+    for &c in children {
+        b.put_u32(c);
+    }
+}
+
+fn decode_children(r: &mut Reader) -> Result<Vec<Children>> {
+    let n = r.u64()? as usize;
+    let children = r.vec(n, 4, |r| r.u32())?;
+    check_tree(&children)?;
+    Ok(children)
 }
 
 /// The training side: the tree and the moments of every cell's bins.
@@ -275,6 +352,29 @@ impl Trainer {
 
     pub fn cells(&self) -> usize {
         self.children.len()
+    }
+
+    /// Writes the tree and its moments (the frame and the configuration are the caller's).
+    pub fn encode(&self, b: &mut Vec<u8>) {
+        encode_children(&self.children, b);
+        for bins in &self.moments {
+            for m in bins {
+                m.encode(b);
+            }
+        }
+    }
+
+    /// A trainer over `bounds` with `config` and the tree and moments [`Trainer::encode`] wrote.
+    pub fn decode(bounds: Aabb, config: CacheConfig, r: &mut Reader) -> Result<Trainer> {
+        let children = decode_children(r)?;
+        let moments = r.vec(children.len(), BINS * Moments::BYTES, |r| {
+            let mut bins = [Moments::default(); BINS];
+            for m in &mut bins {
+                *m = Moments::decode(r)?;
+            }
+            Ok(bins)
+        })?;
+        Ok(Trainer { frame: Frame::new(bounds), children, moments, config })
     }
 
     pub fn memory_bytes(&self) -> usize {
@@ -367,6 +467,29 @@ impl Views {
         self.children.len()
     }
 
+    /// Writes the tree and the views (the frame is the trainer's).
+    pub fn encode(&self, b: &mut Vec<u8>) {
+        encode_children(&self.children, b);
+        for bins in &self.views {
+            for v in bins {
+                v.encode(b);
+            }
+        }
+    }
+
+    /// The views [`Views::encode`] wrote, over `bounds`.
+    pub fn decode(bounds: Aabb, r: &mut Reader) -> Result<Views> {
+        let children = decode_children(r)?;
+        let views = r.vec(children.len(), BINS * View::BYTES, |r| {
+            let mut bins = [View::default(); BINS];
+            for v in &mut bins {
+                *v = View::decode(r)?;
+            }
+            Ok(bins)
+        })?;
+        Ok(Views { frame: Frame::new(bounds), children, views })
+    }
+
     /// The key [`Trainer::key`] gives while the trainer's tree is the one these views were
     /// built from (until its next build).
     #[inline]
@@ -418,6 +541,23 @@ impl Blocks {
         self.moments[index].add_all(m);
     }
 
+    /// Writes the moments (the size is the image's).
+    pub fn encode(&self, b: &mut Vec<u8>) {
+        for m in &self.moments {
+            m.encode(b);
+        }
+    }
+
+    /// The blocks of a width×height image with the moments [`Blocks::encode`] wrote.
+    pub fn decode(width: u32, height: u32, r: &mut Reader) -> Result<Blocks> {
+        let mut b = Blocks::new(width, height);
+        r.expect(b.moments.len(), Moments::BYTES)?;
+        for m in &mut b.moments {
+            *m = Moments::decode(r)?;
+        }
+        Ok(b)
+    }
+
     pub fn build(&self) -> BlockViews {
         BlockViews {
             width: self.width,
@@ -435,6 +575,19 @@ pub struct BlockViews {
 }
 
 impl BlockViews {
+    pub fn encode(&self, b: &mut Vec<u8>) {
+        for v in &self.views {
+            v.encode(b);
+        }
+    }
+
+    /// The views of a width×height image's blocks that [`BlockViews::encode`] wrote.
+    pub fn decode(width: u32, height: u32, r: &mut Reader) -> Result<BlockViews> {
+        let per_row = width.div_ceil(BLOCK);
+        let n = (per_row * height.div_ceil(BLOCK)) as usize;
+        Ok(BlockViews { width, per_row, views: r.vec(n, View::BYTES, View::decode)? })
+    }
+
     #[inline]
     pub fn lookup(&self, pixel: u64) -> Option<&View> {
         let (x, y) = ((pixel % self.width as u64) as u32, (pixel / self.width as u64) as u32);

@@ -5,11 +5,21 @@ Run (from anywhere; relative paths are taken from the repository root):
     DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \
         python3 bench/compare_mitsuba.py [--roulette target/release/roulette]
             [--spp 64] [--res 256] [--reps 3] [--max-depth -1] [--json OUT.json]
+            [--accel bvh,embree] [--scenes cornell-box,white-room,...]
 
-Scenes, both rendered with the same spp, res, max_depth and rr_depth=5:
-  cornell-box  scenes/cornell-box.xml (36 triangles)
+Scenes, both renderers with the same file, parameters, spp and res:
+  cornell-box  scenes/cornell-box.xml (36 triangles), max_depth and rr_depth=5 as given
+  white-room   scenes/room.xml, rho=0.95 (long paths), at a quarter of --spp
+  dark-room    scenes/room.xml, rho=0.1, le=300 (short paths)
+  glass        scenes/glass.xml (a glass sphere: caustics)
   mesh-1M      cornell-mesh.xml + bumpy.ply (~1M triangles), written into a temp
                dir by `ROULETTE bench --write-scenes DIR`
+  veach-ajar, living-room
+               Bitterli's interiors from ../shared/scenes/real, prepared (film --res
+               wide, integrator path, the same edits for both) as
+               reference/compare_real_scenes.py prepares them; their own max_depth
+               and rr_depth
+Roulette runs once per backend of --accel (default: bvh, and embree where built in).
 
 Method. One Mitsuba worker subprocess per (variant, scene) calls set_variant once,
 loads the scene with mi.load_file(scene, spp=, res=, max_depth=, rr_depth=5), does one
@@ -21,10 +31,12 @@ Then, for each rep and each scene, interleaved: roulette (a fresh
 loading and BVH build), then scalar_rgb, then llvm_ad_rgb (seed=REP). Scene loading is
 excluded for all renderers.
 
-Prints one line per render (seconds, samples/s = res*res*spp / seconds, cpu/wall,
-other load, image mean), then a summary table: best-of-reps samples/s per renderer
-and scene, the ratios roulette/scalar_rgb and roulette/llvm_ad_rgb (best vs best,
-same run), and the image means (average of the reps, +- the spread between reps).
+Prints one line per render (seconds, samples/s = pixels*spp / seconds, cpu/wall,
+other load, image mean), then two summary tables: render-only (best-of-reps samples/s
+per renderer and scene, the ratios of each roulette backend to scalar_rgb and
+llvm_ad_rgb, best vs best, same run, and the image means: average of the reps, +- the
+spread between reps), and whole process (roulette: the process's wall time, loading and
+build included; Mitsuba: load_file + the first render, which includes llvm's JIT).
 
 Contention columns: cpu/wall is the renderer's own CPU time / wall time (about the
 core count when it had the machine to itself; for roulette it covers the whole process,
@@ -57,7 +69,7 @@ def busy_seconds():
 
 
 # ---------------------------------------------------------------- Mitsuba worker
-def worker(variant, scene_path, spp, res, max_depth):
+def worker(variant, scene_path, spp, params):
     """Runs in a subprocess: one variant, one scene. Protocol on stdin/stdout: JSON lines."""
     import mitsuba as mi
     import numpy as np
@@ -74,7 +86,7 @@ def worker(variant, scene_path, spp, res, max_depth):
 
     try:
         t0 = time.perf_counter()
-        scene = mi.load_file(scene_path, spp=spp, res=res, max_depth=max_depth, rr_depth=5)
+        scene = mi.load_file(scene_path, **params)
         load_s = time.perf_counter() - t0
         tris = int(sum(s.face_count() for s in scene.shapes() if hasattr(s, "face_count")))
         t0 = time.perf_counter()
@@ -99,11 +111,11 @@ def worker(variant, scene_path, spp, res, max_depth):
 
 
 class Worker:
-    def __init__(self, variant, scene_path, args):
+    def __init__(self, variant, scene):
         self.variant = variant
         self.p = subprocess.Popen(
-            [sys.executable, os.path.abspath(__file__), "--worker", variant, scene_path,
-             "--spp", str(args.spp), "--res", str(args.res), "--max-depth", str(args.max_depth)],
+            [sys.executable, os.path.abspath(__file__), "--worker", variant, scene["path"],
+             "--spp", str(scene["spp"]), "--params", json.dumps(scene["params"])],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         self.info = None
 
@@ -140,10 +152,11 @@ STDERR_RE = re.compile(r"image mean \(linear RGB\):.*\(standard error (\S+) (\S+
 TRIS_RE = re.compile(r"(\d+) triangles")
 
 
-def run_roulette(exe, scene, args, seed, out_exr):
-    cmd = [exe, "render", scene, "-D", f"spp={args.spp}", "-D", f"res={args.res}",
-           "-D", f"max_depth={args.max_depth}", "-D", "rr_depth=5", "--seed", str(seed),
-           "--quiet", "-o", out_exr]
+def run_roulette(exe, scene, accel, seed, out_exr):
+    cmd = [exe, "render", scene["path"], "--spp", str(scene["spp"]), "--seed", str(seed),
+           "--accel", accel, "--quiet", "-o", out_exr]
+    for k, v in scene["params"].items():
+        cmd += ["-D", f"{k}={v}"]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     b0, t0 = busy_seconds(), time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
@@ -176,6 +189,38 @@ def fmt_mean(means):
     return f"{avg[0]:.4f} {avg[1]:.4f} {avg[2]:.4f} (±{spread:.4f})", avg
 
 
+SCENE_NAMES = ["cornell-box", "white-room", "dark-room", "glass", "mesh-1M", "veach-ajar", "living-room"]
+
+
+def scene_list(args, tmp):
+    """(name, {path, params for both renderers, spp}) of each scene asked for."""
+    common = {"res": str(args.res), "max_depth": str(args.max_depth), "rr_depth": "5"}
+    scenes = {
+        "cornell-box": (os.path.join(REPO, "scenes", "cornell-box.xml"), common, args.spp),
+        "white-room": (os.path.join(REPO, "scenes", "room.xml"), {**common, "rho": "0.95"}, max(1, args.spp // 4)),
+        "dark-room": (os.path.join(REPO, "scenes", "room.xml"), {**common, "rho": "0.1", "le": "300"}, args.spp),
+        "glass": (os.path.join(REPO, "scenes", "glass.xml"), common, args.spp),
+        "mesh-1M": (os.path.join(tmp, "cornell-mesh.xml"), common, args.spp),
+    }
+    real = {"veach-ajar": "bitterli-veach-ajar/scene.xml", "living-room": "bitterli-living-room/scene.xml"}
+    out = []
+    for name in args.scenes.split(","):
+        if name in scenes:
+            path, params, spp = scenes[name]
+        elif name in real:
+            import importlib.util
+            spec = importlib.util.spec_from_file_location(
+                "compare_real", os.path.join(REPO, "reference", "compare_real_scenes.py"))
+            cr = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(cr)
+            path, params = cr.prepare(real[name], args.res, always_copy=True)
+            spp = args.spp
+        else:
+            sys.exit(f"--scenes: unknown scene {name} (known: {', '.join(SCENE_NAMES)})")
+        out.append((name, {"path": path, "params": dict(params), "spp": spp}))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--roulette", default="target/release/roulette")
@@ -183,37 +228,43 @@ def main():
     ap.add_argument("--res", type=int, default=256)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--max-depth", type=int, default=-1)
+    ap.add_argument("--scenes", default=",".join(SCENE_NAMES))
+    ap.add_argument("--accel", default=None, help="roulette backends, comma-separated (default: bvh and, "
+                    "where built in, embree)")
     ap.add_argument("--json", help="also write all measurements to this JSON file")
     ap.add_argument("--worker", nargs=2, metavar=("VARIANT", "SCENE"), help=argparse.SUPPRESS)
+    ap.add_argument("--params", default="{}", help=argparse.SUPPRESS)
     args = ap.parse_args()
 
     if args.worker:
-        worker(args.worker[0], args.worker[1], args.spp, args.res, args.max_depth)
+        worker(args.worker[0], args.worker[1], args.spp, json.loads(args.params))
         return
 
     exe = args.roulette if os.path.isabs(args.roulette) else os.path.join(REPO, args.roulette)
     if not os.path.exists(exe):
         exe = shutil.which(args.roulette) or exe
+    if args.accel is None:
+        probe = subprocess.run([exe, "--accel", "embree", "render", "--help"], capture_output=True, text=True)
+        args.accel = "bvh,embree" if probe.returncode == 0 else "bvh"
+    backends = args.accel.split(",")
     tmp = tempfile.mkdtemp(prefix="compare_mitsuba_")
     out_exr = os.path.join(tmp, "x.exr")
     try:
         w = subprocess.run([exe, "bench", "--write-scenes", tmp], capture_output=True, text=True)
         if w.returncode != 0:
             sys.exit(f"{exe} bench --write-scenes failed:\n{w.stderr}")
-        scenes = [("cornell-box", os.path.join(REPO, "scenes", "cornell-box.xml")),
-                  ("mesh-1M", os.path.join(tmp, "cornell-mesh.xml"))]
+        scenes = scene_list(args, tmp)
         ver = subprocess.run([exe, "--version"], capture_output=True, text=True).stdout.strip()
-        n = args.res * args.res * args.spp
         print(f"{ver} ({exe}); python {sys.version.split()[0]}; os.cpu_count()={os.cpu_count()}; "
               f"DRJIT_LIBLLVM_PATH={os.environ.get('DRJIT_LIBLLVM_PATH', '(unset)')}")
-        print(f"spp={args.spp} res={args.res} max_depth={args.max_depth} rr_depth=5 "
-              f"reps={args.reps}; samples per render = {n}", flush=True)
+        print(f"spp={args.spp} res={args.res} max_depth={args.max_depth} reps={args.reps}; "
+              f"roulette backends {backends}", flush=True)
 
         # Start Mitsuba workers one at a time (loading + warm-up), so they don't compete.
         workers = {}
-        for sname, spath in scenes:
+        for sname, sc in scenes:
             for v in VARIANTS:
-                wk = Worker(v, spath, args)
+                wk = Worker(v, sc)
                 info = wk.wait_ready()
                 workers[(sname, v)] = wk
                 if "error" in info:
@@ -223,14 +274,17 @@ def main():
                           f"threads={info['threads']} triangles={info['triangles']} "
                           f"load {info['load_s']:.2f} s, warm-up {info['warmup_s']:.2f} s", flush=True)
 
-        results = {s: {"roulette": [], **{v: [] for v in VARIANTS}} for s, _ in scenes}
-        tris = {}
+        names = [f"roulette-{b}" for b in backends] + VARIANTS
+        results = {s: {k: [] for k in names} for s, _ in scenes}
+        tris, pixels = {}, {}
         for rep in range(args.reps):
-            for sname, spath in scenes:
-                r = run_roulette(exe, spath, args, rep, out_exr)
-                tris[sname] = r["triangles"]
-                results[sname]["roulette"].append(r)
-                runs = [("roulette", r)]
+            for sname, sc in scenes:
+                runs = []
+                for b in backends:
+                    r = run_roulette(exe, sc, b, rep, out_exr)
+                    tris[sname] = r["triangles"]
+                    results[sname][f"roulette-{b}"].append(r)
+                    runs.append((f"roulette-{b}", r))
                 for v in VARIANTS:
                     wk = workers[(sname, v)]
                     if "error" in wk.info:
@@ -238,8 +292,11 @@ def main():
                     m = wk.render(rep)
                     results[sname][v].append(m)
                     runs.append((v, m))
+                # The image size from roulette's EXR of the scene (real scenes keep their aspect).
+                pixels[sname] = exr_pixels(out_exr)
+                n = pixels[sname] * sc["spp"]
                 for name, m in runs:
-                    print(f"rep {rep} {sname:12s} {name:12s} {m['seconds']:7.3f} s "
+                    print(f"rep {rep} {sname:12s} {name:15s} {m['seconds']:7.3f} s "
                           f"{n / m['seconds'] / 1e6:6.3f} M samples/s  cpu/wall {m['cpu_wall']:.2f} "
                           f"other {m['other']:.2f}  mean {' '.join(f'{x:.4f}' for x in m['mean'])}"
                           + (f" (stderr {' '.join(f'{x:.1e}' for x in m['mean_stderr'])})"
@@ -250,15 +307,17 @@ def main():
 
         # Summary
         print()
-        print(f"best of {args.reps} reps, samples/s = {args.res}²·{args.spp} / render seconds "
+        print(f"render only: best of {args.reps} reps, samples/s = pixels·spp / render seconds "
               f"(M = 10^6); image mean = average over reps (± max spread between reps)")
-        print("| scene | triangles | roulette | scalar_rgb | llvm_ad_rgb | roulette/scalar | "
-              "roulette/llvm | mean roulette | mean scalar_rgb | mean llvm_ad_rgb |")
-        print("|---|---:|---:|---:|---:|---:|---:|---|---|---|")
+        rcols = [f"roulette-{b}" for b in backends]
+        print("| scene | spp | triangles | " + " | ".join(rcols + VARIANTS) + " | "
+              + " | ".join(f"{c}/{v}" for c in rcols for v in VARIANTS) + " | "
+              + " | ".join(f"mean {c}" for c in names) + " |")
+        print("|---|---:|---:|" + "---:|" * (len(names) + len(rcols) * len(VARIANTS)) + "---|" * len(names))
         summary = {}
-        for sname, _ in scenes:
-            best = {}
-            means = {}
+        for sname, sc in scenes:
+            n = pixels[sname] * sc["spp"]
+            best, means = {}, {}
             for name, runs in results[sname].items():
                 if runs:
                     best[name] = n / min(m["seconds"] for m in runs)
@@ -267,11 +326,28 @@ def main():
                 return f"{best[name] / 1e6:.3f} M" if name in best else "failed"
             def ratio(a, b):
                 return f"{best[a] / best[b]:.2f}×" if a in best and b in best else "–"
-            print(f"| {sname} | {tris.get(sname)} | {cell('roulette')} | {cell('scalar_rgb')} | "
-                  f"{cell('llvm_ad_rgb')} | {ratio('roulette', 'scalar_rgb')} | "
-                  f"{ratio('roulette', 'llvm_ad_rgb')} | {means.get('roulette', '–')} | "
-                  f"{means.get('scalar_rgb', '–')} | {means.get('llvm_ad_rgb', '–')} |")
+            print(f"| {sname} | {sc['spp']} | {tris.get(sname)} | " + " | ".join(cell(c) for c in names) + " | "
+                  + " | ".join(ratio(c, v) for c in rcols for v in VARIANTS) + " | "
+                  + " | ".join(means.get(c, "–") for c in names) + " |")
             summary[sname] = {"best_samples_per_s": best, "means": means}
+        print()
+        print("whole process, best of reps: roulette = its process's wall time (parse, load, build, "
+              "render, write); Mitsuba = load_file + first render (llvm: with its JIT)")
+        print("| scene | " + " | ".join(names) + " | " + " | ".join(f"{c}/{v}" for c in rcols for v in VARIANTS) + " |")
+        print("|---|" + "---:|" * (len(names) + len(rcols) * len(VARIANTS)))
+        for sname, _ in scenes:
+            whole = {}
+            for c in rcols:
+                if results[sname][c]:
+                    whole[c] = min(m["process_wall"] for m in results[sname][c])
+            for v in VARIANTS:
+                info = workers[(sname, v)].info
+                if "error" not in info:
+                    whole[v] = info["load_s"] + info["warmup_s"]
+            cells = [f"{whole[c]:.2f} s" if c in whole else "–" for c in names]
+            ratios = [f"{whole[v] / whole[c]:.2f}×" if c in whole and v in whole else "–" for c in rcols for v in VARIANTS]
+            print(f"| {sname} | " + " | ".join(cells + ratios) + " |")
+            summary[sname]["whole_process_s"] = whole
         cw = {sname: {name: [round(m["cpu_wall"], 2) for m in runs]
                       for name, runs in results[sname].items()} for sname, _ in scenes}
         print(f"cpu/wall per rep: {cw}")
@@ -282,6 +358,15 @@ def main():
                            "results": results, "summary": summary}, f, indent=1)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def exr_pixels(path):
+    """Width × height of an EXR (from its dataWindow attribute)."""
+    import struct
+    data = open(path, "rb").read(1 << 16)
+    k = data.index(b"dataWindow\x00box2i\x00")
+    x0, y0, x1, y1 = struct.unpack("<4i", data[k + 21: k + 37])
+    return (x1 - x0 + 1) * (y1 - y0 + 1)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ Mitsuba 3.9.1 (scalar_rgb), each in a fresh process, REPS times interleaved.
 
     python3 bench/load_time.py [--reps 3] [SCENE.xml]
 
-roulette: `roulette render` of a 1×1-pixel, 1-spp copy of the scene (its "load + BVH" line
+roulette: `roulette render` of a 1×1-pixel, 1-spp copy of the scene (its "load + build" line
 is the time to parse, read meshes and images and build the BVH; peak RSS from
 /usr/bin/time). Mitsuba: `mi.load_file` in Python, timed around the call; its peak RSS
 includes the Python interpreter and the mitsuba module, so the RSS of a process that only
@@ -52,7 +52,7 @@ def main():
         for k, v in defs.items():
             cmd += ["-D", f"{k}={v}"]
         mb, r = peak_rss_mb(cmd)
-        rt.append(float(re.search(r"load \+ BVH ([\d.]+) s", r.stderr).group(1)))
+        rt.append(float(re.search(r"load \+ build ([\d.]+) s", r.stderr).group(1)))
         rm.append(mb)
         mb, r = peak_rss_mb([sys.executable, "-c", mit_code])
         mt.append(float(re.search(r"LOAD ([\d.]+)", r.stdout).group(1)))

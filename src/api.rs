@@ -572,6 +572,16 @@ pub fn image_key(scene: &Scene, plan: &Plan) -> String {
     )
 }
 
+/// Makes this process trace with the backend a part was made with, unless one was chosen
+/// (`--accel` or `ROULETTE_ACCEL`): call before any thread starts.
+pub fn use_accel_of_part(h: &PartHeader) {
+    if std::env::var_os("ROULETTE_ACCEL").is_none() {
+        if let Some(a) = &h.options.accel {
+            std::env::set_var("ROULETTE_ACCEL", a);
+        }
+    }
+}
+
 /// The options a partial film was made with, to continue it (or to load its scene's
 /// settings again for a merge).
 pub fn options_of_part(h: &PartHeader, threads: Option<usize>) -> Result<RenderOptions, OptionError> {
@@ -628,6 +638,7 @@ pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool)
             max_depth: opts.max_depth,
             rr_depth: opts.rr_depth,
             rect_solid_angle: scene.rect_solid_angle,
+            accel: Some(scene.accel_kind.name().to_string()),
             aovs: opts.aovs.iter().map(|a| a.name().to_string()).collect(),
         },
         image_key: image_key(scene, plan),

@@ -122,9 +122,10 @@ fn bench_scene(label: &str, source: &str, a: &BenchArgs) -> Result<()> {
     }
     let (secs, samples, rays) = best.unwrap();
     println!(
-        "{label:<14} {:>9} tris  load {:>6.3} s  BVH {:>6.3} s ({:>6.1} MB)  render {:>7.3} s  {:>7.3} M samples/s  {:>7.3} M rays/s  {:.2} rays/sample",
+        "{label:<14} {:>9} tris  load {:>6.3} s  {:<6} {:>6.3} s ({:>6.1} MB)  render {:>7.3} s  {:>7.3} M samples/s  {:>7.3} M rays/s  {:.2} rays/sample",
         scene.triangle_count,
         load - 0.0,
+        scene.accel_kind.name(),
         scene.bvh_build_seconds,
         scene.accel_bytes as f64 / 1e6,
         secs,

@@ -47,6 +47,10 @@ pub fn install_interrupt(message: &'static str) {
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Ray-tracing backend: embree (the default where this build found Embree) or bvh
+    /// (roulette's own, pure Rust). The same as ROULETTE_ACCEL in the environment.
+    #[arg(long, global = true, value_name = "BACKEND")]
+    accel: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -201,6 +205,15 @@ impl std::error::Error for Incomplete {}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(a) = &cli.accel {
+        if let Err(e) = a.parse::<roulette::accel::AccelKind>() {
+            eprintln!("error: --accel {e}");
+            return ExitCode::from(2);
+        }
+        // Read by every scene build of this process (and of the jobs it starts); set before
+        // any thread exists.
+        std::env::set_var("ROULETTE_ACCEL", a);
+    }
     let r = match cli.command {
         Command::Render(a) => cmd_render(a),
         Command::Bench(a) => bench::run(a),
@@ -284,6 +297,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 )));
             }
             let opts = api::options_of_part(h, a.common.threads).map_err(|e| user(format!("--resume: {e}")))?;
+            api::use_accel_of_part(h);
             (h.scene.clone(), h.defines.clone().into_iter().collect(), opts, h.options.rect_solid_angle)
         }
         None => {
@@ -627,6 +641,7 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
     }
     let (integrator, channels) = if a.stats.is_some() || !aovs.is_empty() {
         let defines: HashMap<String, String> = h0.defines.clone().into_iter().collect();
+        api::use_accel_of_part(h0);
         let loaded = api::load(&h0.scene, &defines, h0.options.rect_solid_angle)?;
         if format!("{:016x}", loaded.scene.content_hash) != h0.scene_hash {
             return Err(user(format!("{}: the scene changed since the parts were rendered", h0.scene)));
@@ -731,11 +746,12 @@ fn print_summary(
         if out.interrupted { " (interrupted)" } else { "" }
     );
     eprintln!(
-        "  scene: {} shapes, {} triangles, {} lights; load + BVH {:.3} s (BVH {:.3} s)",
+        "  scene: {} shapes, {} triangles, {} lights; load + build {:.3} s ({} build {:.3} s)",
         scene.shapes.len(),
         scene.triangle_count,
         scene.lights.len(),
         load_secs,
+        scene.accel_kind.name(),
         scene.bvh_build_seconds
     );
     eprintln!(

@@ -78,6 +78,9 @@ pub struct PartOptions {
     pub max_depth: Option<i64>,
     pub rr_depth: Option<u32>,
     pub rect_solid_angle: bool,
+    /// The ray-tracing backend (`bvh`, `embree`): a resume or merge uses it too.
+    #[serde(default)]
+    pub accel: Option<String>,
     /// Output variables (they do not change the film; a resumed render writes them too).
     #[serde(default)]
     pub aovs: Vec<String>,

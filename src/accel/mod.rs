@@ -4,6 +4,8 @@
 //! equality test against brute force (`accel/tests.rs`) runs unchanged for each backend.
 
 pub mod bvh;
+#[cfg(embree)]
+pub mod embree;
 #[cfg(test)]
 mod tests;
 
@@ -81,17 +83,76 @@ pub trait Accel: Send + Sync {
 /// The backends.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AccelKind {
-    /// Binned-SAH BVH (the default).
+    /// roulette's binned-SAH BVH (pure Rust; the default without Embree).
     Bvh,
+    /// Embree 3 (the default where it was found at build time: see `build.rs`).
+    Embree,
     /// Tests every primitive: the reference the others are checked against.
     BruteForce,
 }
 
-/// Builds the chosen backend over the shapes.
-pub fn build(kind: AccelKind, shapes: &[Shape]) -> Box<dyn Accel> {
+impl AccelKind {
+    /// Whether this build has the Embree backend.
+    pub const EMBREE: bool = cfg!(embree);
+
+    /// The default: Embree where built in, else the BVH; `ROULETTE_ACCEL=bvh|embree` in the
+    /// environment overrides it (how the tests run on both backends).
+    pub fn default_kind() -> AccelKind {
+        match std::env::var("ROULETTE_ACCEL").ok().filter(|v| !v.is_empty()) {
+            Some(v) => v.parse().unwrap_or_else(|e| {
+                eprintln!("warning: ROULETTE_ACCEL={e}; tracing with the BVH");
+                AccelKind::Bvh
+            }),
+            None if Self::EMBREE => AccelKind::Embree,
+            None => AccelKind::Bvh,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelKind::Bvh => "bvh",
+            AccelKind::Embree => "embree",
+            AccelKind::BruteForce => "brute-force",
+        }
+    }
+}
+
+impl std::str::FromStr for AccelKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<AccelKind, String> {
+        match s {
+            "bvh" => Ok(AccelKind::Bvh),
+            "embree" if Self::EMBREE => Ok(AccelKind::Embree),
+            "embree" => Err("embree: this roulette was built without Embree (install libembree-dev and rebuild; \
+                             see the README's Set-up)"
+                .into()),
+            "brute-force" => Ok(AccelKind::BruteForce),
+            _ => Err(format!("{s}: expected bvh or embree")),
+        }
+    }
+}
+
+/// Builds the chosen backend over the shapes, and says which it is: the BVH where Embree is
+/// not built in or fails (with the reason).
+pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, Option<String>) {
     match kind {
-        AccelKind::Bvh => Box::new(bvh::Bvh::build(shapes)),
-        AccelKind::BruteForce => Box::new(BruteForce::build(shapes)),
+        AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), kind, None),
+        #[cfg(embree)]
+        AccelKind::Embree => match embree::Embree::build(shapes) {
+            Ok(e) => (Box::new(e), kind, None),
+            Err(e) => (
+                Box::new(bvh::Bvh::build(shapes)),
+                AccelKind::Bvh,
+                Some(format!("{e:#}; tracing with the BVH instead")),
+            ),
+        },
+        #[cfg(not(embree))]
+        AccelKind::Embree => (
+            Box::new(bvh::Bvh::build(shapes)),
+            AccelKind::Bvh,
+            Some("built without Embree; tracing with the BVH".into()),
+        ),
+        AccelKind::BruteForce => (Box::new(BruteForce::build(shapes)), kind, None),
     }
 }
 

@@ -7,7 +7,7 @@ use crate::geometry::mesh::TriangleMesh;
 use crate::math::Vec3;
 use crate::sampler::Sampler;
 
-const BACKENDS: &[AccelKind] = &[AccelKind::Bvh];
+const BACKENDS: &[AccelKind] = if AccelKind::EMBREE { &[AccelKind::Bvh, AccelKind::Embree] } else { &[AccelKind::Bvh] };
 
 /// One mesh of (possibly degenerate) triangles and one shape per sphere.
 fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
@@ -59,9 +59,10 @@ fn prim_t(shapes: &[Shape], h: &Hit, ray: &Ray) -> Option<f32> {
 }
 
 fn check(shapes: Vec<Shape>, seed: u64) {
-    let brute = build(AccelKind::BruteForce, &shapes);
+    let brute = build(AccelKind::BruteForce, &shapes).0;
     for &kind in BACKENDS {
-        let accel = build(kind, &shapes);
+        let (accel, used, _) = build(kind, &shapes);
+        assert_eq!(used, kind);
         let mut s = Sampler::new(seed, 1, 0);
         for i in 0..4000 {
             let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 6.0 - 3.0;
@@ -75,6 +76,22 @@ fn check(shapes: Vec<Shape>, seed: u64) {
             let b = brute.intersect(&ray, tmax);
             match (a, b) {
                 (None, None) => {}
+                (Some(a), Some(b)) if kind == AccelKind::Embree => {
+                    // Embree's own triangle test rounds differently: t to a few ulps, and the
+                    // primitive it names is hit there by roulette's test too.
+                    let close = |x: f32, y: f32| (x - y).abs() <= 1e-5 * x.abs().max(1.0);
+                    assert!(close(a.t, b.t), "{kind:?} ray {i}: nearest t {} vs brute force {}", a.t, b.t);
+                    let t = prim_t(&shapes, &a, &ray);
+                    assert!(t.is_some_and(|t| close(t, a.t)), "{kind:?} ray {i}: wrong primitive reported");
+                    let ok_uv = a.uv.x >= -1e-6 && a.uv.y >= -1e-6 && a.uv.x + a.uv.y <= 1.0 + 1e-6;
+                    assert!(ok_uv, "{kind:?} ray {i}: barycentrics {:?}", a.uv);
+                    if a.shape == b.shape
+                        && a.prim == b.prim
+                        && matches!(shapes[a.shape as usize].geom, ShapeGeom::Mesh(_))
+                    {
+                        assert!((a.uv - b.uv).abs().max_element() < 1e-4, "{kind:?} ray {i}: {:?} vs {:?}", a.uv, b.uv);
+                    }
+                }
                 (Some(a), Some(b)) => {
                     assert_eq!(a.t, b.t, "{kind:?} ray {i}: different nearest t");
                     assert_eq!(prim_t(&shapes, &a, &ray), Some(a.t), "{kind:?} ray {i}: wrong primitive reported");
@@ -84,6 +101,21 @@ fn check(shapes: Vec<Shape>, seed: u64) {
             assert_eq!(accel.occluded(&ray, tmax), brute.occluded(&ray, tmax), "{kind:?} ray {i}");
         }
     }
+}
+
+#[test]
+fn embree_is_built_where_required() {
+    // CI installs Embree and sets ROULETTE_REQUIRE_EMBREE=1: a build that silently lost it
+    // (build.rs not finding the library) fails here instead of testing the BVH twice.
+    if std::env::var("ROULETTE_REQUIRE_EMBREE").is_ok_and(|v| v == "1") {
+        assert!(
+            std::hint::black_box(AccelKind::EMBREE),
+            "ROULETTE_REQUIRE_EMBREE=1 but this build has no Embree backend"
+        );
+    }
+    assert_eq!("bvh".parse::<AccelKind>(), Ok(AccelKind::Bvh));
+    assert_eq!("embree".parse::<AccelKind>().is_ok(), AccelKind::EMBREE);
+    assert!("kd-tree".parse::<AccelKind>().is_err());
 }
 
 #[test]
@@ -101,7 +133,7 @@ fn small_and_empty() {
     check(random_scene(5, 1, false), 6);
     check(random_scene(7, 3, true), 8);
     for &kind in BACKENDS {
-        let empty = build(kind, &[]);
+        let empty = build(kind, &[]).0;
         assert!(empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY).is_none());
     }
 }

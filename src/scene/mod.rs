@@ -89,13 +89,15 @@ pub struct Scene {
     pub content_hash: u64,
     pub bvh_build_seconds: f64,
     pub accel_bytes: usize,
+    /// The backend that traces rays (it changes an image's last bits, not its distribution).
+    pub accel_kind: AccelKind,
     /// Bounds of every shape (an empty box, min > max, for a scene with none).
     pub bounds: accel::Aabb,
 }
 
 impl Scene {
     pub fn new(desc: SceneDesc) -> Scene {
-        Self::with_accel(desc, AccelKind::Bvh)
+        Self::with_accel(desc, AccelKind::default_kind())
     }
 
     pub fn with_accel(desc: SceneDesc, kind: AccelKind) -> Scene {
@@ -135,7 +137,10 @@ impl Scene {
             }
         }
         let start = Instant::now();
-        let accel = accel::build(kind, &shapes);
+        let (accel, accel_kind, accel_warning) = accel::build(kind, &shapes);
+        if let Some(w) = accel_warning {
+            eprintln!("warning: {w}");
+        }
         let bvh_build_seconds = start.elapsed().as_secs_f64();
         let accel_bytes = accel.memory_bytes();
         let scene_radius = if bmin.x <= bmax.x { 0.5 * (bmax - bmin).length() } else { 1.0 };
@@ -190,6 +195,7 @@ impl Scene {
             uv_shapes,
             tangent_shapes,
             accel,
+            accel_kind,
             triangle_count,
             rect_solid_angle,
             content_hash,

@@ -276,17 +276,19 @@ pub fn reference_key(scene: &Scene, settings: &PathSettings, spp: u32, seed: u64
 
 /// The settings that change a render's image (besides size, samples and seed), as text: the
 /// termination, where roulette starts, max_depth, direct-light sampling, rectangle-light
-/// sampling, hidden emitters and the dielectric mode.
+/// sampling, hidden emitters, the dielectric mode and the ray-tracing backend (whose float
+/// rounding differs).
 pub fn settings_text(scene: &Scene, i: &PathSettings) -> String {
     format!(
-        "t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={}",
+        "t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={} accel={}",
         i.termination,
         i.roulette_start(),
         i.max_depth.map_or(-1, |d| d as i64),
         i.sampling,
         scene.rect_solid_angle,
         i.hide_emitters,
-        i.dielectric
+        i.dielectric,
+        scene.accel_kind.name()
     )
 }
 

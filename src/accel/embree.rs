@@ -1,0 +1,368 @@
+//! Embree 3 (Intel's ray tracing kernels, what Mitsuba 3 and Cycles trace with) behind
+//! [`Accel`]: built when the build script finds `libembree3` (Debian's `libembree-dev`), and
+//! chosen with `--accel embree` (the default where it is built in).
+//!
+//! - Every mesh is one triangle geometry (vertices and indices copied into Embree's padded
+//!   buffers) and every sphere one user geometry whose callbacks run roulette's own sphere
+//!   test, each attached with its shape's index as geometry ID, so a hit names (shape,
+//!   triangle) as the other backends do; Embree's (u, v) are the barycentrics of the second
+//!   and third vertex, roulette's (b1, b2).
+//! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (watertight triangle tests: no leaks
+//!   between triangles sharing an edge) at medium build quality, whose builder is
+//!   deterministic: a ray's hit does not depend on the thread count, nor on the run.
+//! - Queries are `rtcIntersect1` and `rtcOccluded1` with t in \[0, tmax\]; roulette offsets
+//!   spawned rays' origins by the hit point's error bound (see [`crate::geometry`]), computed
+//!   from the barycentrics as with the other backends.
+
+use super::Accel;
+use crate::geometry::shape::{Shape, ShapeGeom};
+use crate::geometry::sphere::Sphere;
+use crate::geometry::{Hit, Ray};
+use crate::math::{Vec2, Vec3};
+use anyhow::{bail, Result};
+use std::ffi::c_void;
+use std::os::raw::{c_char, c_int, c_uint};
+
+#[allow(non_camel_case_types)]
+type RTCDevice = *mut c_void;
+#[allow(non_camel_case_types)]
+type RTCScene = *mut c_void;
+#[allow(non_camel_case_types)]
+type RTCGeometry = *mut c_void;
+
+const RTC_GEOMETRY_TYPE_TRIANGLE: c_uint = 0;
+const RTC_GEOMETRY_TYPE_USER: c_uint = 120;
+const RTC_BUFFER_TYPE_INDEX: c_uint = 0;
+const RTC_BUFFER_TYPE_VERTEX: c_uint = 1;
+const RTC_FORMAT_UINT3: c_uint = 0x5003;
+const RTC_FORMAT_FLOAT3: c_uint = 0x9003;
+const RTC_SCENE_FLAG_ROBUST: c_uint = 1 << 2;
+const RTC_BUILD_QUALITY_MEDIUM: c_uint = 1;
+const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
+
+/// `RTCRay` (Embree 3.13, 16-byte aligned).
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
+struct RTCRay {
+    org: [f32; 3],
+    tnear: f32,
+    dir: [f32; 3],
+    time: f32,
+    tfar: f32,
+    mask: c_uint,
+    id: c_uint,
+    flags: c_uint,
+}
+
+/// `RTCHit` with one instance level (`RTC_MAX_INSTANCE_LEVEL_COUNT` = 1, as Debian builds it).
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
+struct RTCHit {
+    ng: [f32; 3],
+    u: f32,
+    v: f32,
+    prim_id: c_uint,
+    geom_id: c_uint,
+    inst_id: [c_uint; 1],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct RTCRayHit {
+    ray: RTCRay,
+    hit: RTCHit,
+}
+
+/// `RTCIntersectContext` (one instance level, no minimum width).
+#[repr(C)]
+struct RTCIntersectContext {
+    flags: c_uint,
+    filter: *const c_void,
+    inst_id: [c_uint; 1],
+}
+
+impl RTCIntersectContext {
+    /// What `rtcInitIntersectContext` (an inline function of the header) sets.
+    fn new() -> RTCIntersectContext {
+        RTCIntersectContext { flags: 0, filter: std::ptr::null(), inst_id: [RTC_INVALID_GEOMETRY_ID] }
+    }
+}
+
+#[repr(C, align(16))]
+struct RTCBounds {
+    lower: [f32; 3],
+    align0: f32,
+    upper: [f32; 3],
+    align1: f32,
+}
+
+#[repr(C)]
+struct RTCBoundsFunctionArguments {
+    geometry_user_ptr: *mut c_void,
+    prim_id: c_uint,
+    time_step: c_uint,
+    bounds_o: *mut RTCBounds,
+}
+
+#[repr(C)]
+struct RTCIntersectFunctionNArguments {
+    valid: *mut c_int,
+    geometry_user_ptr: *mut c_void,
+    prim_id: c_uint,
+    context: *mut RTCIntersectContext,
+    rayhit: *mut RTCRayHit,
+    n: c_uint,
+    geom_id: c_uint,
+}
+
+#[repr(C)]
+struct RTCOccludedFunctionNArguments {
+    valid: *mut c_int,
+    geometry_user_ptr: *mut c_void,
+    prim_id: c_uint,
+    context: *mut RTCIntersectContext,
+    ray: *mut RTCRay,
+    n: c_uint,
+    geom_id: c_uint,
+}
+
+#[link(name = "embree3")]
+extern "C" {
+    fn rtcNewDevice(config: *const c_char) -> RTCDevice;
+    fn rtcReleaseDevice(device: RTCDevice);
+    fn rtcGetDeviceError(device: RTCDevice) -> c_int;
+    fn rtcNewScene(device: RTCDevice) -> RTCScene;
+    fn rtcReleaseScene(scene: RTCScene);
+    fn rtcSetSceneFlags(scene: RTCScene, flags: c_uint);
+    fn rtcSetSceneBuildQuality(scene: RTCScene, quality: c_uint);
+    fn rtcCommitScene(scene: RTCScene);
+    fn rtcAttachGeometryByID(scene: RTCScene, geometry: RTCGeometry, id: c_uint);
+    fn rtcNewGeometry(device: RTCDevice, kind: c_uint) -> RTCGeometry;
+    fn rtcReleaseGeometry(geometry: RTCGeometry);
+    fn rtcCommitGeometry(geometry: RTCGeometry);
+    fn rtcSetNewGeometryBuffer(
+        geometry: RTCGeometry,
+        kind: c_uint,
+        slot: c_uint,
+        format: c_uint,
+        stride: usize,
+        count: usize,
+    ) -> *mut c_void;
+    fn rtcSetGeometryUserData(geometry: RTCGeometry, ptr: *mut c_void);
+    fn rtcSetGeometryUserPrimitiveCount(geometry: RTCGeometry, count: c_uint);
+    fn rtcSetGeometryBoundsFunction(
+        geometry: RTCGeometry,
+        f: extern "C" fn(*const RTCBoundsFunctionArguments),
+        user: *mut c_void,
+    );
+    fn rtcSetGeometryIntersectFunction(geometry: RTCGeometry, f: extern "C" fn(*const RTCIntersectFunctionNArguments));
+    fn rtcSetGeometryOccludedFunction(geometry: RTCGeometry, f: extern "C" fn(*const RTCOccludedFunctionNArguments));
+    fn rtcIntersect1(scene: RTCScene, context: *mut RTCIntersectContext, rayhit: *mut RTCRayHit);
+    fn rtcOccluded1(scene: RTCScene, context: *mut RTCIntersectContext, ray: *mut RTCRay);
+}
+
+extern "C" fn sphere_bounds(args: *const RTCBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments; the user pointer is a sphere of Embree::spheres,
+    // which lives as long as the scene.
+    unsafe {
+        let a = &*args;
+        let s = &*(a.geometry_user_ptr as *const Sphere);
+        let r = Vec3::splat(s.radius);
+        *a.bounds_o =
+            RTCBounds { lower: (s.center - r).into(), align0: 0.0, upper: (s.center + r).into(), align1: 0.0 };
+    }
+}
+
+/// The ray of an `RTCRay` as roulette's, and its t range.
+fn ray_of(r: &RTCRay) -> Ray {
+    Ray::new(Vec3::from(r.org), Vec3::from(r.dir))
+}
+
+extern "C" fn sphere_intersect(args: *const RTCIntersectFunctionNArguments) {
+    // SAFETY: rtcIntersect1 calls with N = 1, whose RTCRayHitN is laid out as an RTCRayHit.
+    unsafe {
+        let a = &*args;
+        if a.n != 1 || *a.valid == 0 {
+            return;
+        }
+        let s = &*(a.geometry_user_ptr as *const Sphere);
+        let rh = &mut *a.rayhit;
+        if let Some(t) = s.intersect(&ray_of(&rh.ray), rh.ray.tfar) {
+            if t >= rh.ray.tnear {
+                rh.ray.tfar = t;
+                let n = (ray_of(&rh.ray).at(t) - s.center).normalize_or_zero();
+                rh.hit = RTCHit { ng: n.into(), u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id: [0] };
+            }
+        }
+    }
+}
+
+extern "C" fn sphere_occluded(args: *const RTCOccludedFunctionNArguments) {
+    // SAFETY: as in sphere_intersect, for an RTCRay.
+    unsafe {
+        let a = &*args;
+        if a.n != 1 || *a.valid == 0 {
+            return;
+        }
+        let s = &*(a.geometry_user_ptr as *const Sphere);
+        let r = &mut *a.ray;
+        if s.intersect(&ray_of(r), r.tfar).is_some_and(|t| t >= r.tnear) {
+            r.tfar = f32::NEG_INFINITY;
+        }
+    }
+}
+
+/// An Embree device and committed scene over roulette's shapes.
+pub struct Embree {
+    device: RTCDevice,
+    scene: RTCScene,
+    /// The spheres the user geometries point at (made before them and never changed, so
+    /// their addresses stay).
+    _spheres: Vec<Sphere>,
+    bytes: usize,
+}
+
+// SAFETY: a committed Embree scene is immutable and its queries are thread-safe (Embree's
+// documented contract for rtcIntersect1/rtcOccluded1); the spheres are only read.
+unsafe impl Send for Embree {}
+unsafe impl Sync for Embree {}
+
+impl Embree {
+    pub fn build(shapes: &[Shape]) -> Result<Embree> {
+        // SAFETY: plain Embree API use; every pointer handed over is valid for the call, the
+        // buffers Embree allocates are written within their sizes, and geometries are
+        // released once attached (the scene keeps its own references).
+        unsafe {
+            let device = rtcNewDevice(std::ptr::null());
+            if device.is_null() {
+                bail!("Embree: cannot create a device (error {})", rtcGetDeviceError(std::ptr::null_mut()));
+            }
+            let scene = rtcNewScene(device);
+            rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+            rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
+            let spheres: Vec<Sphere> = shapes
+                .iter()
+                .filter_map(|s| match &s.geom {
+                    ShapeGeom::Sphere(sp) => Some(*sp),
+                    ShapeGeom::Mesh(_) => None,
+                })
+                .collect();
+            let mut next_sphere = spheres.iter();
+            let mut bytes = 0usize;
+            for (si, s) in shapes.iter().enumerate() {
+                let geom = match &s.geom {
+                    ShapeGeom::Mesh(m) => {
+                        if m.indices.is_empty() {
+                            continue;
+                        }
+                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+                        let nv = m.positions.len();
+                        let v = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, nv)
+                            as *mut f32;
+                        let i =
+                            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, m.indices.len())
+                                as *mut u32;
+                        if v.is_null() || i.is_null() {
+                            rtcReleaseGeometry(g);
+                            rtcReleaseScene(scene);
+                            rtcReleaseDevice(device);
+                            bail!("Embree: cannot allocate the buffers of {} ({} triangles)", s.name, m.indices.len());
+                        }
+                        for (k, p) in m.positions.iter().enumerate() {
+                            std::ptr::copy_nonoverlapping(p.to_array().as_ptr(), v.add(3 * k), 3);
+                        }
+                        for (k, t) in m.indices.iter().enumerate() {
+                            std::ptr::copy_nonoverlapping(t.as_ptr(), i.add(3 * k), 3);
+                        }
+                        bytes += 12 * (nv + m.indices.len());
+                        g
+                    }
+                    ShapeGeom::Sphere(_) => {
+                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+                        let sp = next_sphere.next().expect("one sphere per sphere shape");
+                        let ptr = sp as *const Sphere as *mut c_void;
+                        rtcSetGeometryUserPrimitiveCount(g, 1);
+                        rtcSetGeometryUserData(g, ptr);
+                        rtcSetGeometryBoundsFunction(g, sphere_bounds, std::ptr::null_mut());
+                        rtcSetGeometryIntersectFunction(g, sphere_intersect);
+                        rtcSetGeometryOccludedFunction(g, sphere_occluded);
+                        g
+                    }
+                };
+                rtcCommitGeometry(geom);
+                rtcAttachGeometryByID(scene, geom, si as c_uint);
+                rtcReleaseGeometry(geom);
+            }
+            rtcCommitScene(scene);
+            let err = rtcGetDeviceError(device);
+            if err != 0 {
+                rtcReleaseScene(scene);
+                rtcReleaseDevice(device);
+                bail!("Embree: building the scene failed (error {err})");
+            }
+            Ok(Embree { device, scene, _spheres: spheres, bytes })
+        }
+    }
+
+    #[inline]
+    fn ray(ray: &Ray, tmax: f32) -> RTCRay {
+        RTCRay {
+            org: ray.o.into(),
+            tnear: 0.0,
+            dir: ray.d.into(),
+            time: 0.0,
+            tfar: tmax,
+            mask: u32::MAX,
+            id: 0,
+            flags: 0,
+        }
+    }
+}
+
+impl Drop for Embree {
+    fn drop(&mut self) {
+        // SAFETY: the scene and device were made by build and are released once.
+        unsafe {
+            rtcReleaseScene(self.scene);
+            rtcReleaseDevice(self.device);
+        }
+    }
+}
+
+impl Accel for Embree {
+    #[inline]
+    fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let mut rh = RTCRayHit {
+            ray: Self::ray(ray, tmax),
+            hit: RTCHit {
+                ng: [0.0; 3],
+                u: 0.0,
+                v: 0.0,
+                prim_id: RTC_INVALID_GEOMETRY_ID,
+                geom_id: RTC_INVALID_GEOMETRY_ID,
+                inst_id: [RTC_INVALID_GEOMETRY_ID],
+            },
+        };
+        let mut ctx = RTCIntersectContext::new();
+        // SAFETY: a committed scene, a valid context and an aligned ray/hit.
+        unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
+        if rh.hit.geom_id == RTC_INVALID_GEOMETRY_ID || rh.ray.tfar.is_nan() || rh.ray.tfar <= 0.0 {
+            return None;
+        }
+        Some(Hit { t: rh.ray.tfar, shape: rh.hit.geom_id, prim: rh.hit.prim_id, uv: Vec2::new(rh.hit.u, rh.hit.v) })
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
+        let mut r = Self::ray(ray, tmax);
+        let mut ctx = RTCIntersectContext::new();
+        // SAFETY: as in intersect.
+        unsafe { rtcOccluded1(self.scene, &mut ctx, &mut r) };
+        r.tfar == f32::NEG_INFINITY
+    }
+
+    fn memory_bytes(&self) -> usize {
+        // Embree does not report its BVH's size; this is the geometry it holds.
+        self.bytes
+    }
+}

@@ -40,6 +40,13 @@ const RTC_SCENE_FLAG_ROBUST: c_uint = 1 << 2;
 const RTC_BUILD_QUALITY_MEDIUM: c_uint = 1;
 const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
 
+/// The start of every ray's interval. roulette's intervals are open, (0, tmax): a spawned
+/// ray whose origin lies exactly on its surface (a coordinate 0 has no rounding error, so
+/// the floor y = 0 gets no offset) meets that surface at t = 0, which Embree's closed
+/// interval [tnear, tfar] would report; a tiny positive tnear excludes it (not
+/// `f32::MIN_POSITIVE`, whose product with a small triangle's determinant underflows to 0).
+const TNEAR: f32 = 1e-30;
+
 /// `RTCRay` (Embree 3.13, 16-byte aligned).
 #[repr(C, align(16))]
 #[derive(Clone, Copy)]
@@ -308,7 +315,7 @@ impl Embree {
     fn ray(ray: &Ray, tmax: f32) -> RTCRay {
         RTCRay {
             org: ray.o.into(),
-            tnear: 0.0,
+            tnear: TNEAR,
             dir: ray.d.into(),
             time: 0.0,
             tfar: tmax,

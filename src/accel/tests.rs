@@ -129,6 +129,40 @@ fn equals_brute_force_degenerate() {
 }
 
 #[test]
+fn rays_from_a_surface_point_do_not_hit_it_at_zero() {
+    // A spawned ray's origin can lie exactly on its surface: a coordinate 0 has no rounding
+    // error, so a floor at y = 0 gets no offset. Every backend must then report what lies
+    // beyond (the ceiling at y = 1), not the floor at t = 0 (which Embree's closed interval
+    // would give, and which once read as a miss made 77% of the paths of Veach's door leak).
+    let mut m = TriangleMesh::default();
+    for y in [0.0f32, 1.0] {
+        let b = m.positions.len() as u32;
+        m.positions.extend([Vec3::new(-100.0, y, -100.0), Vec3::new(100.0, y, -100.0), Vec3::new(0.0, y, 100.0)]);
+        m.indices.push([b, b + 1, b + 2]);
+    }
+    let shapes = vec![Shape {
+        geom: ShapeGeom::Mesh(m),
+        material: 0,
+        light: None,
+        flip_normals: false,
+        name: String::new(),
+        rect: None,
+    }];
+    let mut s = Sampler::new(11, 0, 0);
+    for &kind in BACKENDS.iter().chain([AccelKind::BruteForce].iter()) {
+        let accel = build(kind, &shapes).0;
+        for i in 0..200 {
+            let o = Vec3::new(s.next_1d() * 2.0 - 1.0, 0.0, s.next_1d() * 2.0 - 1.0);
+            let d = Vec3::new(s.next_1d() - 0.5, 0.2 + s.next_1d(), s.next_1d() - 0.5).normalize();
+            let h = accel.intersect(&Ray::new(o, d), f32::INFINITY);
+            assert!(h.is_some_and(|h| h.prim == 1 && (h.t * d.y - 1.0).abs() < 1e-5), "{kind:?} ray {i}: {h:?}");
+            assert!(!accel.occluded(&Ray::new(o, d), 0.5 / d.y), "{kind:?} ray {i}: occluded by its own floor");
+            assert!(accel.occluded(&Ray::new(o, d), 2.0 / d.y), "{kind:?} ray {i}: the ceiling is missed");
+        }
+    }
+}
+
+#[test]
 fn small_and_empty() {
     check(random_scene(5, 1, false), 6);
     check(random_scene(7, 3, true), 8);

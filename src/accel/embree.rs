@@ -3,10 +3,11 @@
 //! chosen with `--accel embree` (the default where it is built in).
 //!
 //! - Every mesh is one triangle geometry (vertices and indices copied into Embree's padded
-//!   buffers) and every sphere one user geometry whose callbacks run roulette's own sphere
-//!   test, each attached with its shape's index as geometry ID, so a hit names (shape,
+//!   buffers), attached with its shape's index as geometry ID, so a hit names (shape,
 //!   triangle) as the other backends do; Embree's (u, v) are the barycentrics of the second
-//!   and third vertex, roulette's (b1, b2).
+//!   and third vertex, roulette's (b1, b2). Spheres go through roulette's own sphere test:
+//!   up to [`DIRECT_SPHERES`] of them are tested after Embree's traversal, more are one user
+//!   geometry each, whose callbacks run that test.
 //! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (watertight triangle tests: no leaks
 //!   between triangles sharing an edge) at medium build quality, whose builder is
 //!   deterministic: a ray's hit does not depend on the thread count, nor on the run.
@@ -219,6 +220,11 @@ extern "C" fn sphere_occluded(args: *const RTCOccludedFunctionNArguments) {
     }
 }
 
+/// Up to this many spheres are tested directly after Embree's traversal (a callback out of
+/// Embree for every sphere a traversal meets costs more: 10% of the white room's time);
+/// beyond, each is an Embree user geometry.
+pub const DIRECT_SPHERES: usize = 8;
+
 /// An Embree device and committed scene over roulette's shapes.
 pub struct Embree {
     device: RTCDevice,
@@ -226,6 +232,8 @@ pub struct Embree {
     /// The spheres the user geometries point at (made before them and never changed, so
     /// their addresses stay).
     _spheres: Vec<Sphere>,
+    /// The spheres tested directly (shape index, sphere), when there are few.
+    direct: Vec<(u32, Sphere)>,
     bytes: usize,
 }
 
@@ -254,6 +262,18 @@ impl Embree {
                     ShapeGeom::Mesh(_) => None,
                 })
                 .collect();
+            let direct: Vec<(u32, Sphere)> = if spheres.len() <= DIRECT_SPHERES {
+                shapes
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, s)| match &s.geom {
+                        ShapeGeom::Sphere(sp) => Some((i as u32, *sp)),
+                        ShapeGeom::Mesh(_) => None,
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
             let mut next_sphere = spheres.iter();
             let mut bytes = 0usize;
             for (si, s) in shapes.iter().enumerate() {
@@ -284,6 +304,7 @@ impl Embree {
                         bytes += 12 * (nv + m.indices.len());
                         g
                     }
+                    ShapeGeom::Sphere(_) if !direct.is_empty() => continue,
                     ShapeGeom::Sphere(_) => {
                         let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
                         let sp = next_sphere.next().expect("one sphere per sphere shape");
@@ -307,7 +328,7 @@ impl Embree {
                 rtcReleaseDevice(device);
                 bail!("Embree: building the scene failed (error {err})");
             }
-            Ok(Embree { device, scene, _spheres: spheres, bytes })
+            Ok(Embree { device, scene, _spheres: spheres, direct, bytes })
         }
     }
 
@@ -353,14 +374,24 @@ impl Accel for Embree {
         let mut ctx = RTCIntersectContext::new();
         // SAFETY: a committed scene, a valid context and an aligned ray/hit.
         unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
-        if rh.hit.geom_id == RTC_INVALID_GEOMETRY_ID || rh.ray.tfar.is_nan() || rh.ray.tfar <= 0.0 {
-            return None;
+        let mut best = if rh.hit.geom_id == RTC_INVALID_GEOMETRY_ID || rh.ray.tfar.is_nan() || rh.ray.tfar <= 0.0 {
+            None
+        } else {
+            Some(Hit { t: rh.ray.tfar, shape: rh.hit.geom_id, prim: rh.hit.prim_id, uv: Vec2::new(rh.hit.u, rh.hit.v) })
+        };
+        for (shape, s) in &self.direct {
+            if let Some(t) = s.intersect(ray, best.map_or(tmax, |h| h.t)) {
+                best = Some(Hit { t, shape: *shape, prim: 0, uv: Vec2::ZERO });
+            }
         }
-        Some(Hit { t: rh.ray.tfar, shape: rh.hit.geom_id, prim: rh.hit.prim_id, uv: Vec2::new(rh.hit.u, rh.hit.v) })
+        best
     }
 
     #[inline]
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
+        if self.direct.iter().any(|(_, s)| s.intersect(ray, tmax).is_some()) {
+            return true;
+        }
         let mut r = Self::ray(ray, tmax);
         let mut ctx = RTCIntersectContext::new();
         // SAFETY: as in intersect.

@@ -163,13 +163,21 @@ pub fn square_to_triangle(u: Vec2) -> (f32, f32) {
     (1.0 - su0, u.y * su0)
 }
 
-/// A discrete distribution with a CDF table, sampled by binary search.
+/// A discrete distribution with a CDF table, sampled by inversion: a guide table (Chen and
+/// Asau's cutpoints: for each of ⌈n/4⌉ equal steps of u, the first entry whose CDF exceeds
+/// it) narrows the search to a few entries, so that sampling a large table (an environment
+/// map's rows of 2048 cells, 16 MB in all) touches three cache lines instead of a binary
+/// search's dozen. The index found is the binary search's, always.
 #[derive(Clone, Debug, Default)]
 pub struct Distribution1D {
-    cdf: Vec<f32>,
-    pmf: Vec<f32>,
+    /// (CDF, pmf) of each entry, side by side: a sample reads both from one cache line.
+    entries: Vec<[f32; 2]>,
+    guide: Vec<u32>,
     total: f64,
 }
+
+/// Entries per guide step.
+const GUIDE_EVERY: usize = 4;
 
 impl Distribution1D {
     /// Builds from non-negative weights. Returns None when the weights sum to zero.
@@ -185,34 +193,68 @@ impl Distribution1D {
             cdf.push((acc / total) as f32);
         }
         *cdf.last_mut().unwrap() = 1.0;
-        let pmf = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32).collect();
-        Some(Distribution1D { cdf, pmf, total })
+        let pmf = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32);
+        let m = cdf.len().div_ceil(GUIDE_EVERY);
+        let mut guide = Vec::with_capacity(m + 1);
+        let mut i = 0usize;
+        for j in 0..=m {
+            let t = j as f32 / m as f32;
+            while i < cdf.len() && cdf[i] <= t {
+                i += 1;
+            }
+            guide.push(i as u32);
+        }
+        let entries = cdf.iter().zip(pmf).map(|(&c, p)| [c, p]).collect();
+        Some(Distribution1D { entries, guide, total })
     }
     pub fn len(&self) -> usize {
-        self.pmf.len()
+        self.entries.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.pmf.is_empty()
+        self.entries.is_empty()
     }
     pub fn total(&self) -> f64 {
         self.total
     }
+    #[inline]
     pub fn pmf(&self, i: usize) -> f32 {
-        self.pmf[i]
+        self.entries[i][1]
+    }
+
+    #[inline]
+    fn cdf(&self, i: usize) -> f32 {
+        self.entries[i][0]
+    }
+
+    /// The first index whose CDF exceeds `u` (the CDF's length if none): searched between the
+    /// guide entries of u's step, checked against the neighbours (so a u that rounding puts in
+    /// the wrong step falls back to the whole table).
+    #[inline]
+    fn first_above(&self, u: f32) -> usize {
+        let m = self.guide.len() - 1;
+        let j = ((u * m as f32) as usize).min(m - 1);
+        let n = self.entries.len();
+        let (lo, hi) = (self.guide[j] as usize, (self.guide[j + 1] as usize).min(n - 1));
+        let fits = (lo == 0 || self.cdf(lo - 1) <= u) && lo <= hi && self.cdf(hi) > u;
+        if !(u >= 0.0 && fits) {
+            return self.entries.partition_point(|e| e[0] <= u);
+        }
+        lo + self.entries[lo..=hi].partition_point(|e| e[0] <= u)
     }
     /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
     #[inline]
     pub fn sample(&self, u: f32) -> (usize, f32) {
-        if self.pmf.len() == 1 {
+        let n = self.entries.len();
+        if n == 1 {
             return (0, u);
         }
-        let mut i = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
+        let mut i = self.first_above(u).min(n - 1);
         // Skip zero-probability entries that share a CDF value.
-        while self.pmf[i] == 0.0 && i + 1 < self.pmf.len() {
+        while self.pmf(i) == 0.0 && i + 1 < n {
             i += 1;
         }
-        let lo = if i == 0 { 0.0 } else { self.cdf[i - 1] };
-        let p = self.pmf[i];
+        let lo = if i == 0 { 0.0 } else { self.cdf(i - 1) };
+        let p = self.pmf(i);
         let ur = if p > 0.0 { ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.0 };
         (i, ur)
     }
@@ -301,6 +343,47 @@ mod tests {
         assert_eq!(d.sample(0.99).0, 2);
         assert!((d.pmf(2) - 0.75).abs() < 1e-7);
         assert!(Distribution1D::new(&[0.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn the_guide_table_finds_what_the_binary_search_finds() {
+        // Tables with long runs of zeros, weights 10⁻⁹ next to 1 (equal f32 CDF entries), a
+        // single entry and 2048 entries; u at random, at every CDF value and just below it,
+        // at 0 and at 1 − ε: the guided index is the full binary search's.
+        let mut s = crate::sampler::Sampler::new(5, 0, 0);
+        for n in [1usize, 2, 3, 5, 17, 100, 2048] {
+            for kind in 0..3 {
+                let w: Vec<f32> = (0..n)
+                    .map(|i| match kind {
+                        0 => s.next_1d(),
+                        1 => {
+                            if i % 7 < 4 {
+                                0.0
+                            } else {
+                                s.next_1d()
+                            }
+                        }
+                        _ => {
+                            if i % 3 == 0 {
+                                1.0
+                            } else {
+                                1e-9
+                            }
+                        }
+                    })
+                    .collect();
+                let Some(d) = Distribution1D::new(&w) else { continue };
+                let mut us: Vec<f32> = (0..2000).map(|_| s.next_1d()).collect();
+                for c in d.entries.iter().map(|e| e[0]) {
+                    us.extend([c, next_float_down(c), next_float_up(c).min(1.0 - f32::EPSILON)]);
+                }
+                us.extend([0.0, 1.0 - f32::EPSILON]);
+                for u in us {
+                    let full = d.entries.partition_point(|e| e[0] <= u);
+                    assert_eq!(d.first_above(u), full, "n {n} kind {kind} u {u}");
+                }
+            }
+        }
     }
 
     #[test]

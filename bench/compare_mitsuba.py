@@ -244,7 +244,10 @@ def main():
     if not os.path.exists(exe):
         exe = shutil.which(args.roulette) or exe
     if args.accel is None:
-        probe = subprocess.run([exe, "--accel", "embree", "render", "--help"], capture_output=True, text=True)
+        # A real (tiny) render: `--help` would exit 0 before --accel is checked.
+        probe_out = os.path.join(tempfile.mkdtemp(prefix="compare_probe_"), "p.exr")
+        probe = subprocess.run([exe, "--accel", "embree", "render", "builtin:cornell-box", "-D", "res=2",
+                                "--spp", "1", "--quiet", "-o", probe_out], capture_output=True, text=True)
         args.accel = "bvh,embree" if probe.returncode == 0 else "bvh"
     backends = args.accel.split(",")
     tmp = tempfile.mkdtemp(prefix="compare_mitsuba_")

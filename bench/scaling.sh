@@ -8,7 +8,12 @@
 set -euo pipefail
 R=${1:-target/release/roulette}
 backends="bvh"
-if "$R" --accel embree bench --help >/dev/null 2>&1; then backends="bvh embree"; fi
+# A real (tiny) render: `--help` would succeed before --accel is checked.
+probe=$(mktemp -d)
+if "$R" --accel embree render builtin:cornell-box -D res=2 --spp 1 --quiet -o "$probe/p.exr" >/dev/null 2>&1; then
+    backends="bvh embree"
+fi
+rm -rf "$probe"
 echo "# $("$R" --version); $(nproc) cores; backends: $backends"
 echo "## triangles (mesh scene, 256², 16 spp, best of 2)"
 for rings in 16 50 160 512 1024; do

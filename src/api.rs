@@ -573,13 +573,21 @@ pub fn image_key(scene: &Scene, plan: &Plan) -> String {
 }
 
 /// Makes this process trace with the backend a part was made with, unless one was chosen
-/// (`--accel` or `ROULETTE_ACCEL`): call before any thread starts.
+/// (`--accel` or `ROULETTE_ACCEL`): call before any thread starts. See [`accel_mismatch`].
 pub fn use_accel_of_part(h: &PartHeader) {
-    if std::env::var_os("ROULETTE_ACCEL").is_none() {
+    if std::env::var("ROULETTE_ACCEL").map_or(true, |v| v.is_empty()) {
         if let Some(a) = &h.options.accel {
             std::env::set_var("ROULETTE_ACCEL", a);
         }
     }
+}
+
+/// Why `scene` cannot continue or complete a part: it traces with another backend than the
+/// part was made with (None when they agree, or the part predates the record).
+pub fn accel_mismatch(h: &PartHeader, scene: &Scene) -> Option<String> {
+    let made = h.options.accel.as_deref()?;
+    let now = scene.accel_kind.name();
+    (made != now).then(|| format!("it was made with --accel {made}, and this process traces with {now}"))
 }
 
 /// The options a partial film was made with, to continue it (or to load its scene's

@@ -403,6 +403,9 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let load_secs = parse_secs + bvh_start.elapsed().as_secs_f64();
     let resume = match resumed {
         Some((h, film, state)) => {
+            if let Some(why) = api::accel_mismatch(&h, &scene) {
+                return Err(user(format!("--resume {}: {why}", a.resume.as_ref().unwrap().display())));
+            }
             if h.image_key != api::image_key(&scene, &plan) {
                 return Err(user(format!(
                     "--resume {}: made by another renderer version or with other options ({})",
@@ -643,6 +646,9 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
         let defines: HashMap<String, String> = h0.defines.clone().into_iter().collect();
         api::use_accel_of_part(h0);
         let loaded = api::load(&h0.scene, &defines, h0.options.rect_solid_angle)?;
+        if let Some(why) = api::accel_mismatch(h0, &loaded.scene) {
+            return Err(user(format!("merge --aov/--stats: the output variables would not be the parts': {why}")));
+        }
         if format!("{:016x}", loaded.scene.content_hash) != h0.scene_hash {
             return Err(user(format!("{}: the scene changed since the parts were rendered", h0.scene)));
         }

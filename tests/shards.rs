@@ -196,7 +196,7 @@ fn a_learned_render_stopped_twice_and_resumed_is_the_uninterrupted_render() {
     same_image(&d.join("full.exr"), &d.join("resumed.exr"));
     let (h, _) = roulette::partial::read_part(&d.join("c.rpart")).unwrap();
     assert!(h.complete && h.stats.samples == 256 * 48 * 48);
-    // A finished checkpoint resumes into the same image again; a damaged state is refused.
+    // A finished checkpoint resumes into the same image again (damaged states are refused in tests/learned.rs).
     ok(&d, &["render", "--resume", "c.rpart", "-o", "again.exr", "--variance", "--quiet"]);
     same_image(&d.join("full.exr"), &d.join("again.exr"));
     // A time budget is not resumed.
@@ -256,4 +256,24 @@ fn a_stopped_shard_is_resumed_from_its_own_part() {
     ok(&d, &["render", "--resume", "b.rpart", "--quiet"]);
     ok(&d, &["merge", "a.rpart", "b.rpart", "-o", "m.exr"]);
     same_image(&d.join("full.exr"), &d.join("m.exr"));
+}
+
+#[test]
+fn a_part_is_resumed_and_merged_with_the_backend_it_was_made_with() {
+    // Made with the BVH (whatever the default), stopped, resumed without --accel: the resume
+    // traces with the BVH again and ends with the BVH's uninterrupted image, bit for bit.
+    let d = tmpdir("accel");
+    let scene = ["render", "builtin:cornell-box", "-D", "res=48", "--spp", "1024", "--seed", "6", "--quiet"];
+    ok(&d, &[&["--accel", "bvh"], &scene[..], &["-o", "full.exr"]].concat());
+    let args = [&["--accel", "bvh"], &scene[..], &["--checkpoint", "c.rpart", "--time-limit", "0.3"]].concat();
+    fails(&d, &args, 3, &["--resume c.rpart"]);
+    let (h, _) = roulette::partial::read_part(&d.join("c.rpart")).unwrap();
+    assert_eq!(h.options.accel.as_deref(), Some("bvh"));
+    if roulette::accel::AccelKind::EMBREE {
+        // Another backend asked for explicitly is refused, naming both.
+        fails(&d, &["--accel", "embree", "render", "--resume", "c.rpart"], 2, &["--accel bvh", "embree"]);
+    }
+    ok(&d, &["render", "--resume", "c.rpart", "-o", "resumed.exr", "--quiet"]);
+    same_image(&d.join("full.exr"), &d.join("resumed.exr"));
+    fails(&d, &["--accel", "kd-tree", "render"], 2, &["--accel kd-tree", "bvh or embree"]);
 }

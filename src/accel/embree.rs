@@ -23,6 +23,7 @@ use crate::math::{Vec2, Vec3};
 use anyhow::{bail, Result};
 use std::ffi::c_void;
 use std::os::raw::{c_char, c_int, c_uint};
+use std::sync::atomic::{AtomicIsize, Ordering};
 
 #[allow(non_camel_case_types)]
 type RTCDevice = *mut c_void;
@@ -139,6 +140,11 @@ extern "C" {
     fn rtcNewDevice(config: *const c_char) -> RTCDevice;
     fn rtcReleaseDevice(device: RTCDevice);
     fn rtcGetDeviceError(device: RTCDevice) -> c_int;
+    fn rtcSetDeviceMemoryMonitorFunction(
+        device: RTCDevice,
+        f: extern "C" fn(*mut c_void, isize, bool) -> bool,
+        user: *mut c_void,
+    );
     fn rtcNewScene(device: RTCDevice) -> RTCScene;
     fn rtcReleaseScene(scene: RTCScene);
     fn rtcSetSceneFlags(scene: RTCScene, flags: c_uint);
@@ -167,6 +173,14 @@ extern "C" {
     fn rtcSetGeometryOccludedFunction(geometry: RTCGeometry, f: extern "C" fn(*const RTCOccludedFunctionNArguments));
     fn rtcIntersect1(scene: RTCScene, context: *mut RTCIntersectContext, rayhit: *mut RTCRayHit);
     fn rtcOccluded1(scene: RTCScene, context: *mut RTCIntersectContext, ray: *mut RTCRay);
+}
+
+/// Embree's memory monitor: adds what the device allocates (and subtracts what it frees) to
+/// the counter at `user`, so that [`Accel::memory_bytes`] reports Embree's BVH and buffers.
+extern "C" fn count_memory(user: *mut c_void, bytes: isize, _post: bool) -> bool {
+    // SAFETY: `user` is the boxed counter of the Embree that owns the device (Embree::memory).
+    unsafe { (*(user as *const AtomicIsize)).fetch_add(bytes, Ordering::Relaxed) };
+    true
 }
 
 extern "C" fn sphere_bounds(args: *const RTCBoundsFunctionArguments) {
@@ -199,7 +213,8 @@ extern "C" fn sphere_intersect(args: *const RTCIntersectFunctionNArguments) {
             if t >= rh.ray.tnear {
                 rh.ray.tfar = t;
                 let n = (ray_of(&rh.ray).at(t) - s.center).normalize_or_zero();
-                rh.hit = RTCHit { ng: n.into(), u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id: [0] };
+                let inst_id = [(*a.context).inst_id[0]];
+                rh.hit = RTCHit { ng: n.into(), u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id };
             }
         }
     }
@@ -234,6 +249,8 @@ pub struct Embree {
     _spheres: Vec<Sphere>,
     /// The spheres tested directly (shape index, sphere), when there are few.
     direct: Vec<(u32, Sphere)>,
+    /// Bytes the device holds (its memory monitor's count), and those of the direct spheres.
+    memory: Box<AtomicIsize>,
     bytes: usize,
 }
 
@@ -252,6 +269,8 @@ impl Embree {
             if device.is_null() {
                 bail!("Embree: cannot create a device (error {})", rtcGetDeviceError(std::ptr::null_mut()));
             }
+            let memory = Box::new(AtomicIsize::new(0));
+            rtcSetDeviceMemoryMonitorFunction(device, count_memory, &*memory as *const AtomicIsize as *mut c_void);
             let scene = rtcNewScene(device);
             rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
@@ -275,7 +294,6 @@ impl Embree {
                 Vec::new()
             };
             let mut next_sphere = spheres.iter();
-            let mut bytes = 0usize;
             for (si, s) in shapes.iter().enumerate() {
                 let geom = match &s.geom {
                     ShapeGeom::Mesh(m) => {
@@ -301,7 +319,6 @@ impl Embree {
                         for (k, t) in m.indices.iter().enumerate() {
                             std::ptr::copy_nonoverlapping(t.as_ptr(), i.add(3 * k), 3);
                         }
-                        bytes += 12 * (nv + m.indices.len());
                         g
                     }
                     ShapeGeom::Sphere(_) if !direct.is_empty() => continue,
@@ -328,7 +345,8 @@ impl Embree {
                 rtcReleaseDevice(device);
                 bail!("Embree: building the scene failed (error {err})");
             }
-            Ok(Embree { device, scene, _spheres: spheres, direct, bytes })
+            let bytes = spheres.len() * std::mem::size_of::<Sphere>() * 2;
+            Ok(Embree { device, scene, _spheres: spheres, direct, memory, bytes })
         }
     }
 
@@ -400,7 +418,6 @@ impl Accel for Embree {
     }
 
     fn memory_bytes(&self) -> usize {
-        // Embree does not report its BVH's size; this is the geometry it holds.
-        self.bytes
+        self.memory.load(Ordering::Relaxed).max(0) as usize + self.bytes
     }
 }

@@ -8,6 +8,7 @@
 //! command-line form (`--spp 0: …`); [`OptionError::python_message`] names it as a keyword
 //! argument instead (`spp=0: …`).
 
+use crate::accel::AccelKind;
 use crate::film::Film;
 use crate::integrator::termination::learned::{LearnedPolicy, LearnedSpec};
 use crate::integrator::termination::Classic;
@@ -127,11 +128,21 @@ pub struct Loaded {
 
 /// Parses and builds a scene. `rect_solid_angle` samples rectangle lights by solid angle.
 pub fn load(source: &str, defines: &HashMap<String, String>, rect_solid_angle: bool) -> Result<Loaded> {
+    load_with(source, defines, rect_solid_angle, None)
+}
+
+/// [`load`] tracing with `accel` (None: [`AccelKind::default_kind`]).
+pub fn load_with(
+    source: &str,
+    defines: &HashMap<String, String>,
+    rect_solid_angle: bool,
+    accel: Option<AccelKind>,
+) -> Result<Loaded> {
     let start = std::time::Instant::now();
     let (mut desc, settings) = parse(source, defines)?;
     desc.rect_solid_angle = rect_solid_angle;
     let (spp, seed, warnings) = (desc.spp, desc.seed, desc.warnings.clone());
-    let scene = Scene::new(desc);
+    let scene = Scene::with_accel(desc, accel.unwrap_or_else(AccelKind::default_kind));
     Ok(Loaded {
         source: source.to_string(),
         scene,

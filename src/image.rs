@@ -71,6 +71,13 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
         .and_then(|()| std::fs::rename(&tmp, path).map_err(Into::into));
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
+        return r;
+    }
+    // And the rename reaches the disk: the folder's entry is synced too (best effort: a folder
+    // that cannot be opened, as on some file systems, keeps what the kernel does).
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
     }
     r
 }

@@ -121,6 +121,11 @@ class Scene:
         """Seconds spent parsing the file, reading meshes and images and building the BVH."""
         return self._native.load_seconds
 
+    @property
+    def accel(self) -> str:
+        """The ray-tracing backend: ``"embree"`` or ``"bvh"``."""
+        return self._native.accel
+
     def __repr__(self) -> str:
         return f"roulette.Scene({self.source!r}, {self.width}×{self.height})"
 
@@ -201,16 +206,18 @@ def _group(chans: Mapping[str, bytearray], h: int, w: int) -> Dict[str, np.ndarr
 
 
 def load(source: Union[str, PathLike], defines: Optional[Mapping[str, Any]] = None, *,
-         rect_solid_angle: bool = False) -> Scene:
+         rect_solid_angle: bool = False, accel: Optional[str] = None) -> Scene:
     """Parses and builds a scene: a Mitsuba 3 (or 0.x) XML file or ``builtin:NAME``
     (``cornell-box``, ``white-room``, ``dark-room``, ``glass``, ``furnace``, …).
 
     ``defines`` sets ``<default>`` parameters as the command line's ``-D NAME=VALUE`` (values
     are converted with ``str``). ``rect_solid_angle`` samples rectangle lights by solid angle.
+    ``accel`` picks the ray-tracing backend, ``"embree"`` or ``"bvh"`` (default: Embree
+    where the build found it, or ``ROULETTE_ACCEL``), as the command line's ``--accel``.
     Raises :class:`RouletteError` for a bad file, naming its file, line and column.
     """
     d = {str(k): str(v) for k, v in (defines or {}).items()}
-    return Scene(_roulette.load(str(source), d, rect_solid_angle))
+    return Scene(_roulette.load(str(source), d, rect_solid_angle, accel))
 
 
 def render(source: Union[str, PathLike], spp: Optional[int] = None, seed: Optional[int] = None,
@@ -219,7 +226,8 @@ def render(source: Union[str, PathLike], spp: Optional[int] = None, seed: Option
     """Loads ``source`` and renders it once: ``load(source, defines).render(spp, seed,
     termination, **options)`` (see :meth:`Scene.render` for the options and the result)."""
     rect = bool(options.pop("rect_solid_angle", False))
-    return load(source, defines, rect_solid_angle=rect).render(spp, seed, termination, **options)
+    accel = options.pop("accel", None)
+    return load(source, defines, rect_solid_angle=rect, accel=accel).render(spp, seed, termination, **options)
 
 
 def study(source: Union[str, PathLike], strategies: Union[str, Iterable[str]], *,

@@ -28,6 +28,8 @@ class Scene:
     @property
     def load_seconds(self) -> float: ...
     @property
+    def accel(self) -> str: ...
+    @property
     def termination(self) -> str: ...
     def render(
         self,
@@ -47,7 +49,9 @@ class Scene:
     ) -> Tuple[bytearray, Dict[str, bytearray], str, bool]:
         """Renders; returns (image float32 bytes, {channel: bytes}, stats JSON, interrupted)."""
 
-def load(source: str, defines: Optional[Dict[str, str]] = None, rect_solid_angle: bool = False) -> Scene:
+def load(
+    source: str, defines: Optional[Dict[str, str]] = None, rect_solid_angle: bool = False, accel: Optional[str] = None
+) -> Scene:
     """Loads and builds a scene."""
 
 def study(

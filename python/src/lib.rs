@@ -172,6 +172,10 @@ impl Scene {
         self.loaded.load_seconds
     }
     #[getter]
+    fn accel(&self) -> &'static str {
+        self.loaded.scene.accel_kind.name()
+    }
+    #[getter]
     fn termination(&self) -> String {
         match &self.loaded.settings.learned {
             Some(l) => l.to_string(),
@@ -246,15 +250,22 @@ impl Scene {
 
 /// Loads and builds a scene (a Mitsuba 3 or 0.x XML file, or `builtin:NAME`).
 #[pyfunction]
-#[pyo3(signature = (source, defines=None, rect_solid_angle=false))]
+#[pyo3(signature = (source, defines=None, rect_solid_angle=false, accel=None))]
 fn load(
     py: Python<'_>,
     source: String,
     defines: Option<HashMap<String, String>>,
     rect_solid_angle: bool,
+    accel: Option<String>,
 ) -> PyResult<Scene> {
     let defines = defines_of(defines)?;
-    let loaded = py.detach(|| api::load(&source, &defines, rect_solid_angle)).map_err(to_py)?;
+    let accel = match accel {
+        Some(a) => {
+            Some(a.parse::<roulette::accel::AccelKind>().map_err(|e| RouletteError::new_err(format!("accel={e}")))?)
+        }
+        None => None,
+    };
+    let loaded = py.detach(|| api::load_with(&source, &defines, rect_solid_angle, accel)).map_err(to_py)?;
     Ok(Scene { loaded: Arc::new(loaded) })
 }
 

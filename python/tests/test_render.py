@@ -59,6 +59,20 @@ def test_same_pixels_channels_and_stats_as_the_command_line(cli, tmp_path, termi
     assert without_timing(stats) == without_timing(cli_stats)
 
 
+def test_each_backend_is_the_command_lines(cli, tmp_path):
+    # accel= picks the backend as --accel does: the same pixels as the command line with it.
+    backends = ["bvh"] + (["embree"] if roulette.load("builtin:cornell-box").accel == "embree" else [])
+    for accel in backends:
+        run_cli(cli, ["--accel", accel, "render", "-D", "res=16", "--spp", "4", "--seed", "2",
+                      "-o", f"{accel}.exr", "--quiet"], tmp_path)
+        scene = roulette.load("builtin:cornell-box", {"res": 16}, accel=accel)
+        assert scene.accel == accel
+        img = scene.render(spp=4, seed=2)
+        assert same_bits(img, roulette.rgb(roulette.read_exr(tmp_path / f"{accel}.exr")))
+    with pytest.raises(roulette.RouletteError, match="accel=kd-tree: expected bvh or embree"):
+        roulette.load("builtin:cornell-box", accel="kd-tree")
+
+
 def test_a_loaded_scene_renders_with_any_option(tmp_path):
     scene = roulette.load("builtin:cornell-box", defines={"res": "16"})
     assert (scene.width, scene.height, scene.termination) == (16, 16, "rr:mitsuba")

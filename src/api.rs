@@ -425,12 +425,12 @@ pub fn render_with(
             let wants = checkpoint.is_some();
             let mut save = |st: &LearnedState, last: bool| {
                 if let Some(c) = checkpoint.as_mut() {
-                    let complete = last && st.iteration as usize == spp_schedule(plan.spp).len();
+                    let complete = last && st.at.iteration as usize == spp_schedule(plan.spp).len();
                     let film = &st.film;
                     c(&Snapshot {
                         film,
                         stats: st.total_stats(),
-                        seconds: st.seconds,
+                        seconds: st.at.seconds,
                         learned: Some(st),
                         last,
                         complete,

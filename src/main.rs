@@ -449,7 +449,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     let pixels = scene.camera.width as u64 * scene.camera.height as u64;
     // Samples done (a learned render traces its interrupted pass again: it counts from before it).
     let already: u64 = resume.as_ref().map_or(0, |r| match &r.learned {
-        Some(st) => st.done as u64 * pixels,
+        Some(st) => st.at.done as u64 * pixels,
         None => (0..pixels as usize).map(|i| r.film.count(i) as u64).sum(),
     });
     let total = pixels * plan.samples.len() as u64;

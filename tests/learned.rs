@@ -215,7 +215,7 @@ fn a_learned_render_resumed_from_mid_pass_is_the_uninterrupted_render() {
     assert!(r.output.interrupted);
     let (bytes, film) = (last.unwrap(), film.unwrap());
     let st = LearnedState::decode(&bytes, film.clone(), &scene, &spec, 64).unwrap();
-    assert_eq!((st.iteration, st.spp, st.done), (14, 0, 20), "the state is at the pass's start");
+    assert_eq!((st.at.iteration, st.at.spp, st.at.done), (14, 0, 20), "the state is at the pass's start");
     let partial = (0..1024).filter(|&i| film.count(i) == 2).count();
     assert!((256..1024).contains(&partial), "{partial} pixels have the interrupted pass: not mid-pass");
     assert!((0..1024).all(|i| film.count(i) == 0 || film.count(i) == 2));

@@ -390,12 +390,8 @@ pub type StateObserver<'a> = &'a mut (dyn FnMut(&LearnedState, bool) + Send);
 /// continued from it ([`LearnedState::decode`], [`render_learned_from`]) ends with the image an
 /// uninterrupted one makes, bit for bit (with an spp budget: a time budget is not resumed).
 pub struct LearnedState {
-    /// The iteration in flight (the schedule's length once all are done).
-    pub iteration: u32,
-    /// Its samples per pixel so far.
-    pub spp: u32,
-    /// The render's samples per pixel so far: the sample index the next pass starts at.
-    pub done: u32,
+    /// Where it is and what its clock says.
+    pub at: Progress,
     /// The iteration's film. After an interrupted pass it holds what that pass gave to the
     /// pixels it finished (each pixel has `spp` samples, or those and the pass's), while all
     /// else is as it was before the pass: a resume traces the pass again, adding to the film
@@ -413,36 +409,41 @@ pub struct LearnedState {
     split_sum: Vec<f64>,
     split_count: Vec<u32>,
     tree_sum: Vec<u64>,
-    q_sum: f64,
-    q_count: u64,
-    book: f64,
-    render_secs: f64,
-    it_render: f64,
-    book_start: f64,
-    until: f64,
+}
+
+/// The scalars of a [`LearnedState`]: where the render is and what its clock says.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct Progress {
+    /// The iteration in flight (the schedule's length once all are done).
+    pub iteration: u32,
+    /// Its samples per pixel so far.
+    pub spp: u32,
+    /// The render's samples per pixel so far: the sample index the next pass starts at.
+    pub done: u32,
+    /// Σ and count of the factors of the in-flight iteration's decisions after the first hit.
+    pub q_sum: f64,
+    pub q_count: u64,
+    /// Seconds of bookkeeping and of rendering (the finished iterations'), the in-flight
+    /// iteration's render seconds, the bookkeeping seconds at its start, and where it ends on
+    /// a time budget.
+    pub book: f64,
+    pub render_secs: f64,
+    pub it_render: f64,
+    pub book_start: f64,
+    pub until: f64,
     /// Seconds the render has taken so far, over all its runs.
     pub seconds: f64,
 }
 
-/// The scalars of a [`LearnedState`], written as JSON before its arrays.
+/// What a [`LearnedState`] writes as JSON before its arrays.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct StateHead {
     width: u32,
     height: u32,
-    iteration: u32,
-    spp: u32,
-    done: u32,
+    at: Progress,
     stats: PartStats,
     it_stats: PartStats,
     iterations: Vec<Iteration>,
-    q_sum: f64,
-    q_count: u64,
-    book: f64,
-    render_secs: f64,
-    it_render: f64,
-    book_start: f64,
-    until: f64,
-    seconds: f64,
     /// F of the policy in force (and with it the estimate and the views); None before the
     /// first iteration's end.
     image_factor: Option<f32>,
@@ -457,9 +458,7 @@ impl LearnedState {
         let (w, h) = (scene.camera.width, scene.camera.height);
         let n = (w * h) as usize;
         LearnedState {
-            iteration: 0,
-            spp: 0,
-            done: 0,
+            at: Progress::default(),
             film: Film::new(w, h),
             trainer: Trainer::new(scene.bounds, spec.cache),
             blocks: Blocks::new(w, h),
@@ -472,14 +471,6 @@ impl LearnedState {
             split_sum: vec![0.0; n],
             split_count: vec![0; n],
             tree_sum: vec![0; n],
-            q_sum: 0.0,
-            q_count: 0,
-            book: 0.0,
-            render_secs: 0.0,
-            it_render: 0.0,
-            book_start: 0.0,
-            until: 0.0,
-            seconds: 0.0,
         }
     }
 
@@ -496,20 +487,10 @@ impl LearnedState {
         let head = StateHead {
             width: self.film.width,
             height: self.film.height,
-            iteration: self.iteration,
-            spp: self.spp,
-            done: self.done,
+            at: self.at,
             stats: PartStats::from(&self.stats),
             it_stats: PartStats::from(&self.it_stats),
             iterations: self.iterations.clone(),
-            q_sum: self.q_sum,
-            q_count: self.q_count,
-            book: self.book,
-            render_secs: self.render_secs,
-            it_render: self.it_render,
-            book_start: self.book_start,
-            until: self.until,
-            seconds: self.seconds,
             image_factor: self.learned.as_ref().map(|l| l.image_factor),
         };
         let json = serde_json::to_vec(&head).expect("a state head serialises");
@@ -555,23 +536,23 @@ impl LearnedState {
         let n = (w * h) as usize;
         // Where the schedule says the render is.
         let schedule = spp_schedule(spp);
-        let planned = schedule.get(head.iteration as usize).copied();
-        let before: u32 = schedule.iter().take(head.iteration as usize).sum();
+        let planned = schedule.get(head.at.iteration as usize).copied();
+        let before: u32 = schedule.iter().take(head.at.iteration as usize).sum();
         let in_range = match planned {
-            Some(k) => head.spp <= k,
-            None => head.iteration as usize == schedule.len() && head.spp == 0,
+            Some(k) => head.at.spp <= k,
+            None => head.at.iteration as usize == schedule.len() && head.at.spp == 0,
         };
-        if !in_range || head.done != before + head.spp || head.iterations.len() != head.iteration as usize {
+        if !in_range || head.at.done != before + head.at.spp || head.iterations.len() != head.at.iteration as usize {
             bail!(
                 "the learned state (iteration {}, {} spp of it, {} in all) is not on the schedule of {spp} spp",
-                head.iteration,
-                head.spp,
-                head.done
+                head.at.iteration,
+                head.at.spp,
+                head.at.done
             );
         }
-        let next = planned.map_or(0, |k| (k - head.spp).min(PASS_SPP));
-        if let Some(i) = (0..n).find(|&i| !(head.spp..=head.spp + next).contains(&film.count(i))) {
-            bail!("pixel {i} of the learned state's film has {} samples, not {}", film.count(i), head.spp);
+        let next = planned.map_or(0, |k| (k - head.at.spp).min(PASS_SPP));
+        if let Some(i) = (0..n).find(|&i| !(head.at.spp..=head.at.spp + next).contains(&film.count(i))) {
+            bail!("pixel {i} of the learned state's film has {} samples, not {}", film.count(i), head.at.spp);
         }
         let trainer = Trainer::decode(scene.bounds, spec.cache, &mut r)?;
         let blocks = Blocks::decode(w, h, &mut r)?;
@@ -597,9 +578,7 @@ impl LearnedState {
         };
         r.finish()?;
         Ok(LearnedState {
-            iteration: head.iteration,
-            spp: head.spp,
-            done: head.done,
+            at: head.at,
             film,
             trainer,
             blocks,
@@ -612,14 +591,6 @@ impl LearnedState {
             split_sum,
             split_count,
             tree_sum,
-            q_sum: head.q_sum,
-            q_count: head.q_count,
-            book: head.book,
-            render_secs: head.render_secs,
-            it_render: head.it_render,
-            book_start: head.book_start,
-            until: head.until,
-            seconds: head.seconds,
         })
     }
 }
@@ -685,29 +656,29 @@ fn run(
     let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
     // A resumed render's first pass traces again the samples its film has of that pass.
     let mut retrace: Option<Vec<u32>> =
-        resume.as_ref().map(|st| (0..npix).map(|i| st.done + st.film.count(i) - st.spp).collect());
+        resume.as_ref().map(|st| (0..npix).map(|i| st.at.done + st.film.count(i) - st.at.spp).collect());
     let mut st = resume.unwrap_or_else(|| LearnedState::new(scene, spec));
-    let before = st.seconds;
+    let before = st.at.seconds;
     let schedule = match budget {
         LearnedBudget::Spp(n) => spp_schedule(n),
         LearnedBudget::Seconds(_) => Vec::new(),
     };
     let mut interrupted = false;
     loop {
-        let i = st.iteration;
+        let i = st.at.iteration;
         let planned = match budget {
             LearnedBudget::Spp(_) => match schedule.get(i as usize) {
                 Some(&k) => k,
                 None => break,
             },
             LearnedBudget::Seconds(b) => {
-                if st.render_secs + st.book >= b {
+                if st.at.render_secs + st.at.book >= b {
                     break;
                 }
                 let d = iteration_seconds(i, b);
-                st.until += d;
-                if st.until > b - d {
-                    st.until = b;
+                st.at.until += d;
+                if st.at.until > b - d {
+                    st.at.until = b;
                 }
                 u32::MAX
             }
@@ -721,9 +692,10 @@ fn run(
         let integrator = PathIntegrator::with_policy(settings.clone(), policy);
         loop {
             let more = match budget {
-                LearnedBudget::Spp(_) => st.spp < planned,
+                LearnedBudget::Spp(_) => st.at.spp < planned,
                 LearnedBudget::Seconds(_) => {
-                    st.spp == 0 || (st.render_secs + st.it_render + st.book < st.until && st.done < u32::MAX)
+                    st.at.spp == 0
+                        || (st.at.render_secs + st.at.it_render + st.at.book < st.at.until && st.at.done < u32::MAX)
                 }
             };
             if !more {
@@ -734,11 +706,11 @@ fn run(
             // it); on a time budget, about half of what the iteration's time left allows at
             // the last pass's rate, at least 1.
             let k = match budget {
-                LearnedBudget::Spp(_) => (planned - st.spp).min(PASS_SPP),
+                LearnedBudget::Spp(_) => (planned - st.at.spp).min(PASS_SPP),
                 LearnedBudget::Seconds(_) => {
-                    let left = st.until - (st.render_secs + st.it_render + st.book);
-                    let rate = st.spp as f64 / st.it_render.max(1e-9);
-                    if st.spp == 0 {
+                    let left = st.at.until - (st.at.render_secs + st.at.it_render + st.at.book);
+                    let rate = st.at.spp as f64 / st.at.it_render.max(1e-9);
+                    if st.at.spp == 0 {
                         1
                     } else {
                         ((0.5 * left * rate) as u32).clamp(1, PASS_SPP)
@@ -746,7 +718,7 @@ fn run(
                 }
             };
             let job = RenderJob {
-                samples: st.done..st.done + k,
+                samples: st.at.done..st.at.done + k,
                 seed,
                 cancel,
                 progress,
@@ -759,12 +731,12 @@ fn run(
             let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, trainer, blocks, inv_norm, use_learned);
             let (out, tiles) = render_digested(scene, &integrator, &job, &mut st.film, &digest);
             retrace = None;
-            st.it_render += t0.elapsed().as_secs_f64();
+            st.at.it_render += t0.elapsed().as_secs_f64();
             if !out.completed {
                 // The state before this pass but for the film: what a resume continues.
                 interrupted = true;
                 if let Some(c) = checkpoint.as_mut() {
-                    st.seconds = before + start.elapsed().as_secs_f64();
+                    st.at.seconds = before + start.elapsed().as_secs_f64();
                     c(&st, true);
                 }
             }
@@ -778,8 +750,8 @@ fn run(
                 for (b, m) in &t.blocks {
                     st.blocks.add_moments(*b as usize, m);
                 }
-                st.q_sum += t.q_sum;
-                st.q_count += t.q_count;
+                st.at.q_sum += t.q_sum;
+                st.at.q_count += t.q_count;
                 for &(px, q, n) in &t.split {
                     st.split_sum[px as usize] += q;
                     st.split_count[px as usize] += n;
@@ -788,18 +760,18 @@ fn run(
                     st.tree_sum[px as usize] += n as u64;
                 }
             }
-            st.book += t1.elapsed().as_secs_f64();
-            st.spp += k;
-            st.done += k;
+            st.at.book += t1.elapsed().as_secs_f64();
+            st.at.spp += k;
+            st.at.done += k;
             if interrupted {
                 break;
             }
             if let Some(c) = checkpoint.as_mut() {
-                st.seconds = before + start.elapsed().as_secs_f64();
+                st.at.seconds = before + start.elapsed().as_secs_f64();
                 c(&st, false);
             }
         }
-        st.render_secs += st.it_render;
+        st.at.render_secs += st.at.it_render;
         st.stats.merge(&st.it_stats);
         let t2 = Instant::now();
         let film = &st.film;
@@ -817,7 +789,7 @@ fn run(
         let v = relative_variance(film, against, spec.eps, spec.trim);
         let v_all = relative_variance(film, against, spec.eps, 0.0);
         let c = st.it_stats.rays as f64 / st.it_stats.samples.max(1) as f64;
-        let spp = st.spp;
+        let spp = st.at.spp;
         // Each checkerboard square is weighted by the other's V: a pixel's weight is then
         // independent of its own samples (a firefly cannot lower its own weight).
         let weights = match spec.combine {
@@ -840,18 +812,18 @@ fn run(
             image_factor: image_factor as f32,
         }));
         st.estimate = Some(est);
-        st.book += t2.elapsed().as_secs_f64();
+        st.at.book += t2.elapsed().as_secs_f64();
         st.iterations.push(Iteration {
             spp,
-            seconds: st.it_render,
-            bookkeeping_seconds: st.book - st.book_start,
+            seconds: st.at.it_render,
+            bookkeeping_seconds: st.at.book - st.at.book_start,
             learned: use_learned,
             rel_variance: v,
             rel_variance_all: v_all,
             rays_per_sample: c,
             weight,
             image_factor,
-            mean_factor: if st.q_count > 0 { st.q_sum / st.q_count as f64 } else { 1.0 },
+            mean_factor: if st.at.q_count > 0 { st.at.q_sum / st.at.q_count as f64 } else { 1.0 },
             paths_per_sample: (st.it_stats.samples + st.it_stats.splits) as f64 / st.it_stats.samples.max(1) as f64,
             cells: st.trainer.cells(),
         });
@@ -862,18 +834,18 @@ fn run(
             break;
         }
         // The next iteration starts afresh.
-        st.iteration += 1;
-        st.spp = 0;
+        st.at.iteration += 1;
+        st.at.spp = 0;
         st.film = Film::new(w, h);
         st.it_stats = PathStats::default();
-        st.it_render = 0.0;
-        (st.q_sum, st.q_count) = (0.0, 0);
-        st.book_start = st.book;
+        st.at.it_render = 0.0;
+        (st.at.q_sum, st.at.q_count) = (0.0, 0);
+        st.at.book_start = st.at.book;
     }
     let seconds = before + start.elapsed().as_secs_f64();
     if !interrupted {
         if let Some(c) = checkpoint.as_mut() {
-            st.seconds = seconds;
+            st.at.seconds = seconds;
             c(&st, true);
         }
     }
@@ -886,11 +858,11 @@ fn run(
     let film = st.combiner.film(w, h);
     let tree = (0..npix).map(|i| st.tree_sum[i] as f32 / film.count(i).max(1) as f32).collect();
     LearnedRender {
-        output: RenderOutput { film, stats: st.stats, seconds, interrupted, spp: st.done },
+        output: RenderOutput { film, stats: st.stats, seconds, interrupted, spp: st.at.done },
         iterations: st.iterations,
         cache_cells: st.trainer.cells(),
         cache_bytes: st.trainer.memory_bytes(),
-        bookkeeping_seconds: st.book,
+        bookkeeping_seconds: st.at.book,
         splitting,
         tree,
     }

@@ -258,6 +258,22 @@ fn encode_children(children: &[Children], b: &mut Vec<u8>) {
     }
 }
 
+/// `cells` cells of [`BINS`] values of `bytes` bytes each, read by `f`.
+fn decode_bins<T: Copy + Default>(
+    r: &mut Reader,
+    cells: usize,
+    bytes: usize,
+    f: fn(&mut Reader) -> Result<T>,
+) -> Result<Vec<[T; BINS]>> {
+    r.vec(cells, BINS * bytes, |r| {
+        let mut bins = [T::default(); BINS];
+        for b in &mut bins {
+            *b = f(r)?;
+        }
+        Ok(bins)
+    })
+}
+
 fn decode_children(r: &mut Reader) -> Result<Vec<Children>> {
     let n = r.u64()? as usize;
     let children = r.vec(n, 4, |r| r.u32())?;
@@ -367,13 +383,7 @@ impl Trainer {
     /// A trainer over `bounds` with `config` and the tree and moments [`Trainer::encode`] wrote.
     pub fn decode(bounds: Aabb, config: CacheConfig, r: &mut Reader) -> Result<Trainer> {
         let children = decode_children(r)?;
-        let moments = r.vec(children.len(), BINS * Moments::BYTES, |r| {
-            let mut bins = [Moments::default(); BINS];
-            for m in &mut bins {
-                *m = Moments::decode(r)?;
-            }
-            Ok(bins)
-        })?;
+        let moments = decode_bins(r, children.len(), Moments::BYTES, Moments::decode)?;
         Ok(Trainer { frame: Frame::new(bounds), children, moments, config })
     }
 
@@ -480,13 +490,7 @@ impl Views {
     /// The views [`Views::encode`] wrote, over `bounds`.
     pub fn decode(bounds: Aabb, r: &mut Reader) -> Result<Views> {
         let children = decode_children(r)?;
-        let views = r.vec(children.len(), BINS * View::BYTES, |r| {
-            let mut bins = [View::default(); BINS];
-            for v in &mut bins {
-                *v = View::decode(r)?;
-            }
-            Ok(bins)
-        })?;
+        let views = decode_bins(r, children.len(), View::BYTES, View::decode)?;
         Ok(Views { frame: Frame::new(bounds), children, views })
     }
 

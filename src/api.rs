@@ -163,6 +163,8 @@ pub struct Overrides {
     /// A classic rule (a learned one goes through [`RenderOptions::termination`]).
     pub termination: Option<String>,
     pub dielectric: Option<String>,
+    /// `independent` or `sobol`.
+    pub sampler: Option<String>,
 }
 
 impl Overrides {
@@ -186,6 +188,9 @@ impl Overrides {
         if let Some(d) = &self.dielectric {
             settings.dielectric = d.parse().map_err(|e| OptionError(format!("--dielectric {e}")))?;
         }
+        if let Some(s) = &self.sampler {
+            settings.sampler = s.parse().map_err(|e| OptionError(format!("--sampler {e}")))?;
+        }
         Ok(settings)
     }
 }
@@ -200,6 +205,8 @@ pub struct RenderOptions {
     pub dielectric: Option<String>,
     /// `mis`, `light` or `bsdf`.
     pub sampling: Option<String>,
+    /// `independent` or `sobol` (None: the scene file's `<sampler type>`).
+    pub sampler: Option<String>,
     pub max_depth: Option<i64>,
     pub rr_depth: Option<u32>,
     /// Seconds (learned terminations only).
@@ -248,6 +255,7 @@ impl RenderOptions {
             rr_depth: self.rr_depth,
             termination: if learned.is_some() { None } else { self.termination.clone() },
             dielectric: self.dielectric.clone(),
+            sampler: self.sampler.clone(),
         };
         let mut settings = overrides.apply(file)?;
         // The scene file may name a learned termination; the caller's wins.
@@ -506,7 +514,8 @@ pub fn render_with(
         }
     };
     let mut aovs = Vec::new();
-    let traced = in_pool(plan.threads, || render_aovs(scene, &output.film, plan.seed, &plan.aovs));
+    let traced =
+        in_pool(plan.threads, || render_aovs(scene, &output.film, plan.seed, plan.settings.sampler, &plan.aovs));
     let mut traced = traced.into_iter();
     for a in &plan.aovs {
         match a {
@@ -611,6 +620,7 @@ pub fn options_of_part(h: &PartHeader, threads: Option<usize>) -> Result<RenderO
         termination: o.termination.clone(),
         dielectric: o.dielectric.clone(),
         sampling: o.sampling.clone(),
+        sampler: o.sampler.clone(),
         max_depth: o.max_depth,
         rr_depth: o.rr_depth,
         time: None,
@@ -654,6 +664,7 @@ pub fn part_header(of: &PartOf, stats: &PathStats, seconds: f64, complete: bool)
             termination: opts.termination.clone(),
             dielectric: opts.dielectric.clone(),
             sampling: opts.sampling.clone(),
+            sampler: opts.sampler.clone(),
             max_depth: opts.max_depth,
             rr_depth: opts.rr_depth,
             rect_solid_angle: scene.rect_solid_angle,
@@ -676,6 +687,7 @@ pub struct StatsJson {
     pub roulette_start: u32,
     pub biased: bool,
     pub dielectric: String,
+    pub sampler: String,
     pub spp: u32,
     pub seconds: f64,
     pub samples: u64,
@@ -724,6 +736,7 @@ impl Rendered {
             roulette_start: settings.roulette_start(),
             biased: settings.is_biased(),
             dielectric: settings.dielectric.to_string(),
+            sampler: settings.sampler.to_string(),
             spp: out.spp,
             seconds: out.seconds,
             samples: s.samples,

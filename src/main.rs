@@ -85,6 +85,10 @@ struct RenderArgs {
     /// Direct-light estimators: mis (default), light (light sampling only) or bsdf (BSDF sampling only).
     #[arg(long, value_parser = ["mis", "light", "bsdf"])]
     sampling: Option<String>,
+    /// Random numbers: independent (default, as Mitsuba's) or sobol (Owen-scrambled Sobol:
+    /// less noise at equal samples, same expectation); overrides the scene's <sampler type>.
+    #[arg(long, value_parser = ["independent", "sobol"])]
+    sampler: Option<String>,
     /// Path termination: cutoff:N, rr:constant:P, rr:albedo[:max|:lum], rr:throughput, rr:mitsuba (default),
     /// rr:cycles, with ,start=D ,min=P ,max=P ,depth=N; prefix split:K+ for primary-hit splitting.
     /// Learned: ears, ears:rr, ears:nosplit-primary, adrrs, adrrs:rr (see the README).
@@ -282,6 +286,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 ("--termination", a.termination.is_some()),
                 ("--dielectric", a.dielectric.is_some()),
                 ("--sampling", a.sampling.is_some()),
+                ("--sampler", a.sampler.is_some()),
                 ("--max-depth", a.common.max_depth.is_some()),
                 ("--rr-depth", a.common.rr_depth.is_some()),
                 ("-D", !a.common.defines.is_empty()),
@@ -311,6 +316,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 termination: a.termination.clone(),
                 dielectric: a.dielectric.clone(),
                 sampling: a.sampling.clone(),
+                sampler: a.sampler.clone(),
                 max_depth: a.common.max_depth,
                 rr_depth: a.common.rr_depth,
                 time: a.time,
@@ -659,7 +665,8 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
             ..api::options_of_part(h0, None).map_err(|e| user(format!("{}: {e}", p0.display())))?
         };
         let plan = opts.plan(&loaded.settings, loaded.spp, loaded.seed)?;
-        let channels = roulette::render::aov::render_aovs(&loaded.scene, &output.film, h0.seed, &aovs);
+        let channels =
+            roulette::render::aov::render_aovs(&loaded.scene, &output.film, h0.seed, plan.settings.sampler, &aovs);
         (PathIntegrator::new(plan.settings), channels)
     } else {
         (PathIntegrator::new(PathSettings::default()), Vec::new())
@@ -685,6 +692,13 @@ fn write_output(p: &Path, r: &api::Rendered, variance: bool, exposure: f32) -> R
     let mean = out.film.mean_image();
     let is_exr = p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if is_exr {
+        if variance && r.integrator.settings.sampler == roulette::sampler::SamplerKind::Sobol {
+            eprintln!(
+                "warning: {}: variance.R/G/B under --sampler sobol is the samples' spread over N, as if \
+                 they were independent; a scrambled Sobol pixel's error is usually smaller (compare seeds)",
+                p.display()
+            );
+        }
         let var = variance.then(|| out.film.variance_image());
         let meta = ExrMeta { spp: out.spp, seconds: out.seconds, seed: r.seed };
         let extra: Vec<(&str, &[f32])> = r.aovs.iter().map(|c| (c.name.as_str(), c.values.as_slice())).collect();
@@ -770,7 +784,7 @@ fn print_summary(
     );
     let t = &settings.termination;
     eprintln!(
-        "  termination {}{}{}, dielectric {}{}",
+        "  termination {}{}{}, dielectric {}, sampler {}{}",
         integrator.termination().name(),
         if settings.is_biased() { " (biased: paths are cut off)" } else { " (unbiased)" },
         if t.rule == roulette::integrator::termination::spec::Rule::None {
@@ -779,6 +793,7 @@ fn print_summary(
             format!(", roulette from depth {}", settings.roulette_start())
         },
         settings.dielectric,
+        settings.sampler,
         if s.splits > 0 { format!(", {} splits", s.splits) } else { String::new() }
     );
     eprintln!("  paths ended by: {}", ends.join(", "));
@@ -803,10 +818,18 @@ fn print_summary(
         }
     }
     let se: Vec<f64> = v.iter().map(|x| x.sqrt() / n.max(1) as f64).collect();
-    eprintln!(
-        "  image mean (linear RGB): {:.6} {:.6} {:.6}  (standard error {:.2e} {:.2e} {:.2e})",
-        m[0], m[1], m[2], se[0], se[1], se[2]
-    );
+    if settings.sampler == roulette::sampler::SamplerKind::Sobol {
+        // A pixel's samples are not independent: their spread says nothing of its error.
+        eprintln!(
+            "  image mean (linear RGB): {:.6} {:.6} {:.6}  (no standard error under sobol: compare seeds)",
+            m[0], m[1], m[2]
+        );
+    } else {
+        eprintln!(
+            "  image mean (linear RGB): {:.6} {:.6} {:.6}  (standard error {:.2e} {:.2e} {:.2e})",
+            m[0], m[1], m[2], se[0], se[1], se[2]
+        );
+    }
     let names: Vec<String> = outputs.iter().map(|p| p.display().to_string()).collect();
     eprintln!("  wrote {}", names.join(", "));
 }

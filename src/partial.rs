@@ -81,6 +81,9 @@ pub struct PartOptions {
     /// The ray-tracing backend (`bvh`, `embree`): a resume or merge uses it too.
     #[serde(default)]
     pub accel: Option<String>,
+    /// `--sampler` as given (None: the scene file's).
+    #[serde(default)]
+    pub sampler: Option<String>,
     /// Output variables (they do not change the film; a resumed render writes them too).
     #[serde(default)]
     pub aovs: Vec<String>,

@@ -54,6 +54,9 @@ pub struct StudyArgs {
     /// Dielectric mode of strategies that do not name one: select or split[:K].
     #[arg(long)]
     dielectric: Option<String>,
+    /// Sampler of strategies that do not name one (and of the reference): independent or sobol.
+    #[arg(long, value_parser = ["independent", "sobol"])]
+    sampler: Option<String>,
     /// No progress lines.
     #[arg(long)]
     quiet: bool,
@@ -114,6 +117,7 @@ pub fn study(a: StudyArgs) -> Result<()> {
             rr_depth: a.common.rr_depth,
             termination: None,
             dielectric: a.dielectric.clone(),
+            sampler: a.sampler.clone(),
         },
         threads: a.common.threads,
         verbose: !a.quiet,

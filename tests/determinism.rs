@@ -30,6 +30,23 @@ fn bit_identical_across_thread_counts() {
 }
 
 #[test]
+fn sobol_bit_identical_across_thread_counts_and_unlike_independent() {
+    let go = |kind, threads, seed| {
+        let mut d = build::load("builtin:cornell-box", &params()).unwrap();
+        d.seed = seed;
+        let mut settings = settings_of(&d);
+        settings.sampler = kind;
+        run_with(d, settings, Some(threads)).1
+    };
+    use roulette::sampler::SamplerKind::{Independent, Sobol};
+    let a = go(Sobol, 1, 0);
+    assert_eq!(bits(&a), bits(&go(Sobol, 2, 0)));
+    assert_eq!(bits(&a), bits(&go(Sobol, 3, 0)));
+    assert_ne!(bits(&a), bits(&go(Sobol, 2, 1)), "the seed scrambles the sequence");
+    assert_ne!(bits(&a), bits(&go(Independent, 2, 0)));
+}
+
+#[test]
 fn builtin_equals_shared_scene_file() {
     let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/cornell-box.xml");
     let local = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.xml");

@@ -18,7 +18,7 @@ const SPHERE_FURNACE: &str = r#"<scene version="3.0.0">
     <float name="fov" value="70"/>
     <transform name="to_world"><lookat origin="0.1, 0.2, 0.05" target="1, 0.3, 0.2" up="0, 0, 1"/></transform>
     <sampler type="independent"><integer name="sample_count" value="$spp"/><integer name="seed" value="$seed"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
+    <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/><rfilter type="box"/></film>
   </sensor>
   <shape type="sphere">
     <float name="radius" value="1.3"/>
@@ -30,9 +30,25 @@ const SPHERE_FURNACE: &str = r#"<scene version="3.0.0">
 </scene>"#;
 
 use roulette::integrator::{PathIntegrator, Sampling};
+use roulette::sampler::SamplerKind;
 use roulette::scene::Scene;
 
 fn furnace_a(rho: f64, le: f64, sampling: Sampling, max_depth: i64, rr_depth: i64, spp: u32) -> (f64, f64) {
+    let out = furnace_a_render(rho, le, sampling, max_depth, rr_depth, spp, 8, SamplerKind::Independent);
+    image_mean(&out, 0)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn furnace_a_render(
+    rho: f64,
+    le: f64,
+    sampling: Sampling,
+    max_depth: i64,
+    rr_depth: i64,
+    spp: u32,
+    res: u32,
+    sampler: SamplerKind,
+) -> roulette::render::RenderOutput {
     let desc = desc_from_xml(
         SPHERE_FURNACE,
         &[
@@ -42,13 +58,35 @@ fn furnace_a(rho: f64, le: f64, sampling: Sampling, max_depth: i64, rr_depth: i6
             ("rr_depth", rr_depth.to_string()),
             ("spp", spp.to_string()),
             ("seed", "7".into()),
+            ("res", res.to_string()),
         ],
     );
     let mut settings = settings_of(&desc);
     settings.sampling = sampling;
+    settings.sampler = sampler;
     let (_, out) = run_with(desc, settings, None);
     assert_eq!(out.stats.nonfinite, 0);
-    image_mean(&out, 0)
+    out
+}
+
+#[test]
+fn furnace_a_with_sobol_matches_le_over_one_minus_rho() {
+    // The scrambled Sobol sampler keeps every estimator's expectation: the furnace's exact
+    // answer within 4 standard errors, the SE taken from the spread of 256 independent
+    // pixel estimates (the per-pixel sample variance does not bound an RQMC error). With
+    // 256 replicates the mean is close to normal: P(|z| > 4) ≈ 6e-5 per check.
+    for &rho in &[0.3, 0.8, 0.95] {
+        for sampling in [Sampling::Mis, Sampling::Light, Sampling::Bsdf] {
+            let le = 0.5;
+            let exact = le / (1.0 - rho);
+            let out = furnace_a_render(rho, le, sampling, -1, 5, 64, 16, SamplerKind::Sobol);
+            let (m, se) = replicate_mean(&out, 0);
+            assert!(
+                (m - exact).abs() < 4.0 * se.max(1e-6 * exact),
+                "rho {rho} {sampling:?}: mean {m} vs exact {exact} (se {se})"
+            );
+        }
+    }
 }
 
 #[test]
@@ -101,6 +139,7 @@ fn hide_emitters_removes_only_directly_seen_emission() {
             ("rr_depth", "5".into()),
             ("spp", "256".into()),
             ("seed", "2".into()),
+            ("res", "8".into()),
         ],
     );
     let mut settings = settings_of(&desc);
@@ -132,6 +171,7 @@ fn furnace_c_point_light_at_the_centre() {
                     ("rr_depth", "5".into()),
                     ("spp", "256".into()),
                     ("seed", "3".into()),
+                    ("res", "8".into()),
                 ],
             );
             let mut settings = settings_of(&desc);

@@ -199,3 +199,36 @@ fn spectrum_files_and_srgb_colours() {
     let e = load(&d.join("s.xml")).unwrap_err();
     assert!(e.contains("cannot read") && e.contains("r.spd"), "{e}");
 }
+
+#[test]
+fn sampler_types_map_to_independent_or_sobol() {
+    use roulette::sampler::SamplerKind;
+    let with = |ty: &str, extra: &str| {
+        let text = format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="40"/>
+            <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+            <sampler type="{ty}"><integer name="sample_count" value="16"/>{extra}</sampler>
+            <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+            <shape type="sphere"/></scene>"#
+        );
+        xml::parse_str(&text, "s.xml", Path::new("."), &HashMap::new())
+            .and_then(|doc| build::build(&doc.root))
+            .map_err(|e| e.to_string())
+    };
+    let d = with("independent", "").unwrap();
+    assert_eq!((d.integrator.sampler, d.spp), (SamplerKind::Independent, 16));
+    assert_eq!(settings_of(&d).sampler, SamplerKind::Independent);
+    for ty in ["ldsampler", "sobol"] {
+        let d = with(ty, "").unwrap();
+        assert_eq!(d.integrator.sampler, SamplerKind::Sobol, "{ty}");
+        assert!(d.warnings.is_empty(), "{ty}: {:?}", d.warnings);
+        assert_eq!(settings_of(&d).sampler, SamplerKind::Sobol);
+    }
+    // Other stratified samplers render with sobol, saying so; their own parameters are read.
+    let d = with("multijitter", r#"<boolean name="jitter" value="true"/>"#).unwrap();
+    assert_eq!(d.integrator.sampler, SamplerKind::Sobol);
+    assert_eq!(d.warnings.len(), 1, "{:?}", d.warnings);
+    assert!(d.warnings[0].contains("s.xml:") && d.warnings[0].contains("multijitter"), "{:?}", d.warnings);
+    let e = with("fancy", "").unwrap_err();
+    assert!(e.contains("s.xml:3") && e.contains("fancy") && e.contains("ldsampler"), "{e}");
+}

@@ -277,3 +277,29 @@ fn a_part_is_resumed_and_merged_with_the_backend_it_was_made_with() {
     same_image(&d.join("full.exr"), &d.join("resumed.exr"));
     fails(&d, &["--accel", "kd-tree", "render"], 2, &["--accel kd-tree", "bvh or embree"]);
 }
+
+#[test]
+fn sobol_shards_merge_into_the_single_sobol_render_and_not_with_independent_ones() {
+    // The sampler is part of what a part records: shards of a sobol render (each pixel's
+    // sample indices split between processes) merge into the single render bit for bit, output
+    // variables included, and a sobol part is not a part of the independent render.
+    let d = tmpdir("sobol");
+    let sobol = ["--sampler", "sobol"];
+    ok(&d, &with(&[&sobol[..], &["-o", "single.exr", "--aov", "albedo"]].concat()));
+    ok(&d, &with(&["-o", "independent.exr"]));
+    for i in 0..2 {
+        ok(&d, &with(&[&sobol[..], &["--shard", &format!("{i}/2")]].concat()));
+    }
+    let p = |i: u32| format!("cornell-box.shard-{i}-of-2.rpart");
+    let (h, _) = roulette::partial::read_part(&d.join(p(0))).unwrap();
+    assert_eq!(h.options.sampler.as_deref(), Some("sobol"));
+    assert!(h.image_key.contains("sampler=sobol"), "{}", h.image_key);
+    ok(&d, &["merge", &p(1), &p(0), "-o", "merged.exr", "--aov", "albedo"]);
+    same_image(&d.join("single.exr"), &d.join("merged.exr"));
+    let (_, _, a) = read_exr_channels(&d.join("single.exr")).unwrap();
+    let (_, _, b) = read_exr_channels(&d.join("independent.exr")).unwrap();
+    assert_ne!(a[0].1, b[0].1, "sobol and independent renders differ");
+    ok(&d, &with(&["--shard", "1/2", "-o", "independent-1.rpart"]));
+    fails(&d, &["merge", &p(0), "independent-1.rpart", "-o", "m.exr"], 2, &["not parts of one render", "the options"]);
+    fails(&d, &with(&["--sampler", "halton"]), 2, &["halton", "independent, sobol"]);
+}

@@ -137,6 +137,7 @@ class Scene:
         *,
         dielectric: Optional[str] = None,
         sampling: Optional[str] = None,
+        sampler: Optional[str] = None,
         max_depth: Optional[int] = None,
         rr_depth: Optional[int] = None,
         time: Optional[float] = None,
@@ -152,6 +153,8 @@ class Scene:
         scene file's value. ``termination`` is any rule (``"rr:albedo"``, ``"cutoff:5"``,
         ``"split:4+rr:mitsuba"``) or learned strategy (``"ears"``, ``"adrrs:rr"``; then
         ``time=`` seconds may replace ``spp``). ``threads`` changes the speed, never the image.
+        ``sampler``: ``"independent"`` (as Mitsuba) or ``"sobol"`` (Owen-scrambled Sobol:
+        less noise at equal samples, the same expectation); None keeps the scene's.
 
         With ``aovs`` (a list or a comma-separated string of :data:`AOVS`), the result is
         ``(image, channels)`` with ``channels`` a dict of arrays named as in the EXR
@@ -176,6 +179,7 @@ class Scene:
                 termination=termination,
                 dielectric=dielectric,
                 sampling=sampling,
+                sampler=sampler,
                 max_depth=max_depth,
                 rr_depth=rr_depth,
                 time=time,
@@ -237,6 +241,7 @@ def study(source: Union[str, PathLike], strategies: Union[str, Iterable[str]], *
           reference_spp: int = 1024, reference_termination: str = "rr:mitsuba",
           cache_dir: Union[str, PathLike, None] = None, max_depth: Optional[int] = None,
           rr_depth: Optional[int] = None, dielectric: Optional[str] = None,
+          sampler: Optional[str] = None,
           threads: Optional[int] = None, verbose: bool = False,
           on_interrupt: str = "raise") -> Dict[str, Any]:
     """Compares termination strategies as ``roulette study`` does and writes its outputs
@@ -245,7 +250,8 @@ def study(source: Union[str, PathLike], strategies: Union[str, Iterable[str]], *
     seconds, relMSE, bias², variance, efficiency, curves).
 
     ``strategies``: a list of specs (or one string separated by ``;``), each a termination
-    optionally followed by ``/DIELECTRIC``. Give ``spp`` (equal samples) or ``time`` (equal
+    optionally followed by ``/DIELECTRIC`` and/or ``/SAMPLER`` (``rr:albedo/sobol``);
+    ``sampler`` is the sampler of those that name none, and of the reference. Give ``spp`` (equal samples) or ``time`` (equal
     seconds per run). Without ``reference`` the reference is rendered with
     ``reference_spp`` samples (cached in ``cache_dir`` when given). An interrupted study
     writes the strategies it finished; ``on_interrupt="return"`` then returns them
@@ -259,7 +265,7 @@ def study(source: Union[str, PathLike], strategies: Union[str, Iterable[str]], *
         reference=None if reference is None else str(reference), reference_spp=reference_spp,
         reference_termination=reference_termination,
         cache_dir=None if cache_dir is None else str(cache_dir), max_depth=max_depth,
-        rr_depth=rr_depth, dielectric=dielectric, threads=threads, verbose=verbose,
+        rr_depth=rr_depth, dielectric=dielectric, sampler=sampler, threads=threads, verbose=verbose,
         on_interrupt=on_interrupt)
     with open(path) as f:
         return json.load(f)

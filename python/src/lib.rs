@@ -184,7 +184,7 @@ impl Scene {
     }
 
     /// Renders; returns (image bytes, {channel: bytes}, stats JSON, interrupted).
-    #[pyo3(signature = (*, spp=None, seed=None, termination=None, dielectric=None, sampling=None,
+    #[pyo3(signature = (*, spp=None, seed=None, termination=None, dielectric=None, sampling=None, sampler=None,
                         max_depth=None, rr_depth=None, time=None, threads=None, aovs=None,
                         progress=None, on_interrupt="raise"))]
     #[allow(clippy::too_many_arguments)]
@@ -196,6 +196,7 @@ impl Scene {
         termination: Option<String>,
         dielectric: Option<String>,
         sampling: Option<String>,
+        sampler: Option<String>,
         max_depth: Option<i64>,
         rr_depth: Option<u32>,
         time: Option<f64>,
@@ -215,6 +216,7 @@ impl Scene {
             termination,
             dielectric,
             sampling,
+            sampler,
             max_depth,
             rr_depth,
             time,
@@ -274,7 +276,7 @@ fn load(
 #[pyfunction]
 #[pyo3(signature = (source, strategies, *, defines=None, spp=None, time=None, runs=4, out=None,
                     seed=1, reference=None, reference_spp=1024, reference_termination=None,
-                    cache_dir=None, max_depth=None, rr_depth=None, dielectric=None, threads=None,
+                    cache_dir=None, max_depth=None, rr_depth=None, dielectric=None, sampler=None, threads=None,
                     verbose=false, on_interrupt="raise"))]
 #[allow(clippy::too_many_arguments)]
 fn study(
@@ -294,6 +296,7 @@ fn study(
     max_depth: Option<i64>,
     rr_depth: Option<u32>,
     dielectric: Option<String>,
+    sampler: Option<String>,
     threads: Option<usize>,
     verbose: bool,
     on_interrupt: &str,
@@ -318,7 +321,7 @@ fn study(
         cache: cache_dir,
         out: out.clone(),
         seed,
-        overrides: api::Overrides { max_depth, rr_depth, termination: None, dielectric },
+        overrides: api::Overrides { max_depth, rr_depth, termination: None, dielectric, sampler },
         threads,
         verbose,
         command: format!("roulette.study({source:?}, …) from Python"),

@@ -88,6 +88,23 @@ def test_a_loaded_scene_renders_with_any_option(tmp_path):
     assert same_bits(scene.render(spp=4, seed=0, threads=1), scene.render(spp=4, seed=0, threads=2))
 
 
+def test_the_sampler_is_the_command_lines(cli, tmp_path):
+    # sampler= picks the sampler as --sampler does; sobol is another image of the same scene.
+    scene = roulette.load("builtin:cornell-box", {"res": 16})
+    imgs = {}
+    for kind in ["independent", "sobol"]:
+        run_cli(cli, ["render", "-D", "res=16", "--spp", "16", "--seed", "2", "--sampler", kind,
+                      "-o", f"{kind}.exr", "--quiet"], tmp_path)
+        img, stats = scene.render(spp=16, seed=2, sampler=kind, stats=True)
+        assert stats["sampler"] == kind
+        assert same_bits(img, roulette.rgb(roulette.read_exr(tmp_path / f"{kind}.exr")))
+        imgs[kind] = img
+    assert same_bits(imgs["independent"], scene.render(spp=16, seed=2))
+    assert not same_bits(imgs["independent"], imgs["sobol"])
+    with pytest.raises(roulette.RouletteError, match=r"^sampler=halton: not a sampler; valid ones are independent, sobol"):
+        scene.render(sampler="halton")
+
+
 def test_bad_input_raises_the_command_lines_message(cli, tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text('<scene version="3.0.0">\n  <shape type="sphere">\n    <float name="radius" value="1"\n</scene>\n')

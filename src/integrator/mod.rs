@@ -40,4 +40,8 @@ pub trait Integrator: Sync {
     }
     /// Called between passes with the pass's records, in tile order.
     fn end_pass(&self, _records: &[VertexRecord]) {}
+    /// How the renderer draws each sample's numbers.
+    fn sampler_kind(&self) -> crate::sampler::SamplerKind {
+        crate::sampler::SamplerKind::Independent
+    }
 }

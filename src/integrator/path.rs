@@ -477,6 +477,10 @@ impl PathIntegrator {
 }
 
 impl Integrator for PathIntegrator {
+    fn sampler_kind(&self) -> crate::sampler::SamplerKind {
+        self.settings.sampler
+    }
+
     fn li(&self, scene: &Scene, ray: Ray, tmax: f32, sampler: &mut Sampler, cx: &mut SampleCtx) -> Color {
         let mut result = Color::ZERO;
         cx.scratch.stack.clear();

@@ -4,6 +4,7 @@
 
 use super::termination::learned::LearnedSpec;
 use super::termination::spec::{Spec, SpecError};
+use crate::sampler::SamplerKind;
 use crate::scene::error::SceneError;
 use crate::scene::IntegratorDesc;
 use std::fmt;
@@ -26,6 +27,8 @@ pub struct PathSettings {
     /// A learned termination named by the scene file (`ears`, `adrrs`, …), rendered by
     /// [`crate::render::learned`]; `termination` is then the rule it pretrains with.
     pub learned: Option<LearnedSpec>,
+    /// How the render draws its numbers (`<sampler type>` or `--sampler`).
+    pub sampler: SamplerKind,
 }
 
 impl Default for PathSettings {
@@ -38,6 +41,7 @@ impl Default for PathSettings {
             termination: Spec::default(),
             dielectric: DielectricMode::Select,
             learned: None,
+            sampler: SamplerKind::Independent,
         }
     }
 }
@@ -62,6 +66,7 @@ impl PathSettings {
             hide_emitters: d.hide_emitters,
             termination,
             learned,
+            sampler: d.sampler,
             ..PathSettings::default()
         })
     }

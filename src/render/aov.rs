@@ -11,7 +11,7 @@
 
 use crate::film::Film;
 use crate::math::{Color, Vec2, Vec3};
-use crate::sampler::Sampler;
+use crate::sampler::{Sampler, SamplerKind};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::fmt;
@@ -100,7 +100,7 @@ pub struct Channel {
 
 /// The channels of `aovs` (except [`Aov::Splitting`]) for a film rendered with `seed`: the
 /// first-hit values of the film's own camera samples, averaged per pixel.
-pub fn render_aovs(scene: &Scene, film: &Film, seed: u64, aovs: &[Aov]) -> Vec<Channel> {
+pub fn render_aovs(scene: &Scene, film: &Film, seed: u64, kind: SamplerKind, aovs: &[Aov]) -> Vec<Channel> {
     let wanted: Vec<Aov> = aovs.iter().copied().filter(|a| *a != Aov::Splitting).collect();
     if wanted.is_empty() {
         return Vec::new();
@@ -118,7 +118,7 @@ pub fn render_aovs(scene: &Scene, film: &Film, seed: u64, aovs: &[Aov]) -> Vec<C
                     let mut acc = [Vec3::ZERO; 4];
                     if first_hit {
                         for s in 0..n {
-                            let v = first_hit_values(scene, seed, x, y, s);
+                            let v = first_hit_values(scene, seed, kind, x, y, s);
                             for k in 0..4 {
                                 acc[k] += v[k];
                             }
@@ -160,11 +160,11 @@ pub fn render_aovs(scene: &Scene, film: &Film, seed: u64, aovs: &[Aov]) -> Vec<C
 
 /// Sample `s` of pixel (x, y): the filter weight times (albedo, normal, position, (depth, 0, 0))
 /// at the first hit of the render's camera ray, zero where it leaves the scene.
-fn first_hit_values(scene: &Scene, seed: u64, x: u32, y: u32, s: u32) -> [Vec3; 4] {
+fn first_hit_values(scene: &Scene, seed: u64, kind: SamplerKind, x: u32, y: u32, s: u32) -> [Vec3; 4] {
     let cam = &scene.camera;
     let pixel = y as u64 * cam.width as u64 + x as u64;
     // The camera ray of the render's sample (render_tile draws the same numbers).
-    let mut sampler = Sampler::new(seed, pixel, s as u64);
+    let mut sampler = Sampler::of_kind(kind, seed, pixel, s as u64);
     let lo = Vec2::new(-(x as f32 + 0.5), -(y as f32 + 0.5));
     let hi = Vec2::new(cam.width as f32 - x as f32 - 0.5, cam.height as f32 - y as f32 - 0.5);
     let u = sampler.next_2d();

@@ -127,6 +127,7 @@ fn render_tile(
     let mut stats = PathStats::default();
     let mut records = Vec::new();
     let mut scratch = Scratch::default();
+    let kind = integrator.sampler_kind();
     for y in y0..y1 {
         for x in x0..x1 {
             // A cancel stops within a pixel's samples of this job: the pixels done keep them,
@@ -141,7 +142,7 @@ fn render_tile(
             let lo = Vec2::new(-(x as f32 + 0.5), -(y as f32 + 0.5));
             let hi = Vec2::new(cam.width as f32 - x as f32 - 0.5, cam.height as f32 - y as f32 - 0.5);
             for s in first..job.samples.end {
-                let mut sampler = Sampler::new(job.seed, pixel, s as u64);
+                let mut sampler = Sampler::of_kind(kind, job.seed, pixel, s as u64);
                 let u = sampler.next_2d();
                 let (offset, fw) = scene.filter.sample_within(u, lo, hi, || sampler.next_2d());
                 let pos = Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + offset;

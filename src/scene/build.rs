@@ -19,6 +19,7 @@ use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::transform::Transform;
 use crate::math::{Color, Vec2, Vec3};
+use crate::sampler::SamplerKind;
 use crate::texture::{FilterType, Image, Texture, UvTransform, WrapMode};
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -154,7 +155,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     warnings.push(format!("{}: warning: only the first <sensor> is rendered", c.loc));
                     continue;
                 }
-                sensor = Some(build_sensor(c)?);
+                sensor = Some(build_sensor(c, &mut warnings)?);
             }
             "shape" if c.ty == "shapegroup" => {
                 // Built where instances reference it.
@@ -270,8 +271,9 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
             }
         }
     }
-    let (camera, filter, spp, seed) =
+    let (camera, filter, spp, seed, sampler) =
         sensor.ok_or_else(|| SceneError::at(&root.loc, "the scene has no <sensor>: nothing to render from"))?;
+    integrator.sampler = sampler;
     if shapes.is_empty()
         && environment.is_none()
         && envmap.is_none()
@@ -516,12 +518,18 @@ fn build_integrator(o: &Object, warnings: &mut Vec<String>) -> Result<Integrator
     }
     // Parsed (and any error reported with this location) by PathSettings::from_desc.
     let termination = o.string_opt("termination")?;
-    Ok(IntegratorDesc { max_depth, rr_depth: rr as u32, hide_emitters: o.bool("hide_emitters", false)?, termination })
+    Ok(IntegratorDesc {
+        max_depth,
+        rr_depth: rr as u32,
+        hide_emitters: o.bool("hide_emitters", false)?,
+        termination,
+        ..IntegratorDesc::default()
+    })
 }
 
-type SensorParts = (Camera, Filter, u32, u64);
+type SensorParts = (Camera, Filter, u32, u64, SamplerKind);
 
-fn build_sensor(o: &Object) -> Result<SensorParts> {
+fn build_sensor(o: &Object, warnings: &mut Vec<String>) -> Result<SensorParts> {
     if o.ty != "perspective" {
         return Err(unsupported(o, "perspective"));
     }
@@ -530,6 +538,7 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
     let mut filter = Filter::gaussian(0.5);
     let mut spp = 4i64;
     let mut seed = 0i64;
+    let mut sampler = SamplerKind::Independent;
     for c in &o.children {
         match c.tag.as_str() {
             "film" => {
@@ -595,8 +604,31 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 }
             }
             "sampler" => {
-                if c.ty != "independent" {
-                    return Err(unsupported(c, "independent"));
+                sampler = match c.ty.as_str() {
+                    "independent" => SamplerKind::Independent,
+                    // Mitsuba's low-discrepancy samplers (3's ldsampler, 0.x's sobol) are
+                    // what roulette's sobol is: a padded scrambled (0, 2)-sequence.
+                    "ldsampler" | "sobol" => SamplerKind::Sobol,
+                    // Other stratified samplers: the same kind of error reduction.
+                    "stratified" | "multijitter" | "orthogonal" | "halton" | "hammersley" => {
+                        warnings.push(format!(
+                            "{}: warning: <sampler type=\"{}\"> is rendered with roulette's sobol sampler \
+                             (stratified too; the image's expectation is the same)",
+                            c.loc, c.ty
+                        ));
+                        SamplerKind::Sobol
+                    }
+                    _ => {
+                        return Err(unsupported(
+                            c,
+                            "independent, ldsampler, sobol, stratified, multijitter, orthogonal",
+                        ))
+                    }
+                };
+                // The 0.x and 3 parameters of the stratified samplers that roulette's sobol
+                // does not need (it scrambles every dimension).
+                for ignored in ["dimension", "jitter", "strength", "scramble"] {
+                    c.touch(ignored);
                 }
                 spp = c.int("sample_count", 4)?;
                 seed = c.int("seed", 0)?;
@@ -629,10 +661,11 @@ fn build_sensor(o: &Object) -> Result<SensorParts> {
                 filter,
                 spp,
                 seed,
+                sampler,
             );
         }
     };
-    finish_camera(o, fov, None, width, height, filter, spp, seed)
+    finish_camera(o, fov, None, width, height, filter, spp, seed, sampler)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -645,6 +678,7 @@ fn finish_camera(
     filter: Filter,
     spp: i64,
     seed: i64,
+    sampler: SamplerKind,
 ) -> Result<SensorParts> {
     if !(fov > 0.0 && fov < 180.0) {
         return Err(SceneError::at(&o.loc_of("fov"), format!("fov must be in (0, 180) degrees, found {fov}")));
@@ -678,7 +712,7 @@ fn finish_camera(
         return Err(SceneError::at(&o.loc_of("to_world"), "the sensor's to_world is singular"));
     }
     let camera = Camera::new(to_world, fov, axis, near, far, width as u32, height as u32);
-    Ok((camera, filter, spp as u32, seed as u64))
+    Ok((camera, filter, spp as u32, seed as u64, sampler))
 }
 
 /// A shape with its BSDF and emitter (None: skipped, see the warnings), and warnings.

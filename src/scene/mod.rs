@@ -29,11 +29,19 @@ pub struct IntegratorDesc {
     pub hide_emitters: bool,
     /// roulette's `termination` string and where it was written.
     pub termination: Option<(String, error::Loc)>,
+    /// The sensor's `<sampler type>`.
+    pub sampler: crate::sampler::SamplerKind,
 }
 
 impl Default for IntegratorDesc {
     fn default() -> Self {
-        IntegratorDesc { max_depth: None, rr_depth: 5, hide_emitters: false, termination: None }
+        IntegratorDesc {
+            max_depth: None,
+            rr_depth: 5,
+            hide_emitters: false,
+            termination: None,
+            sampler: Default::default(),
+        }
     }
 }
 

@@ -100,8 +100,9 @@ pub struct RunImage<'a> {
 ///   has mean 0 and pixels have independent samples;
 /// - so `rel_mse` ≈ `rel_bias2` + `rel_variance` + `reference_rel_variance`;
 /// - `bias` = mean of (x̄ − r) per channel, the signed bias of the image mean, and `bias_se`
-///   its standard error from the runs' and the reference's variances of the mean (entries are
-///   independent, so the variance of a mean of P entries is the sum of their variances / P²).
+///   its standard error from the runs' spread (the one run's per-pixel variance when K = 1)
+///   and the reference's variance of the mean (entries are independent, so the variance of a
+///   mean of P entries is the sum of their variances / P²).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RunsMetrics {
     pub runs: usize,
@@ -158,8 +159,10 @@ pub fn runs_metrics(runs: &[RunImage], reference: &[Color], reference_var: Optio
             m.reference_rel_variance += w * vr;
             m.bias[c] += xbar - r;
             m.mean[c] += xbar;
-            let within: f64 = runs.iter().map(|run| run.var_of_mean[p][c] as f64).sum::<f64>() / (kf * kf);
-            var_mean_sum[c] += within + vr;
+            // The variance of x̄: from the runs' spread when there are several (right for any
+            // sampler, Sobol's included), else from the run's own per-pixel variance.
+            let of_xbar = if k >= 2 { s2 / kf } else { runs[0].var_of_mean[p][c] as f64 };
+            var_mean_sum[c] += of_xbar + vr;
         }
         t_sum += t_pixel;
         t_sq += t_pixel * t_pixel;
@@ -250,7 +253,10 @@ mod tests {
         assert!((m.rel_bias2 - b2).abs() < tol * wbar, "rel_bias2 {} vs {b2}", m.rel_bias2);
         for c in 0..3 {
             assert!((m.bias[c] - beta).abs() < 1e-6, "bias {:?}", m.bias);
-            assert_eq!(m.bias_se[c], 0.0);
+            // From the runs' spread: each of the n pixels has variance of x̄ = s²/K.
+            let n = refs.len() as f64;
+            let se = (n * s2 / kf).sqrt() / n;
+            assert!((m.bias_se[c] - se).abs() < 1e-6 * se, "bias_se {:?} vs {se}", m.bias_se);
         }
         // relMSE = bias² + variance exactly (no reference noise here).
         assert!((m.rel_mse - (m.rel_bias2 + m.rel_variance)).abs() < 1e-9 * wbar);

@@ -19,6 +19,7 @@ use crate::integrator::termination::spec::Spec;
 use crate::integrator::{DielectricMode, PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
 use crate::render::{learned, render, RenderJob};
+use crate::sampler::SamplerKind;
 use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use metrics::{efficiency, rel_error_map, rel_mse, runs_metrics, RunImage, RunsMetrics};
@@ -65,8 +66,9 @@ pub struct StudyConfig {
     pub verbose: bool,
 }
 
-/// One strategy: a termination rule and what to do at smooth dielectrics. Written
-/// `TERMINATION` or `TERMINATION/DIELECTRIC`, e.g. `rr:albedo,start=3` or `rr:mitsuba/split:2`.
+/// One strategy: a termination rule, what to do at smooth dielectrics and the sampler.
+/// Written `TERMINATION[/DIELECTRIC][/SAMPLER]`, e.g. `rr:albedo,start=3`, `rr:mitsuba/split:2`
+/// or `rr:albedo/sobol`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Strategy {
     /// As the user wrote it (names the files and the rows of the report).
@@ -76,6 +78,8 @@ pub struct Strategy {
     pub dielectric: Option<DielectricMode>,
     /// A learned strategy (EARS, ADRRS), rendered in training iterations.
     pub learned: Option<LearnedSpec>,
+    /// The sampler (None: the study's).
+    pub sampler: Option<SamplerKind>,
 }
 
 impl Strategy {
@@ -84,6 +88,7 @@ impl Strategy {
         PathSettings {
             termination: if self.learned.is_some() { base.termination.clone() } else { self.termination.clone() },
             dielectric: self.dielectric.unwrap_or(base.dielectric),
+            sampler: self.sampler.unwrap_or(base.sampler),
             ..base.clone()
         }
     }
@@ -100,10 +105,14 @@ impl Strategy {
 impl fmt::Display for Strategy {
     /// The normal form, which parses back to the same strategy.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.dielectric {
-            Some(d) => write!(f, "{}/{d}", self.termination_text()),
-            None => write!(f, "{}", self.termination_text()),
+        write!(f, "{}", self.termination_text())?;
+        if let Some(d) = self.dielectric {
+            write!(f, "/{d}")?;
         }
+        if let Some(s) = self.sampler {
+            write!(f, "/{s}")?;
+        }
+        Ok(())
     }
 }
 
@@ -111,16 +120,33 @@ impl std::str::FromStr for Strategy {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Strategy, String> {
         let s = s.trim();
-        let (t, d) = match s.split_once('/') {
-            Some((t, d)) => (t, Some(d.parse::<DielectricMode>().map_err(|e| format!("strategy '{s}': {e}"))?)),
-            None => (s, None),
-        };
+        let mut parts = s.split('/');
+        let t = parts.next().unwrap_or_default();
+        let (mut d, mut sampler) = (None, None);
+        // After the termination: a dielectric mode and a sampler, each at most once, in any order.
+        for p in parts {
+            if let Ok(k) = p.parse::<SamplerKind>() {
+                if sampler.replace(k).is_some() {
+                    return Err(format!("strategy '{s}': names a sampler twice"));
+                }
+            } else {
+                let m = p.parse::<DielectricMode>().map_err(|e| {
+                    format!(
+                        "strategy '{s}': '{p}' is neither a sampler (independent, sobol) nor a dielectric mode ({e})"
+                    )
+                })?;
+                if d.replace(m).is_some() {
+                    return Err(format!("strategy '{s}': names a dielectric mode twice"));
+                }
+            }
+        }
+        let name = s.to_string();
         if LearnedSpec::is_learned(t) {
             let l = t.parse::<LearnedSpec>().map_err(|e| format!("strategy {e}"))?;
-            return Ok(Strategy { name: s.to_string(), termination: Spec::default(), dielectric: d, learned: Some(l) });
+            return Ok(Strategy { name, termination: Spec::default(), dielectric: d, learned: Some(l), sampler });
         }
         let termination = t.parse::<Spec>().map_err(|e| format!("strategy '{s}': {e}"))?;
-        Ok(Strategy { name: s.to_string(), termination, dielectric: d, learned: None })
+        Ok(Strategy { name, termination, dielectric: d, learned: None, sampler })
     }
 }
 
@@ -280,7 +306,7 @@ pub fn reference_key(scene: &Scene, settings: &PathSettings, spp: u32, seed: u64
 /// rounding differs).
 pub fn settings_text(scene: &Scene, i: &PathSettings) -> String {
     format!(
-        "t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={} accel={}",
+        "t={} start={} max_depth={} sampling={} rect={} hide={} dielectric={} accel={} sampler={}",
         i.termination,
         i.roulette_start(),
         i.max_depth.map_or(-1, |d| d as i64),
@@ -288,7 +314,8 @@ pub fn settings_text(scene: &Scene, i: &PathSettings) -> String {
         scene.rect_solid_angle,
         i.hide_emitters,
         i.dielectric,
-        scene.accel_kind.name()
+        scene.accel_kind.name(),
+        i.sampler
     )
 }
 
@@ -958,6 +985,23 @@ mod tests {
             assert_eq!((a.termination, a.dielectric), (b.termination, b.dielectric), "{s}");
         }
         assert_eq!(v[2].to_string(), "rr:mitsuba/split:3");
+        // A sampler may follow too, before or after the dielectric mode.
+        let base = PathSettings::default();
+        for s in ["rr:albedo/sobol", "rr:albedo/split:2/sobol", "rr:albedo/sobol/split:2", "ears/sobol"] {
+            let a: Strategy = s.parse().unwrap();
+            assert_eq!(a.sampler, Some(SamplerKind::Sobol), "{s}");
+            assert_eq!(a.settings(&base).sampler, SamplerKind::Sobol, "{s}");
+            let b: Strategy = a.to_string().parse().unwrap();
+            assert_eq!((a.termination, a.dielectric, a.sampler), (b.termination, b.dielectric, b.sampler), "{s}");
+        }
+        assert_eq!("rr:albedo/sobol/split:2".parse::<Strategy>().unwrap().to_string(), "rr:albedo/split:2/sobol");
+        let plain: Strategy = "rr:albedo".parse().unwrap();
+        let sobol_base = PathSettings { sampler: SamplerKind::Sobol, ..PathSettings::default() };
+        assert_eq!(plain.settings(&sobol_base).sampler, SamplerKind::Sobol, "the study's sampler by default");
+        let e = parse_strategies("rr:albedo/sobol/independent").unwrap_err();
+        assert!(e.contains("sampler twice"), "{e}");
+        let e = parse_strategies("rr:albedo/halton").unwrap_err();
+        assert!(e.contains("neither a sampler") && e.contains("halton"), "{e}");
     }
 
     #[test]

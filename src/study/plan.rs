@@ -39,6 +39,8 @@ pub struct StudyPlan {
     pub max_depth: Option<i64>,
     pub rr_depth: Option<u32>,
     pub dielectric: Option<String>,
+    #[serde(default)]
+    pub sampler: Option<String>,
     pub strategies: Vec<String>,
     /// Equal samples (spp per run) or equal time (seconds per run).
     pub spp: Option<u32>,
@@ -129,6 +131,7 @@ pub fn write_plan(
         max_depth: opts.overrides.max_depth,
         rr_depth: opts.overrides.rr_depth,
         dielectric: opts.overrides.dielectric.clone(),
+        sampler: opts.overrides.sampler.clone(),
         strategies: strategies.iter().map(|s| s.name.clone()).collect(),
         spp: match budget {
             Budget::Spp(n) => Some(n),
@@ -235,6 +238,7 @@ fn overrides(plan: &StudyPlan) -> Overrides {
         rr_depth: plan.rr_depth,
         termination: None,
         dielectric: plan.dielectric.clone(),
+        sampler: plan.sampler.clone(),
     }
 }
 

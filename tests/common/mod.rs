@@ -69,6 +69,18 @@ pub fn image_mean(out: &RenderOutput, c: usize) -> (f64, f64) {
     (m / n as f64, v.sqrt() / n as f64)
 }
 
+/// Mean over all pixels (channel `c`) and its standard error from the spread of the pixel
+/// estimates, for images whose pixels all have the same expectation (furnaces). Pixels are
+/// independent replicates under either sampler, so this SE also holds for scrambled Sobol,
+/// where per-pixel sample variances say nothing of a pixel estimate's error.
+pub fn replicate_mean(out: &RenderOutput, c: usize) -> (f64, f64) {
+    let n = (out.film.width * out.film.height) as usize;
+    let v: Vec<f64> = (0..n).map(|i| out.film.mean(i)[c] as f64).collect();
+    let m = v.iter().sum::<f64>() / n as f64;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (m, (var / n as f64).sqrt())
+}
+
 /// Furnace A/C of path-termination.md §6: a closed diffuse sphere (radius 1.3, reflectance
 /// `$rho`) seen from inside by a `$res`² camera at `$spp` samples; EMITTER and EXTRA are
 /// replaced by [`AREA`] (uniform emission 0.5) or, in EXTRA, [`POINT`] (a point light at the centre).

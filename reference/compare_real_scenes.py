@@ -37,7 +37,12 @@ DEFAULT = [
     "bitterli-living-room/scene.xml",
     "mitsuba-data/scenes/matpreview/matpreview.xml",
     "mitsuba-data/tests/scenes/instancing/test_instancing_path.xml",
+    "bitterli-staircase2/scene.xml",
 ]
+
+# Scenes whose media matter: rendered with Mitsuba's volpath (roulette renders absorbing
+# media under it), not path.
+VOLUMETRIC = {"bitterli-staircase2/scene.xml": "volpath"}
 
 # Per scene: (regex, replacement) applied to the copy both renderers read.
 EDITS = {
@@ -103,7 +108,7 @@ def prepare(rel, res, always_copy=False):
     copied = always_copy or not {"res", "resx", "resy"} & ps or rel in EDITS
     if copied:
         path = shrunk_copy(path, res, EDITS.get(rel, []), tempfile.mkdtemp())
-    defs = {k: "path" for k in ["integrator", "method"] if k in ps}
+    defs = {k: VOLUMETRIC.get(rel, "path") for k in ["integrator", "method"] if k in ps}
     for k in ["res", "resx", "resy"]:
         # A copy has its film size written in (its size parameters may be unused).
         if k in ps and not copied:

@@ -139,3 +139,8 @@ fn blendbsdf_matches_mitsuba() {
 fn bumpmap_matches_mitsuba() {
     compare("bumpmap", 128, 256);
 }
+
+#[test]
+fn principled_matches_mitsuba() {
+    compare("principled", 128, 256);
+}

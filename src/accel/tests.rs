@@ -15,7 +15,15 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
     let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
     let mut mesh = TriangleMesh::default();
     let mut shapes = Vec::new();
-    let shape = |geom| Shape { geom, material: 0, light: None, flip_normals: false, name: String::new(), rect: None };
+    let shape = |geom| Shape {
+        geom,
+        material: 0,
+        light: None,
+        flip_normals: false,
+        name: String::new(),
+        rect: None,
+        medium: None,
+    };
     let tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
         let b = m.positions.len() as u32;
         m.positions.extend(t);
@@ -147,6 +155,7 @@ fn rays_from_a_surface_point_do_not_hit_it_at_zero() {
         flip_normals: false,
         name: String::new(),
         rect: None,
+        medium: None,
     }];
     let mut s = Sampler::new(11, 0, 0);
     for &kind in BACKENDS.iter().chain([AccelKind::BruteForce].iter()) {

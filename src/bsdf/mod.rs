@@ -16,6 +16,7 @@ mod flags;
 pub mod microfacet;
 mod phong;
 mod plastic;
+pub mod principled;
 mod roughconductor;
 mod roughdielectric;
 mod roughdiffuse;
@@ -27,6 +28,7 @@ pub use diffuse::Diffuse;
 pub use flags::BsdfFlags;
 pub use phong::Phong;
 pub use plastic::Plastic;
+pub use principled::Principled;
 pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;
 pub use roughdiffuse::RoughDiffuse;
@@ -79,6 +81,7 @@ pub enum Bxdf {
     Dielectric(Dielectric),
     RoughDielectric(RoughDielectric),
     ThinDielectric(ThinDielectric),
+    Principled(Principled),
 }
 
 /// The two faces of a surface.
@@ -137,6 +140,7 @@ impl Bxdf {
             Bxdf::RoughPlastic(_) | Bxdf::Phong(_) => BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION,
             Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => BsdfFlags::DELTA,
             Bxdf::RoughDielectric(_) => BsdfFlags::GLOSSY,
+            Bxdf::Principled(b) => b.flags(),
         }
     }
     fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
@@ -148,6 +152,7 @@ impl Bxdf {
             Bxdf::Plastic(b) => b.eval(wo, wi),
             Bxdf::RoughPlastic(b) => b.eval(wo, wi),
             Bxdf::RoughDielectric(b) => b.eval(wo, wi),
+            Bxdf::Principled(b) => b.eval(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => Color::ZERO,
         }
     }
@@ -160,6 +165,7 @@ impl Bxdf {
             Bxdf::Plastic(b) => b.pdf(wo, wi),
             Bxdf::RoughPlastic(b) => b.pdf(wo, wi),
             Bxdf::RoughDielectric(b) => b.pdf(wo, wi),
+            Bxdf::Principled(b) => b.pdf(wo, wi),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => 0.0,
         }
     }
@@ -172,6 +178,7 @@ impl Bxdf {
             Bxdf::Plastic(b) => b.sample(wo, u1, u2),
             Bxdf::RoughPlastic(b) => b.sample(wo, u1, u2),
             Bxdf::RoughDielectric(b) => b.sample(wo, u1, u2),
+            Bxdf::Principled(b) => b.sample(wo, u1, u2),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 let lobes = self.delta_lobes(wo);
                 let [a, b] = lobes;
@@ -196,7 +203,8 @@ impl Bxdf {
             | Bxdf::RoughConductor(_)
             | Bxdf::Plastic(_)
             | Bxdf::RoughPlastic(_)
-            | Bxdf::RoughDielectric(_) => [DeltaLobe::NONE; 2],
+            | Bxdf::RoughDielectric(_)
+            | Bxdf::Principled(_) => [DeltaLobe::NONE; 2],
             Bxdf::Conductor(b) => [b.lobe(wo), DeltaLobe::NONE],
             Bxdf::Dielectric(b) => b.lobes(wo),
             Bxdf::ThinDielectric(b) => b.lobes(wo),
@@ -217,6 +225,7 @@ impl Bxdf {
             Bxdf::Plastic(b) => b.albedo(wo),
             Bxdf::RoughPlastic(b) => b.albedo(wo),
             Bxdf::RoughDielectric(b) => b.albedo(wo),
+            Bxdf::Principled(b) => b.albedo(wo),
             Bxdf::Conductor(_) | Bxdf::Dielectric(_) | Bxdf::ThinDielectric(_) => {
                 // Energy leaving, not the radiance weight: a refracted lobe's 1/η² is undone.
                 let [a, b] = self.delta_lobes(wo);
@@ -405,12 +414,23 @@ pub enum TexParam {
     Alpha,
     AlphaU,
     AlphaV,
+    /// The principled BSDF's parameters (`base_color` is [`TexParam::Reflectance`]).
+    Roughness,
+    Anisotropic,
+    Metallic,
+    SpecTrans,
+    SpecTint,
+    Sheen,
+    SheenTint,
+    Flatness,
+    Clearcoat,
+    ClearcoatGloss,
 }
 
 impl TexParam {
     /// Scalar parameters read the texture's luminance.
     pub fn is_scalar(self) -> bool {
-        matches!(self, TexParam::Alpha | TexParam::AlphaU | TexParam::AlphaV)
+        !matches!(self, TexParam::Reflectance | TexParam::SpecularReflectance | TexParam::SpecularTransmittance)
     }
 }
 
@@ -456,6 +476,17 @@ impl Bxdf {
             (Bxdf::RoughConductor(b), TexParam::Alpha) => alpha(&mut b.distr, true, true),
             (Bxdf::RoughConductor(b), TexParam::AlphaU) => alpha(&mut b.distr, true, false),
             (Bxdf::RoughConductor(b), TexParam::AlphaV) => alpha(&mut b.distr, false, true),
+            (Bxdf::Principled(b), TexParam::Reflectance) => b.base_color = v,
+            (Bxdf::Principled(b), TexParam::Roughness) => b.roughness = v.x,
+            (Bxdf::Principled(b), TexParam::Anisotropic) => b.anisotropic = v.x,
+            (Bxdf::Principled(b), TexParam::Metallic) => b.metallic = v.x,
+            (Bxdf::Principled(b), TexParam::SpecTrans) => b.spec_trans = v.x,
+            (Bxdf::Principled(b), TexParam::SpecTint) => b.spec_tint = v.x,
+            (Bxdf::Principled(b), TexParam::Sheen) => b.sheen = v.x,
+            (Bxdf::Principled(b), TexParam::SheenTint) => b.sheen_tint = v.x,
+            (Bxdf::Principled(b), TexParam::Flatness) => b.flatness = v.x,
+            (Bxdf::Principled(b), TexParam::Clearcoat) => b.clearcoat = v.x,
+            (Bxdf::Principled(b), TexParam::ClearcoatGloss) => b.clearcoat_gloss = v.x,
             (
                 Bxdf::Diffuse(_)
                 | Bxdf::RoughDiffuse(_)
@@ -466,7 +497,8 @@ impl Bxdf {
                 | Bxdf::RoughPlastic(_)
                 | Bxdf::Dielectric(_)
                 | Bxdf::RoughDielectric(_)
-                | Bxdf::ThinDielectric(_),
+                | Bxdf::ThinDielectric(_)
+                | Bxdf::Principled(_),
                 _,
             ) => return false,
         }
@@ -649,6 +681,7 @@ impl Material {
         let aniso = |b: &Bxdf| match b {
             Bxdf::RoughConductor(r) => r.distr.alpha_u != r.distr.alpha_v,
             Bxdf::RoughDielectric(r) => r.distr.alpha_u != r.distr.alpha_v,
+            Bxdf::Principled(p) => p.has & principled::has::ANISOTROPIC != 0,
             Bxdf::Diffuse(_)
             | Bxdf::RoughDiffuse(_)
             | Bxdf::Phong(_)

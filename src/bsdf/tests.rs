@@ -600,3 +600,114 @@ fn phong_matches_mitsuba_0_6_and_samples_its_pdf() {
         }
     }
 }
+
+/// A principled BSDF as the scene loader builds it from `<bsdf type="principled">` with
+/// these properties (floats; `base_color` RGB).
+fn principled_from(params: &[(&str, serde_json::Value)]) -> Principled {
+    let mut props = String::new();
+    for (k, v) in params {
+        if let Some(c) = v.as_array() {
+            let c: Vec<String> = c.iter().map(|x| x.as_f64().unwrap().to_string()).collect();
+            props += &format!(r#"<rgb name="{k}" value="{}"/>"#, c.join(", "));
+        } else {
+            props += &format!(r#"<float name="{k}" value="{}"/>"#, v.as_f64().unwrap());
+        }
+    }
+    let text = format!(
+        r#"<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="2"/>
+        <integer name="height" value="2"/></film></sensor><shape type="sphere"><bsdf type="principled">{props}</bsdf></shape></scene>"#
+    );
+    let doc = crate::scene::xml::parse_str(&text, "p.xml", std::path::Path::new("."), &Default::default()).unwrap();
+    let desc = crate::scene::build::build(&doc.root).unwrap();
+    let Sides::Single(Bxdf::Principled(p)) = desc.materials[0].bsdf.sides else {
+        panic!("not a principled bsdf: {:?}", desc.materials[0].bsdf.sides)
+    };
+    p
+}
+
+#[test]
+fn principled_matches_mitsuba_point_by_point() {
+    // Mitsuba 3.9.1 scalar_rgb's eval and pdf at 256 points (16 parameter sets × 16 direction
+    // pairs, reference/make_principled_points.py). Both compute in f32; the tolerance is f32
+    // rounding through a few dozen operations (relative 2e-4, absolute 1e-6).
+    let data: serde_json::Value = serde_json::from_str(include_str!("../../reference/principled-points.json")).unwrap();
+    let rows = data["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 256);
+    let v3 = |v: &serde_json::Value| {
+        let a: Vec<f32> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect();
+        Vec3::new(a[0], a[1], a[2])
+    };
+    let close = |a: f32, b: f32| (a - b).abs() <= 2e-4 * b.abs() + 1e-6;
+    let mut nonzero = 0;
+    for r in rows {
+        let params: Vec<(&str, serde_json::Value)> =
+            r["params"].as_object().unwrap().iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+        let p = principled_from(&params);
+        // Mitsuba's wi is toward the viewer: roulette's wo.
+        let (view, light) = (v3(&r["wi"]), v3(&r["wo"]));
+        let (f, pdf) = (p.eval(view, light), p.pdf(view, light));
+        let (mf, mpdf) = (v3(&r["eval"]), r["pdf"].as_f64().unwrap() as f32);
+        let ok = (0..3).all(|c| close(f[c], mf[c])) && close(pdf, mpdf);
+        assert!(ok, "{params:?} wi={view} wo={light}: eval {f} pdf {pdf}, Mitsuba {mf} {mpdf}");
+        nonzero += (mf.max_element() > 0.0) as u32;
+    }
+    assert!(nonzero > 150, "the points test the lobes, not zeros ({nonzero})");
+}
+
+fn principled_set() -> Vec<(String, Principled)> {
+    use serde_json::json;
+    let sets: Vec<Vec<(&str, serde_json::Value)>> = vec![
+        vec![],
+        vec![("base_color", json!([0.8, 0.3, 0.1])), ("roughness", json!(0.3)), ("metallic", json!(0.7))],
+        vec![("roughness", json!(0.6)), ("sheen", json!(0.7)), ("flatness", json!(0.5)), ("spec_tint", json!(0.5))],
+        vec![("roughness", json!(0.4)), ("clearcoat", json!(0.8)), ("clearcoat_gloss", json!(0.6))],
+        vec![("roughness", json!(0.4)), ("anisotropic", json!(0.7)), ("metallic", json!(0.3))],
+        vec![("roughness", json!(0.3)), ("spec_trans", json!(0.8)), ("eta", json!(1.5))],
+        vec![("roughness", json!(0.3)), ("spec_trans", json!(1.0)), ("eta", json!(1.33))],
+        vec![("roughness", json!(0.5)), ("spec_trans", json!(0.5)), ("clearcoat", json!(0.5)), ("eta", json!(0.8))],
+        vec![("roughness", json!(0.2)), ("diffuse_reflectance_sampling_rate", json!(3.0)), ("clearcoat", json!(0.4))],
+    ];
+    sets.into_iter().map(|s| (format!("principled {s:?}"), principled_from(&s))).collect()
+}
+
+#[test]
+fn principled_chi2_and_consistency() {
+    // Sampling draws the density pdf() reports, in both hemispheres (transmission, and from
+    // below where spec_trans makes the back side live); sampled weights are f/pdf.
+    for (name, p) in principled_set() {
+        let b = Bsdf::single(Bxdf::Principled(p));
+        check_chi2_partial_sub(&b, &name, true, 12);
+        check_consistency(&b, &name);
+    }
+}
+
+#[test]
+fn principled_albedo_estimate_is_close_to_monte_carlo() {
+    // The 16-point estimate against 200k random samples of the weight (SE below 0.3%): the
+    // fixed points integrate smooth lobes to within a few percent. 0.06 + 3 SE bounds the error
+    // at every direction of wo_set for these rough lobes (the sharpest here has α = 0.09).
+    for (name, p) in principled_set() {
+        for wo in wo_set() {
+            let mut s = Sampler::new(21, 0, 0);
+            let n = 200_000;
+            let (mut sum, mut sq) = (Color::ZERO, Color::ZERO);
+            for _ in 0..n {
+                let u1 = s.next_1d();
+                if let Some(bs) = p.sample(wo, u1, s.next_2d()) {
+                    let w = bs.weight * (bs.eta * bs.eta);
+                    sum += w;
+                    sq += w * w;
+                }
+            }
+            let mc = sum / n as f32;
+            let se = ((sq / n as f32 - mc * mc).max(Color::ZERO) / n as f32).powf(0.5);
+            let a = p.albedo(wo);
+            for c in 0..3 {
+                assert!(
+                    (a[c] - mc[c]).abs() < 0.06 + 3.0 * se[c],
+                    "{name} wo={wo}: albedo {a} vs Monte Carlo {mc} ± {se}"
+                );
+            }
+        }
+    }
+}

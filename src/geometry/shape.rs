@@ -25,6 +25,19 @@ pub struct Shape {
     /// For a `rectangle` with orthogonal edges: corner and the two edge vectors, so that
     /// lights can sample it by solid angle.
     pub rect: Option<[Vec3; 3]>,
+    /// The absorbing media on its two sides, if it bounds any (Mitsuba's `interior` and
+    /// `exterior` media; see [`ShapeMedia`]).
+    pub medium: Option<ShapeMedia>,
+}
+
+/// The media a shape separates, each an absorbing medium's extinction σt (per unit length;
+/// None: no medium, i.e. vacuum). A ray that crosses the shape enters `interior` when it goes
+/// against the (oriented) geometric normal and `exterior` otherwise, as Mitsuba's
+/// `target_medium` decides; shapes without media leave the ray in its medium.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapeMedia {
+    pub interior: Option<Vec3>,
+    pub exterior: Option<Vec3>,
 }
 
 impl Shape {

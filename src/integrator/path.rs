@@ -61,6 +61,15 @@ struct Branch {
     sampler: Sampler,
     /// The decision record this branch contributes to (learning only).
     record: u32,
+    /// Extinction of the absorbing medium the ray travels in (zero: none).
+    sigma_t: Color,
+}
+
+/// Beer–Lambert transmittance over distance `t` (infinite: 0 where σ > 0).
+#[inline]
+fn transmittance(sigma_t: Color, t: f32) -> Color {
+    let f = |s: f32| if s > 0.0 { (-s * t).exp() } else { 1.0 };
+    Color::new(f(sigma_t.x), f(sigma_t.y), f(sigma_t.z))
 }
 
 /// A decision record while its sample is in flight.
@@ -258,6 +267,9 @@ impl PathIntegrator {
                 Arrival::Hit(si) => Some(si),
                 Arrival::Miss => None,
             };
+            if b.sigma_t != Color::ZERO {
+                b.throughput *= transmittance(b.sigma_t, hit.as_ref().map_or(f32::INFINITY, |si| si.t));
+            }
             let Some(si) = hit else {
                 let c = b.throughput * self.environment(scene, &b);
                 self.gather(&mut result, c, &b, cx);
@@ -289,7 +301,7 @@ impl PathIntegrator {
             let wo_local = si.frame.to_local(wo);
             if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {
                 let rays = cx.stats.rays;
-                let c = b.throughput * self.direct(scene, &si, bsdf, wo_local, &mut b.sampler, cx.stats);
+                let c = b.throughput * self.direct(scene, &si, bsdf, wo_local, b.sigma_t, &mut b.sampler, cx.stats);
                 if b.record != NO_RECORD {
                     cx.scratch.records[b.record as usize].rec.rays += (cx.stats.rays - rays) as u32;
                 }
@@ -315,8 +327,10 @@ impl PathIntegrator {
                                 cx.stats.splits += 1;
                             }
                             children += 1;
+                            let wi = si.frame.to_world(l.wi);
                             let mut child = Branch {
-                                ray: si.spawn_ray(si.frame.to_world(l.wi)),
+                                sigma_t: scene.medium_after(b.sigma_t, &si, wi),
+                                ray: si.spawn_ray(wi),
                                 tmax: f32::INFINITY,
                                 throughput: b.throughput * l.weight / c,
                                 eta2: b.eta2 * l.eta * l.eta,
@@ -352,6 +366,7 @@ impl PathIntegrator {
             b.eta2 *= bs.eta * bs.eta;
             b.prev = Some(Prev { p: si.p, bsdf_pdf: bs.pdf, delta: bs.is_delta() });
             b.ray = si.spawn_ray(wi);
+            b.sigma_t = scene.medium_after(b.sigma_t, &si, wi);
             b.tmax = f32::INFINITY;
             b.depth += 1;
             let from = Scatter { si: &si, wo, flags, sampled: bs.flags, bsdf, wo_local };
@@ -408,12 +423,14 @@ impl PathIntegrator {
     }
 
     /// Next-event estimation at a vertex with smooth lobes (not yet multiplied by throughput).
+    #[allow(clippy::too_many_arguments)]
     fn direct(
         &self,
         scene: &Scene,
         si: &SurfaceInteraction,
         bsdf: &Bsdf,
         wo_local: Vec3,
+        sigma_t: Color,
         sampler: &mut Sampler,
         stats: &mut PathStats,
     ) -> Color {
@@ -440,13 +457,20 @@ impl PathIntegrator {
         if scene.occluded(&sray, stmax) {
             return Color::ZERO;
         }
+        // The shadow ray crosses no surface, so it stays in the medium it starts in.
+        let sigma = scene.medium_after(sigma_t, si, ls.wi);
+        let tr = if sigma == Color::ZERO {
+            Color::ONE
+        } else {
+            transmittance(sigma, if ls.infinite { f32::INFINITY } else { (ls.p - si.p).length() })
+        };
         let light_pdf = ls.pdf * distr.pmf(l);
         let w = if ls.delta || self.settings.sampling == Sampling::Light {
             1.0
         } else {
             power_heuristic(light_pdf, bsdf.pdf(wo_local, wi_local))
         };
-        f * ls.li * (w / light_pdf)
+        f * ls.li * tr * (w / light_pdf)
     }
 
     /// Closes the sample's decision records: each gets its subtree's radiance, relative to
@@ -496,6 +520,7 @@ impl Integrator for PathIntegrator {
             breadth: 1.0,
             sampler: sampler.clone(),
             record: NO_RECORD,
+            sigma_t: Color::ZERO,
         };
         if let Some(a) = self.decide(scene, &mut root, None, cx) {
             result += self.trace(scene, root, a, cx);

@@ -16,6 +16,7 @@ fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
         flip_normals: flip,
         name: "s".into(),
         rect: None,
+        medium: None,
     }
 }
 
@@ -31,7 +32,15 @@ fn rect_shape() -> Shape {
         indices: vec![[0, 2, 1], [0, 3, 2]],
         ..Default::default()
     };
-    Shape { geom: ShapeGeom::Mesh(m), material: 0, light: Some(0), flip_normals: false, name: "r".into(), rect: None }
+    Shape {
+        geom: ShapeGeom::Mesh(m),
+        material: 0,
+        light: Some(0),
+        flip_normals: false,
+        name: "r".into(),
+        rect: None,
+        medium: None,
+    }
 }
 
 /// The same rectangle, known as one: sampled by solid angle.

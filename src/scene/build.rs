@@ -9,8 +9,8 @@ use super::{IntegratorDesc, SceneDesc};
 use crate::bsdf::conductors::{conductor_names, named_conductor};
 use crate::bsdf::microfacet::{Distribution, Microfacet};
 use crate::bsdf::{
-    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Phong, Plastic, RoughConductor, RoughDielectric,
-    RoughDiffuse, RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
+    named_ior, Bsdf, Bxdf, Conductor, Dielectric, Diffuse, Material, Phong, Plastic, Principled, RoughConductor,
+    RoughDielectric, RoughDiffuse, RoughPlastic, Side, TexBinding, TexParam, ThinDielectric,
 };
 use crate::camera::{Camera, FovAxis};
 use crate::film::{Film, Filter};
@@ -274,6 +274,16 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let (camera, filter, spp, seed, sampler) =
         sensor.ok_or_else(|| SceneError::at(&root.loc, "the scene has no <sensor>: nothing to render from"))?;
     integrator.sampler = sampler;
+    if !integrator.volumetric && shapes.iter().any(|s| s.medium.is_some()) {
+        warnings.push(format!(
+            "{}: warning: the scene's media are ignored: its integrator is 'path', which renders none (as \
+             Mitsuba's); name volpath to render them",
+            root.loc
+        ));
+        for s in &mut shapes {
+            s.medium = None;
+        }
+    }
     if shapes.is_empty()
         && environment.is_none()
         && envmap.is_none()
@@ -434,7 +444,8 @@ fn integrator_as_path(o: &Object, warnings: &mut Vec<String>) -> Result<Option<u
         "path" => Ok(None),
         "volpath" | "volpathmis" | "prbvolpath" | "moment" => {
             warnings.push(format!(
-                "{}: warning: integrator '{}' is rendered as 'path' (same image without participating media)",
+                "{}: warning: integrator '{}' is rendered as 'path' with absorbing media (roulette renders no \
+                 scattering media: a scattering one is an error)",
                 o.loc, o.ty
             ));
             for p in ["hide_emitters", "max_depth", "rr_depth"] {
@@ -497,6 +508,8 @@ fn build_integrator(o: &Object, warnings: &mut Vec<String>) -> Result<Integrator
         }
         _ => o,
     };
+    // Mitsuba's volumetric path tracers render media; its `path` ignores them.
+    let volumetric = matches!(o.ty.as_str(), "volpath" | "volpathmis" | "prbvolpath");
     if let Some(d) = forced_depth {
         o.touch("max_depth");
         return Ok(IntegratorDesc { max_depth: Some(d), ..IntegratorDesc::default() });
@@ -523,6 +536,7 @@ fn build_integrator(o: &Object, warnings: &mut Vec<String>) -> Result<Integrator
         rr_depth: rr as u32,
         hide_emitters: o.bool("hide_emitters", false)?,
         termination,
+        volumetric,
         ..IntegratorDesc::default()
     })
 }
@@ -824,8 +838,26 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
     }
     let mut bsdf = None;
     let mut emitter = None;
-    for c in &o.children {
+    let mut media = crate::geometry::shape::ShapeMedia { interior: None, exterior: None };
+    for (c, given_name) in o.children.iter().zip(&o.child_names) {
         match c.tag.as_str() {
+            "medium" => {
+                let which = given_name.clone().or_else(|| c.name.clone()).unwrap_or_default();
+                let slot = match which.as_str() {
+                    "interior" => &mut media.interior,
+                    "exterior" => &mut media.exterior,
+                    _ => {
+                        return Err(SceneError::at(
+                            &c.loc,
+                            format!("a shape's {} needs name=\"interior\" or name=\"exterior\"", c.describe()),
+                        ))
+                    }
+                };
+                if slot.is_some() {
+                    return Err(SceneError::at(&c.loc, format!("a shape can have only one {which} medium")));
+                }
+                *slot = Some(build_medium(c)?);
+            }
             "bsdf" => {
                 if bsdf.is_some() {
                     return Err(SceneError::at(&c.loc, "a shape can have only one bsdf"));
@@ -853,7 +885,46 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
         Material::constant(Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(default_reflectance) })))
     });
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
-    Ok((Some((Shape { geom, material: 0, light: None, flip_normals, name, rect }, bsdf, emitter)), warnings))
+    let medium = (media.interior.is_some() || media.exterior.is_some()).then_some(media);
+    Ok((Some((Shape { geom, material: 0, light: None, flip_normals, name, rect, medium }, bsdf, emitter)), warnings))
+}
+
+/// Mitsuba's `homogeneous` medium, as far as roulette renders media: purely absorbing
+/// (`albedo` 0), so that a path through it is attenuated by Beer–Lambert's exp(−σt·d) and
+/// nothing scatters (what Mitsuba's `volpath` computes in expectation for such a medium).
+/// Returns σt·scale.
+fn build_medium(o: &Object) -> Result<Color> {
+    if o.ty != "homogeneous" {
+        return Err(unsupported(o, "homogeneous (absorbing only)"));
+    }
+    let albedo = o.color("albedo", Color::splat(0.75))?;
+    if albedo != Color::ZERO {
+        return Err(SceneError::at(
+            &o.loc_of("albedo"),
+            format!("{}: roulette renders absorbing media only (albedo 0), found albedo {albedo}", o.describe()),
+        ));
+    }
+    let sigma_t = o.color("sigma_t", Color::ONE)?;
+    let scale = o.float("scale", 1.0)?;
+    let s = sigma_t * scale;
+    if !(s.is_finite() && s.min_element() >= 0.0) {
+        return Err(SceneError::at(
+            &o.loc_of("sigma_t"),
+            format!("sigma_t × scale must be finite and non-negative, found {s}"),
+        ));
+    }
+    // Sampling options of Mitsuba's volpath, and a phase function, mean nothing without scattering.
+    for ignored in ["sample_emitters", "has_spectral_extinction"] {
+        o.touch(ignored);
+    }
+    for c in &o.children {
+        if c.tag == "phase" {
+            c.touch_all();
+        } else {
+            return Err(SceneError::at(&c.loc, format!("unexpected {} inside a homogeneous medium", c.describe())));
+        }
+    }
+    Ok(s)
 }
 
 fn transform_mesh(mesh: &mut TriangleMesh, xf: &Transform, face_normals: bool) {
@@ -1230,6 +1301,8 @@ fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
         ("roughconductor", "alpha") => TexParam::Alpha,
         ("roughconductor", "alpha_u") => TexParam::AlphaU,
         ("roughconductor", "alpha_v") => TexParam::AlphaV,
+        ("principled", "base_color") => TexParam::Reflectance,
+        ("principled", name) => PRINCIPLED_SCALARS.iter().find(|p| p.0 == name)?.1,
         _ => return None,
     })
 }
@@ -1249,14 +1322,113 @@ const BXDF_TYPES: &[&str] = &[
     "dielectric",
     "roughdielectric",
     "thindielectric",
+    "principled",
 ];
+
+/// The principled BSDF's scalar parameters: name, texture binding, default, has-flag.
+const PRINCIPLED_SCALARS: &[(&str, TexParam, f32, u16)] = {
+    use crate::bsdf::principled::has;
+    &[
+        ("roughness", TexParam::Roughness, 0.5, 0),
+        ("anisotropic", TexParam::Anisotropic, 0.0, has::ANISOTROPIC),
+        ("metallic", TexParam::Metallic, 0.0, has::METALLIC),
+        ("spec_trans", TexParam::SpecTrans, 0.0, has::SPEC_TRANS),
+        ("spec_tint", TexParam::SpecTint, 0.0, has::SPEC_TINT),
+        ("sheen", TexParam::Sheen, 0.0, has::SHEEN),
+        ("sheen_tint", TexParam::SheenTint, 0.0, has::SHEEN_TINT),
+        ("flatness", TexParam::Flatness, 0.0, has::FLATNESS),
+        ("clearcoat", TexParam::Clearcoat, 0.0, has::CLEARCOAT),
+        ("clearcoat_gloss", TexParam::ClearcoatGloss, 0.0, 0),
+    ]
+};
+
+/// Mitsuba 3's `principled`: every parameter a float or a texture but `eta` and `specular`
+/// (floats; at most one of them), the three sampling rates. A feature is on when it is
+/// textured or non-zero, as in Mitsuba.
+fn build_principled(o: &Object, textured: &[&str], mean_of: &dyn Fn(&str) -> Option<Color>) -> Result<Principled> {
+    let mut v = [0f32; 10];
+    let mut flags = 0u16;
+    for (k, &(name, _, default, flag)) in PRINCIPLED_SCALARS.iter().enumerate() {
+        v[k] = if textured.contains(&name) {
+            flags |= flag;
+            mean_of(name).map_or(default, |c| c.x)
+        } else {
+            let x = o.float(name, default)?;
+            if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
+                return Err(SceneError::at(&o.loc_of(name), format!("principled {name} must be in [0, 1], found {x}")));
+            }
+            if x != 0.0 {
+                flags |= flag;
+            }
+            x
+        };
+    }
+    let st = flags & crate::bsdf::principled::has::SPEC_TRANS != 0;
+    let eta = match (o.float_opt("eta")?, o.has("specular")) {
+        (Some(_), true) => {
+            return Err(SceneError::at(&o.loc_of("specular"), "principled: give eta or specular, not both"));
+        }
+        (Some(e), false) => {
+            if !(e.is_finite() && e > 0.0) {
+                return Err(SceneError::at(&o.loc_of("eta"), format!("principled eta must be positive, found {e}")));
+            }
+            if st && e == 1.0 {
+                1.001
+            } else {
+                e
+            }
+        }
+        (None, _) => {
+            let s = o.float("specular", 0.5)?;
+            if !(s.is_finite() && (0.0..12.5).contains(&s)) {
+                return Err(SceneError::at(
+                    &o.loc_of("specular"),
+                    format!("principled specular must be in [0, 12.5) (0.08·specular is the reflectance at normal incidence), found {s}"),
+                ));
+            }
+            let s = if st && s == 0.0 { 1e-3 } else { s };
+            2.0 / (1.0 - (0.08 * s).sqrt()) - 1.0
+        }
+    };
+    let rate = |name: &str| -> Result<f32> {
+        let r = o.float(name, 1.0)?;
+        if !(r.is_finite() && r >= 0.0) {
+            return Err(SceneError::at(
+                &o.loc_of(name),
+                format!("principled {name} must be a non-negative number, found {r}"),
+            ));
+        }
+        Ok(r)
+    };
+    Ok(Principled {
+        base_color: match mean_of("base_color") {
+            Some(m) => m,
+            None => color_or(o, "base_color", 0.5)?,
+        },
+        roughness: v[0],
+        anisotropic: v[1],
+        metallic: v[2],
+        spec_trans: v[3],
+        spec_tint: v[4],
+        sheen: v[5],
+        sheen_tint: v[6],
+        flatness: v[7],
+        clearcoat: v[8],
+        clearcoat_gloss: v[9],
+        eta,
+        rate_spec: rate("main_specular_sampling_rate")?,
+        rate_clearcoat: rate("clearcoat_sampling_rate")?,
+        rate_diffuse: rate("diffuse_reflectance_sampling_rate")?,
+        has: flags,
+    })
+}
 
 fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<BxdfParts> {
     // An unsupported type is said so before its parameters are looked at.
     if !BXDF_TYPES.contains(&o.ty.as_str()) {
         return Err(unsupported(
             o,
-            "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
+            "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, principled, twosided, mask, normalmap, bumpmap, blendbsdf",
         ));
     }
     let textures = nested_textures(o, cache, warnings)?;
@@ -1363,10 +1535,11 @@ fn build_bxdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
                 Bxdf::ThinDielectric(ThinDielectric { eta: int / ext, specular_reflectance, specular_transmittance })
             }
         }
+        "principled" => Bxdf::Principled(build_principled(o, &textured, &mean_of)?),
         _ => {
             return Err(unsupported(
                 o,
-                "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, twosided, mask, normalmap, bumpmap, blendbsdf",
+                "diffuse, roughdiffuse, phong, conductor, roughconductor, plastic, roughplastic, dielectric, roughdielectric, thindielectric, principled, twosided, mask, normalmap, bumpmap, blendbsdf",
             ))
         }
     };
@@ -1490,6 +1663,14 @@ fn build_bsdf(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Res
         let b = build_bxdf(c, cache, warnings)?;
         if matches!(b.0, Bxdf::Dielectric(_) | Bxdf::RoughDielectric(_) | Bxdf::ThinDielectric(_)) {
             return Err(SceneError::at(&c.loc, "twosided cannot wrap a dielectric (it is two-sided already)"));
+        }
+        if let Bxdf::Principled(p) = &b.0 {
+            if p.has & crate::bsdf::principled::has::SPEC_TRANS != 0 {
+                return Err(SceneError::at(
+                    &c.loc,
+                    "twosided cannot wrap a principled bsdf with spec_trans (it transmits; Mitsuba refuses it too)",
+                ));
+            }
         }
         Ok(b)
     };

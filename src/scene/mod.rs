@@ -31,6 +31,8 @@ pub struct IntegratorDesc {
     pub termination: Option<(String, error::Loc)>,
     /// The sensor's `<sampler type>`.
     pub sampler: crate::sampler::SamplerKind,
+    /// A volumetric integrator (volpath): shapes' media are rendered.
+    pub volumetric: bool,
 }
 
 impl Default for IntegratorDesc {
@@ -41,6 +43,7 @@ impl Default for IntegratorDesc {
             hide_emitters: false,
             termination: None,
             sampler: Default::default(),
+            volumetric: false,
         }
     }
 }
@@ -101,6 +104,8 @@ pub struct Scene {
     pub accel_kind: AccelKind,
     /// Bounds of every shape (an empty box, min > max, for a scene with none).
     pub bounds: accel::Aabb,
+    /// Some shape bounds an absorbing medium.
+    pub has_media: bool,
 }
 
 impl Scene {
@@ -187,6 +192,7 @@ impl Scene {
         for (direction, irradiance) in directional_lights {
             lights.push(Light::Directional { direction, irradiance });
         }
+        let has_media = shapes.iter().any(|s| s.medium.is_some());
         let infinite_lights = (0..lights.len() as u32).filter(|&l| lights[l as usize].is_infinite()).collect();
         let uv_shapes = shapes.iter().map(|s| materials[s.material as usize].reads_uv()).collect();
         let tangent_shapes = shapes.iter().map(|s| materials[s.material as usize].needs_tangent()).collect();
@@ -210,6 +216,7 @@ impl Scene {
             bvh_build_seconds,
             accel_bytes,
             bounds: accel::Aabb { min: bmin, max: bmax },
+            has_media,
         }
     }
 
@@ -243,6 +250,20 @@ impl Scene {
             true,
             self.tangent_shapes[s],
         ))
+    }
+
+    /// The extinction of the medium a ray leaving `si` along `d` travels in, coming from one
+    /// of extinction `current`: the shape's interior or exterior medium when it bounds media,
+    /// else `current`.
+    #[inline]
+    pub fn medium_after(&self, current: Color, si: &SurfaceInteraction, d: Vec3) -> Color {
+        if !self.has_media {
+            return current;
+        }
+        match &self.shapes[si.shape as usize].medium {
+            None => current,
+            Some(m) => (if d.dot(si.ng) > 0.0 { m.exterior } else { m.interior }).unwrap_or(Color::ZERO),
+        }
     }
 
     #[inline]

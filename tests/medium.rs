@@ -1,0 +1,136 @@
+//! Absorbing media (Mitsuba's `homogeneous` with albedo 0, inside or outside a shape),
+//! rendered by volumetric integrators as Beer–Lambert attenuation along each segment.
+
+mod common;
+use common::*;
+use roulette::math::Vec3;
+use roulette::scene::{build, xml};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// An index-matched cube (a dielectric with η = 1 bends nothing and reflects nothing) holding
+/// an absorbing medium, seen face-on by a narrow camera against a sky of radiance 1.
+fn slab(integrator: &str, medium: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+      <integrator type="{integrator}"/>
+      <sensor type="perspective"><float name="fov" value="4"/>
+        <transform name="to_world"><lookat origin="0, 0, 6" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="16"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+          <rfilter type="box"/></film></sensor>
+      <emitter type="constant"><rgb name="radiance" value="1"/></emitter>
+      <shape type="cube">
+        <bsdf type="dielectric"><float name="int_ior" value="1"/><float name="ext_ior" value="1"/></bsdf>
+        {medium}
+      </shape>
+    </scene>"#
+    )
+}
+
+const ABSORBING: &str = r#"<medium type="homogeneous" name="interior">
+          <rgb name="albedo" value="0, 0, 0"/><rgb name="sigma_t" value="0.5, 0.2, 0.4"/>
+          <float name="scale" value="2"/></medium>"#;
+
+fn load(text: &str) -> Result<roulette::scene::SceneDesc, String> {
+    xml::parse_str(text, "m.xml", Path::new("."), &HashMap::new())
+        .and_then(|d| build::build(&d.root))
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn an_absorbing_slab_attenuates_by_beer_lambert() {
+    // Every camera ray crosses the cube's 2-unit depth at an angle θ ≤ 2.9° (the film's
+    // corner): radiance exp(−σ·scale·2/cos θ). The pixel mean of that over the film (a fine
+    // quadrature of the same camera model) is the exact image mean; roulette's only noise is
+    // where in its pixel each ray starts, a few 1e-6 here, so 1e-4 relative is ample and a
+    // wrong path length (say, the medium applied once more on the way out, or not at all)
+    // misses it by orders of magnitude.
+    let desc = load(&slab("volpath", ABSORBING)).unwrap();
+    assert!(desc.shapes[0].medium.is_some());
+    assert!(desc.warnings.iter().all(|w| w.contains("rendered as 'path'")), "{:?}", desc.warnings);
+    let (_, out) = run(desc, None);
+    let sigma = Vec3::new(0.5, 0.2, 0.4) * 2.0;
+    let tan_half = (2.0f64).to_radians().tan();
+    let n = 400;
+    let mut exact = [0f64; 3];
+    for j in 0..n {
+        for i in 0..n {
+            let x = ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            let y = ((j as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            let len = 2.0 * (1.0 + x * x + y * y).sqrt();
+            for c in 0..3 {
+                exact[c] += (-(sigma[c] as f64) * len).exp() / (n * n) as f64;
+            }
+        }
+    }
+    for (c, e) in exact.iter().enumerate() {
+        let (m, _) = image_mean(&out, c);
+        assert!((m - e).abs() < 1e-4 * e, "channel {c}: {m} vs {e}");
+    }
+}
+
+#[test]
+fn the_path_integrator_ignores_media_and_scattering_media_are_refused() {
+    // As Mitsuba's `path`, which renders no media: the slab is clear, and the file is told.
+    let desc = load(&slab("path", ABSORBING)).unwrap();
+    assert!(desc.shapes[0].medium.is_none());
+    assert!(
+        desc.warnings.iter().any(|w| w.contains("media are ignored") && w.contains("m.xml")),
+        "{:?}",
+        desc.warnings
+    );
+    let (_, out) = run(desc, None);
+    for c in 0..3 {
+        assert!((image_mean(&out, c).0 - 1.0).abs() < 1e-5);
+    }
+    // A medium that scatters, or of another type, or not named for a side, is an error at its line.
+    for (medium, needle) in [
+        (ABSORBING.replace("0, 0, 0", "0.5, 0.5, 0.5"), "absorbing media only"),
+        (ABSORBING.replace("homogeneous", "heterogeneous"), "heterogeneous"),
+        (ABSORBING.replace(r#"name="interior""#, ""), "interior"),
+        (ABSORBING.replace("0.5, 0.2, 0.4", "-1, 0, 0"), "non-negative"),
+    ] {
+        let e = load(&slab("volpath", &medium)).unwrap_err();
+        assert!(e.contains("m.xml:") && e.contains(needle), "{needle}: {e}");
+    }
+}
+
+#[test]
+fn an_exterior_medium_fills_the_space_around_a_shape() {
+    // The camera starts in vacuum inside an index-matched sphere whose exterior holds an
+    // absorbing medium: rays enter the medium where they leave the sphere, and the sky,
+    // infinitely far beyond, is attenuated to 0; without the medium the sphere passes it whole.
+    let text = |medium: &str| {
+        format!(
+            r#"<scene version="3.0.0"><integrator type="volpath"/>
+          <sensor type="perspective"><float name="fov" value="30"/>
+            <sampler type="independent"><integer name="sample_count" value="4"/></sampler>
+            <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/>
+              <rfilter type="box"/></film></sensor>
+          <emitter type="constant"><rgb name="radiance" value="1"/></emitter>
+          <shape type="sphere"><float name="radius" value="3"/>
+            <bsdf type="dielectric"><float name="int_ior" value="1"/><float name="ext_ior" value="1"/></bsdf>
+            {medium}</shape></scene>"#
+        )
+    };
+    let outside = ABSORBING.replace("interior", "exterior");
+    let (_, out) = run(load(&text(&outside)).unwrap(), None);
+    assert_eq!(image_mean(&out, 0).0, 0.0, "the sky is infinitely far in an absorbing medium");
+    let (_, out) = run(load(&text("")).unwrap(), None);
+    assert!((image_mean(&out, 0).0 - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn bitterlis_staircase_loads_with_its_principled_floor_and_absorbing_glass() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/real/bitterli-staircase2/scene.xml");
+    if !path.exists() {
+        return; // The shared scenes are not part of the crate.
+    }
+    let desc = build::load(path.to_str().unwrap(), &HashMap::new()).unwrap();
+    assert!(desc.shapes.iter().any(|s| s.medium.is_some()), "the glass holds its medium");
+    let principled = desc.materials.iter().any(|m| {
+        matches!(&m.bsdf.sides, roulette::bsdf::Sides::TwoSided { front: roulette::bsdf::Bxdf::Principled(_), .. })
+    });
+    assert!(principled, "the floor is principled");
+}

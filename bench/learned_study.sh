@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 t=${1:-20}; runs=${2:-2}
-# SKIP_ROOMS=1 runs the interiors only.
+# SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only.
 cargo build --release --quiet
 r=target/release/roulette
 list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=raw'
@@ -38,6 +38,8 @@ done
 prep() {
     python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
 }
+if [ -n "${ONLY_STAIRCASE:-}" ]; then ajar=""; fi
+if [ -z "${ONLY_STAIRCASE:-}" ]; then
 ajar=$(prep bitterli-veach-ajar/scene.xml 160)
 # shellcheck disable=SC2046
 "$r" study "$ajar" -D integrator=path --strategies "$list" --time "$t" --runs "$runs" \
@@ -50,3 +52,11 @@ living=$(prep bitterli-living-room/scene.xml 128)
     $(if [ -n "${REF_LIVING:-}" ]; then echo --reference "$REF_LIVING"; else echo --reference-spp 2048; fi) \
     --out "$out/living-room" --quiet
 summary "$out/living-room"
+fi
+# Bitterli's staircase under volpath (its principled floor, its absorbing glass) at 128².
+stairs=$(prep bitterli-staircase2/scene.xml 128)
+# shellcheck disable=SC2046
+"$r" study "$stairs" -D integrator=volpath --strategies "$list" --time "$t" --runs "$runs" \
+    $(if [ -n "${REF_STAIRS:-}" ]; then echo --reference "$REF_STAIRS"; else echo --reference-spp 2048; fi) \
+    --out "$out/staircase" --quiet
+summary "$out/staircase"

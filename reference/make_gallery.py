@@ -11,6 +11,7 @@ samples per pixel. docs/gallery/README.md lists the images, image means and comm
 import argparse
 import importlib.util
 import os
+import re
 import subprocess
 import tempfile
 import time
@@ -57,21 +58,36 @@ def main():
         mi.util.write_bitmap(os.path.join(OUT, f"{name}.png"), np.clip(side, 0, None))
         rows.append((rel, name, ours.shape[1], ours.shape[0], ours.mean((0, 1)), theirs.mean((0, 1)), t_r, t_m, defs))
         print(rel, "done", flush=True)
-    with open(os.path.join(OUT, "README.md"), "w") as f:
+    readme = os.path.join(OUT, "README.md")
+    if a.scenes and os.path.exists(readme):
+        # Some scenes only: their sections are replaced (or added), the others kept.
+        text = open(readme).read()
+        for rel, name, w, h, mo, mm, tr, tm, defs in rows:
+            section = _section(rel, name, w, h, mo, mm, defs, a.spp)
+            pat = re.compile(r"## " + re.escape(rel) + r"\n.*?(?=\n## |\Z)", re.S)
+            text = pat.sub(lambda _: section.rstrip("\n"), text) if pat.search(text) else text.rstrip("\n") + "\n\n" + section
+        with open(readme, "w") as f:
+            f.write(text.rstrip("\n") + "\n")
+        return
+    with open(readme, "w") as f:
         f.write("# Gallery: real scenes, roulette (left) and Mitsuba 3.9.1 scalar_rgb (right)\n\n")
         f.write(f"Made by `python3 reference/make_gallery.py --res {a.res} --spp {a.spp}`: each scene of\n")
         f.write("`../shared/scenes/real` prepared as `reference/compare_real_scenes.py` prepares it (film\n")
-        f.write(f"{a.res} pixels wide, `integrator=path`, its EDITS for missing files and what Mitsuba 3 cannot\n")
+        f.write(f"{a.res} pixels wide, `integrator=path` (`volpath` where media matter), its EDITS for missing files and what Mitsuba 3 cannot\n")
         f.write(f"load), {a.spp} spp in each renderer, linear RGB to 8-bit sRGB without tone mapping. One\n")
         f.write("render each: the means differ by noise (`compare_real_scenes.py` measures the agreement).\n")
         f.write("No timings here: speed is measured by the benchmarks (BENCHMARKS.md).\n\n")
         for rel, name, w, h, mo, mm, tr, tm, defs in rows:
-            d = " ".join(f"-D {k}={v}" for k, v in defs.items())
-            f.write(f"## {rel}\n\n![{name}]({name}.png)\n\n")
-            fmt = lambda v: "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
-            f.write(f"{w}×{h}; image mean roulette {fmt(mo)}, Mitsuba {fmt(mm)}. ")
-            f.write("Roulette's command on the prepared copy: ")
-            f.write(f"`roulette render scene.xml --spp {a.spp} {d}`\n\n")
+            f.write(_section(rel, name, w, h, mo, mm, defs, a.spp))
+
+
+def _section(rel, name, w, h, mo, mm, defs, spp):
+    d = " ".join(f"-D {k}={v}" for k, v in defs.items())
+    fmt = lambda v: "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
+    return (f"## {rel}\n\n![{name}]({name}.png)\n\n"
+            f"{w}×{h}; image mean roulette {fmt(mo)}, Mitsuba {fmt(mm)}. "
+            "Roulette's command on the prepared copy: "
+            f"`roulette render scene.xml --spp {spp} {d}`\n\n")
 
 
 if __name__ == "__main__":

@@ -89,9 +89,9 @@ fn unknown_plugin_and_unknown_element() {
     // it cannot take).
     let s = scene_with(
         &d,
-        r#"<shape type="sphere"><bsdf type="principled"><texture type="checkerboard" name="base_color"/></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="principledthin"><texture type="checkerboard" name="base_color"/></bsdf></shape>"#,
     );
-    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"principled\">"]);
+    expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "unsupported plugin <bsdf type=\"principledthin\">"]);
     let s = scene_with(&d, r#"<shape type="teapot"/>"#);
     expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", "<shape type=\"teapot\">"]);
     let s = scene_with(&d, r#"<sphere/>"#);

@@ -183,6 +183,7 @@ fn no_input_crashes_hangs_or_allocates_without_bound() {
         ("xml-textures", "xml", read("textures.xml"), load_scene),
         ("xml-shapes", "xml", read("shapes.xml"), load_scene),
         ("xml-envmap", "xml", read("envmap.xml"), load_scene),
+        ("xml-principled", "xml", read("principled.xml"), load_scene),
         ("obj", "obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\n".to_vec(), |p| {
             roulette::scene::meshio::load_obj(p, false).map(|_| ())
         }),

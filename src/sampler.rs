@@ -14,7 +14,8 @@
 //!   which maps every aligned block of 2^m indices onto another, and the point (Sobol's first
 //!   dimension for a 1D draw, its first two for a 2D one) is Owen-scrambled with seeds of its
 //!   own. The first 2^m samples of a pixel are then a (0, m, 2)-net in every 2D draw and
-//!   stratified in every 1D draw, whatever the path did before; different draws and pixels are
+//!   stratified in every 1D draw at a given dimension (a draw only some samples make shifts
+//!   their later dimensions: less stratification, never bias); different draws and pixels are
 //!   decorrelated by their seeds. Each value is still uniform on [0, 1) on its own, so every
 //!   estimator keeps its expectation; only the error changes.
 //!
@@ -44,7 +45,8 @@ pub enum SamplerKind {
     /// Independent uniform numbers (Mitsuba's `independent`).
     #[default]
     Independent,
-    /// Padded Owen-scrambled Sobol (what Mitsuba's `ldsampler` and pbrt-v4's `PaddedSobol` are).
+    /// Padded Owen-scrambled Sobol (pbrt-v4's `PaddedSobolSampler`; Mitsuba's `ldsampler` is
+    /// the same idea with Kollig–Keller scrambling: a (0, 2)-sequence per pair of dimensions).
     Sobol,
 }
 

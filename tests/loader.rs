@@ -203,11 +203,11 @@ fn spectrum_files_and_srgb_colours() {
 #[test]
 fn sampler_types_map_to_independent_or_sobol() {
     use roulette::sampler::SamplerKind;
-    let with = |ty: &str, extra: &str| {
+    let with_count = |ty: &str, n: u32, extra: &str| {
         let text = format!(
             r#"<scene version="3.0.0"><sensor type="perspective"><float name="fov" value="40"/>
             <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
-            <sampler type="{ty}"><integer name="sample_count" value="16"/>{extra}</sampler>
+            <sampler type="{ty}"><integer name="sample_count" value="{n}"/>{extra}</sampler>
             <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
             <shape type="sphere"/></scene>"#
         );
@@ -215,6 +215,7 @@ fn sampler_types_map_to_independent_or_sobol() {
             .and_then(|doc| build::build(&doc.root))
             .map_err(|e| e.to_string())
     };
+    let with = |ty: &str, extra: &str| with_count(ty, 16, extra);
     let d = with("independent", "").unwrap();
     assert_eq!((d.integrator.sampler, d.spp), (SamplerKind::Independent, 16));
     assert_eq!(settings_of(&d).sampler, SamplerKind::Independent);
@@ -229,6 +230,22 @@ fn sampler_types_map_to_independent_or_sobol() {
     assert_eq!(d.integrator.sampler, SamplerKind::Sobol);
     assert_eq!(d.warnings.len(), 1, "{:?}", d.warnings);
     assert!(d.warnings[0].contains("s.xml:") && d.warnings[0].contains("multijitter"), "{:?}", d.warnings);
+    // Counts are rounded up as Mitsuba 3.9.1's samplers round them (measured there).
+    for (ty, n, m) in [
+        ("ldsampler", 10, 16),
+        ("ldsampler", 1, 4),
+        ("ldsampler", 65, 256),
+        ("stratified", 32, 36),
+        ("multijitter", 32, 35),
+        ("multijitter", 50, 56),
+        ("orthogonal", 16, 25),
+        ("orthogonal", 65, 121),
+        ("independent", 10, 10),
+    ] {
+        let d = with_count(ty, n, "").unwrap();
+        assert_eq!(d.spp, m, "{ty} {n}");
+        assert_eq!(d.warnings.iter().any(|w| w.contains("rounded up")), n != m, "{ty} {n}: {:?}", d.warnings);
+    }
     let e = with("fancy", "").unwrap_err();
     assert!(e.contains("s.xml:3") && e.contains("fancy") && e.contains("ldsampler"), "{e}");
 }

@@ -122,6 +122,69 @@ fn an_exterior_medium_fills_the_space_around_a_shape() {
 }
 
 #[test]
+fn light_inside_a_medium_reaches_a_surface_attenuated_along_the_shadow_ray() {
+    // A diffuse plate (ρ = 0.5, the rectangle [-1, 1]² at z = 0, facing +z) and a point light
+    // (intensity 1) at (0, 0, 1), both inside an index-matched cube z ∈ [-1, 2] of absorbing
+    // medium, seen from (0, 0, 4) by a 2° camera. The only light is next-event estimation at
+    // the plate: L(x) = ρ/π · cos θ / d² · exp(−σ d) along the shadow ray (d = |light − x|,
+    // cos θ = 1/d), times exp(−σ · 2 / cos θc) along the camera ray's two units inside the
+    // cube. Its mean over the film is computed by quadrature; the render's noise (pixel
+    // positions only: every estimate is the same deterministic NEE term) is far below 1e-4.
+    let text = r#"<scene version="3.0.0"><integrator type="volpath"/>
+      <sensor type="perspective"><float name="fov" value="2"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="16"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+          <rfilter type="box"/></film></sensor>
+      <emitter type="point"><rgb name="intensity" value="1"/><point name="position" x="0" y="0" z="1"/></emitter>
+      <shape type="rectangle"><bsdf type="diffuse"><rgb name="reflectance" value="0.5"/></bsdf></shape>
+      <shape type="cube">
+        <transform name="to_world"><scale value="1.5"/><translate z="0.5"/></transform>
+        <bsdf type="dielectric"><float name="int_ior" value="1"/><float name="ext_ior" value="1"/></bsdf>
+        MEDIUM
+      </shape>
+    </scene>"#;
+    let sigma = [1.0f64, 0.4, 0.8];
+    // ABSORBING: σt = (0.5, 0.2, 0.4) × scale 2.
+    let (_, out) = run(load(&text.replace("MEDIUM", ABSORBING)).unwrap(), None);
+    let tan_half = (1.0f64).to_radians().tan();
+    let n = 400;
+    let mut exact = [0f64; 3];
+    for j in 0..n {
+        for i in 0..n {
+            let u = ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            let v = ((j as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            let (x, y) = (4.0 * u, 4.0 * v);
+            let d = (x * x + y * y + 1.0).sqrt();
+            let cam = 2.0 * (1.0 + u * u + v * v).sqrt();
+            for c in 0..3 {
+                let l = 0.5 / std::f64::consts::PI / (d * d * d) * (-sigma[c] * (d + cam)).exp();
+                exact[c] += l / (n * n) as f64;
+            }
+        }
+    }
+    for (c, e) in exact.iter().enumerate() {
+        let (m, _) = image_mean(&out, c);
+        assert!((m - e).abs() < 1e-4 * e, "channel {c}: {m} vs {e}");
+    }
+}
+
+#[test]
+fn a_medium_declared_at_the_top_is_referenced_by_id() {
+    // Mitsuba's other way of writing it: the medium at the top level, a <ref> in the shape.
+    let top = ABSORBING.replace(r#"name="interior""#, r#"id="ink""#);
+    let text = slab("volpath", r#"<ref id="ink" name="interior"/>"#).replace("<shape", &format!("{top}<shape"));
+    let by_ref = load(&text).unwrap();
+    let nested = load(&slab("volpath", ABSORBING)).unwrap();
+    assert_eq!(by_ref.shapes[0].medium, nested.shapes[0].medium);
+    assert!(by_ref.shapes[0].medium.is_some());
+    // Declared and never used: a warning, as for other unreferenced objects.
+    let unused = slab("volpath", "").replace("<shape", &format!("{top}<shape"));
+    let d = load(&unused).unwrap();
+    assert!(d.warnings.iter().any(|w| w.contains("not referenced") && w.contains("ink")), "{:?}", d.warnings);
+}
+
+#[test]
 fn bitterlis_staircase_loads_with_its_principled_floor_and_absorbing_glass() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/real/bitterli-staircase2/scene.xml");
     if !path.exists() {

@@ -144,3 +144,8 @@ fn bumpmap_matches_mitsuba() {
 fn principled_matches_mitsuba() {
     compare("principled", 128, 256);
 }
+
+#[test]
+fn textured_roughdielectric_matches_mitsuba() {
+    compare("roughdielectric-textured", 128, 256);
+}

@@ -97,6 +97,31 @@ fn study_writes_page_metrics_and_exrs() {
 }
 
 #[test]
+fn a_sobol_study_keeps_an_independent_reference_and_says_what_one_run_cannot_measure() {
+    // `--sampler sobol` gives the strategies without a sampler of their own the Sobol
+    // sampler, never the reference: the same cached reference as an independent study (its
+    // per-pixel variance is its noise only with independent samples). metrics.json records
+    // each strategy's sampler; one run of a sobol strategy is flagged.
+    let d = tmpdir("sobol");
+    let base = ["study", "builtin:furnace", "-D", "res=8", "--spp", "8", "--reference-spp", "32"];
+    let common = ["--cache-dir", "cache", "--quiet", "--runs", "1"];
+    let (c, _, err) = run(&d, &[&base[..], &common, &["--strategies", "rr:albedo", "--out", "a"]].concat());
+    assert_eq!(c, 0, "{err}");
+    let args =
+        [&base[..], &common, &["--strategies", "rr:albedo;rr:mitsuba/independent", "--sampler", "sobol", "--out", "b"]];
+    let (c, _, err) = run(&d, &args.concat());
+    assert_eq!(c, 0, "{err}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("b/metrics.json")).unwrap()).unwrap();
+    assert!(json["reference"].as_str().unwrap().contains("cached"), "{}", json["reference"]);
+    let st = json["strategies"].as_array().unwrap();
+    assert_eq!((st[0]["sampler"].as_str(), st[1]["sampler"].as_str()), (Some("sobol"), Some("independent")));
+    let notes: Vec<&str> = json["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+    assert!(notes.iter().any(|n| n.starts_with("rr:albedo: one run of a sobol strategy")), "{notes:?}");
+    assert!(!notes.iter().any(|n| n.starts_with("rr:mitsuba/independent: one run")), "{notes:?}");
+}
+
+#[test]
 fn study_bad_input() {
     let d = tmpdir("bad");
     let base = ["study", "builtin:furnace", "-D", "res=4", "--quiet", "--no-cache"];

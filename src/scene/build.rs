@@ -263,6 +263,19 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     c.touch_all();
                 }
             }
+            // Declared for shapes to reference by id (`<ref id=… name="interior"/>`), built
+            // where they are used.
+            "medium" if c.id.is_some() => {
+                if std::rc::Rc::strong_count(c) == 1 {
+                    warnings.push(format!(
+                        "{}: warning: {} (id \"{}\") is not referenced by any shape and is ignored",
+                        c.loc,
+                        c.describe(),
+                        c.id.as_deref().unwrap_or_default()
+                    ));
+                    c.touch_all();
+                }
+            }
             other => {
                 return Err(SceneError::at(
                     &c.loc,
@@ -618,27 +631,26 @@ fn build_sensor(o: &Object, warnings: &mut Vec<String>) -> Result<SensorParts> {
                 }
             }
             "sampler" => {
-                sampler = match c.ty.as_str() {
-                    "independent" => SamplerKind::Independent,
-                    // Mitsuba's low-discrepancy samplers (3's ldsampler, 0.x's sobol) are
-                    // what roulette's sobol is: a padded scrambled (0, 2)-sequence.
-                    "ldsampler" | "sobol" => SamplerKind::Sobol,
-                    // Other stratified samplers: the same kind of error reduction.
-                    "stratified" | "multijitter" | "orthogonal" | "halton" | "hammersley" => {
-                        warnings.push(format!(
-                            "{}: warning: <sampler type=\"{}\"> is rendered with roulette's sobol sampler \
+                sampler =
+                    match c.ty.as_str() {
+                        "independent" => SamplerKind::Independent,
+                        // Mitsuba's low-discrepancy samplers (3's ldsampler, 0.x's sobol) are
+                        // what roulette's sobol is: a padded scrambled (0, 2)-sequence.
+                        "ldsampler" | "sobol" => SamplerKind::Sobol,
+                        // Other stratified samplers: the same kind of error reduction.
+                        "stratified" | "multijitter" | "orthogonal" | "halton" | "hammersley" => {
+                            warnings.push(format!(
+                                "{}: warning: <sampler type=\"{}\"> is rendered with roulette's sobol sampler \
                              (stratified too; the image's expectation is the same)",
-                            c.loc, c.ty
-                        ));
-                        SamplerKind::Sobol
-                    }
-                    _ => {
-                        return Err(unsupported(
+                                c.loc, c.ty
+                            ));
+                            SamplerKind::Sobol
+                        }
+                        _ => return Err(unsupported(
                             c,
-                            "independent, ldsampler, sobol, stratified, multijitter, orthogonal",
-                        ))
-                    }
-                };
+                            "independent, ldsampler, sobol, stratified, multijitter, orthogonal, halton, hammersley",
+                        )),
+                    };
                 // The 0.x and 3 parameters of the stratified samplers that roulette's sobol
                 // does not need (it scrambles every dimension).
                 for ignored in ["dimension", "jitter", "strength", "scramble"] {
@@ -646,6 +658,15 @@ fn build_sensor(o: &Object, warnings: &mut Vec<String>) -> Result<SensorParts> {
                 }
                 spp = c.int("sample_count", 4)?;
                 seed = c.int("seed", 0)?;
+                // Mitsuba 3's stratified samplers round the count up to their pattern's size.
+                let rounded = mitsuba_sample_count(&c.ty, spp);
+                if rounded != spp {
+                    warnings.push(format!(
+                        "{}: warning: sample_count {spp} is rounded up to {rounded}, as Mitsuba's {} rounds it",
+                        c.loc, c.ty
+                    ));
+                    spp = rounded;
+                }
             }
             _ => return Err(SceneError::at(&c.loc, format!("unexpected {} inside a sensor", c.describe()))),
         }
@@ -680,6 +701,56 @@ fn build_sensor(o: &Object, warnings: &mut Vec<String>) -> Result<SensorParts> {
         }
     };
     finish_camera(o, fov, None, width, height, filter, spp, seed, sampler)
+}
+
+/// The sample count Mitsuba 3's sampler of type `ty` renders when asked for `n` (measured on
+/// Mitsuba 3.9.1): `ldsampler` a power of 4 (at least 4), `stratified` a square,
+/// `multijitter` ⌊√n⌋ × ⌈n / ⌊√n⌋⌉, `orthogonal` the square of a prime; others n.
+fn mitsuba_sample_count(ty: &str, n: i64) -> i64 {
+    if !(1..=1 << 31).contains(&n) {
+        return n; // Refused below.
+    }
+    let isqrt = |n: i64| {
+        let mut r = (n as f64).sqrt() as i64;
+        while r * r > n {
+            r -= 1;
+        }
+        while (r + 1) * (r + 1) <= n {
+            r += 1;
+        }
+        r
+    };
+    let square_at_least = |n: i64| {
+        let r = isqrt(n);
+        if r * r == n {
+            r
+        } else {
+            r + 1
+        }
+    };
+    match ty {
+        "ldsampler" => {
+            let mut m = 4;
+            while m < n {
+                m *= 4;
+            }
+            m
+        }
+        "stratified" => square_at_least(n).pow(2),
+        "multijitter" => {
+            let rx = isqrt(n).max(1);
+            rx * ((n + rx - 1) / rx)
+        }
+        "orthogonal" => {
+            let is_prime = |p: i64| p >= 2 && (2..).take_while(|d| d * d <= p).all(|d| p % d != 0);
+            let mut p = square_at_least(n).max(2);
+            while !is_prime(p) {
+                p += 1;
+            }
+            p * p
+        }
+        _ => n,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1292,15 +1363,16 @@ fn tex_param(ty: &str, name: &str) -> Option<TexParam> {
         | ("plastic" | "roughplastic" | "roughdiffuse" | "phong", "diffuse_reflectance") => TexParam::Reflectance,
         ("roughdiffuse", "alpha") => TexParam::Alpha,
         (
-            "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "thindielectric",
+            "conductor" | "roughconductor" | "plastic" | "roughplastic" | "dielectric" | "roughdielectric"
+            | "thindielectric",
             "specular_reflectance",
         ) => TexParam::SpecularReflectance,
         ("dielectric" | "roughdielectric" | "thindielectric", "specular_transmittance") => {
             TexParam::SpecularTransmittance
         }
-        ("roughconductor", "alpha") => TexParam::Alpha,
-        ("roughconductor", "alpha_u") => TexParam::AlphaU,
-        ("roughconductor", "alpha_v") => TexParam::AlphaV,
+        ("roughconductor" | "roughdielectric", "alpha") => TexParam::Alpha,
+        ("roughconductor" | "roughdielectric", "alpha_u") => TexParam::AlphaU,
+        ("roughconductor" | "roughdielectric", "alpha_v") => TexParam::AlphaV,
         ("principled", "base_color") => TexParam::Reflectance,
         ("principled", name) => PRINCIPLED_SCALARS.iter().find(|p| p.0 == name)?.1,
         _ => return None,

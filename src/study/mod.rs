@@ -180,6 +180,8 @@ pub struct StrategyResult {
     pub name: String,
     pub termination: String,
     pub dielectric: String,
+    /// `independent` or `sobol`.
+    pub sampler: String,
     /// The rule cuts paths off (a cutoff or a depth= limit, or the scene's max_depth).
     pub biased_by_construction: bool,
     /// Samples per pixel per run (mean over runs; equal-time runs may differ).
@@ -351,7 +353,10 @@ fn reference(
                 );
             }
             let seed = reference_seed(cfg.seed);
-            let ref_settings = PathSettings { termination: t.clone(), ..settings.clone() };
+            // Independent samples whatever the study's sampler: the reference's per-pixel
+            // variance (its noise, subtracted from bias²) is only an estimate of its error then.
+            let ref_settings =
+                PathSettings { termination: t.clone(), sampler: SamplerKind::Independent, ..settings.clone() };
             let key = reference_key(scene, &ref_settings, *spp, seed);
             let file = cache.as_ref().map(|d| d.join(format!("reference-{key:016x}.exr")));
             if let Some(f) = file.as_ref().filter(|f| f.is_file()) {
@@ -684,6 +689,13 @@ pub fn assemble(
     }
     for (st, jobs) in strategies.iter().zip(done) {
         let st_settings = st.settings(settings);
+        if st_settings.sampler == SamplerKind::Sobol && jobs.len() < 2 {
+            notes.push(format!(
+                "{}: one run of a sobol strategy: its variance and bias² come from the spread of each \
+                 pixel's samples, which under sobol is not their error; give --runs 2 or more",
+                st.name
+            ));
+        }
         let mut runs = Vec::new();
         let mut curves = Vec::new();
         let mut stats = PathStats::default();
@@ -714,6 +726,7 @@ pub fn assemble(
             name: st.name.clone(),
             termination: st.termination_text(),
             dielectric: st_settings.dielectric.to_string(),
+            sampler: st_settings.sampler.to_string(),
             biased_by_construction: st_settings.is_biased(),
             spp: runs.iter().map(|r| r.spp as f64).sum::<f64>() / kf,
             spp_per_run: runs.iter().map(|r| r.spp).collect(),

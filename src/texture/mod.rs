@@ -188,12 +188,20 @@ impl Texture {
         }
     }
 
-    /// A scalar at `uv` (for roughness and opacity): the luminance of an RGB value.
+    /// A scalar at `uv` (for roughness, opacity and blend weights): the luminance of an RGB
+    /// value. A checkerboard's scalar is Mitsuba 3.9.1's: its `eval_1` shows `color1` where
+    /// its `eval` shows `color0` and the other way round (measured there), and roulette renders
+    /// Mitsuba's scenes as Mitsuba does.
     #[inline]
     pub fn eval_1(&self, uv: Vec2) -> f32 {
         match self {
             Texture::Bitmap { image, .. } if image.channels == 1 => self.eval(uv).x,
-            Texture::Bitmap { .. } | Texture::Checkerboard { .. } => luminance(self.eval(uv)),
+            Texture::Bitmap { .. } => luminance(self.eval(uv)),
+            Texture::Checkerboard { color0, color1, to_uv } => {
+                let uv = to_uv.apply(uv);
+                let same = (uv.x - uv.x.floor() > 0.5) == (uv.y - uv.y.floor() > 0.5);
+                luminance(if same { *color1 } else { *color0 })
+            }
         }
     }
 
@@ -304,6 +312,10 @@ mod tests {
             ((0.5, 0.25), c0),
         ] {
             assert_eq!(t.eval(Vec2::new(uv.0, uv.1)), e, "at {uv:?}");
+            // Mitsuba 3.9.1's scalar lookup shows the other colour (its eval_1 at (0.25, 0.25)
+            // with color0 0.05 and color1 0.4 is 0.4).
+            let other = if e == c0 { c1 } else { c0 };
+            assert_eq!(t.eval_1(Vec2::new(uv.0, uv.1)), luminance(other), "eval_1 at {uv:?}");
         }
         assert!((t.mean() - 0.5).abs() < 1e-6);
     }

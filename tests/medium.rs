@@ -32,6 +32,23 @@ const ABSORBING: &str = r#"<medium type="homogeneous" name="interior">
           <rgb name="albedo" value="0, 0, 0"/><rgb name="sigma_t" value="0.5, 0.2, 0.4"/>
           <float name="scale" value="2"/></medium>"#;
 
+/// The mean over a square film of half-angle tangent `tan_half` of `f(u, v)`, (u, v) the
+/// image-plane point at unit distance (a 400² midpoint rule), per channel.
+fn film_mean(tan_half: f64, f: impl Fn(f64, f64) -> [f64; 3]) -> [f64; 3] {
+    let n = 400;
+    let mut mean = [0f64; 3];
+    for j in 0..n {
+        for i in 0..n {
+            let u = ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            let v = ((j as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
+            for (m, x) in mean.iter_mut().zip(f(u, v)) {
+                *m += x / (n * n) as f64;
+            }
+        }
+    }
+    mean
+}
+
 fn load(text: &str) -> Result<roulette::scene::SceneDesc, String> {
     xml::parse_str(text, "m.xml", Path::new("."), &HashMap::new())
         .and_then(|d| build::build(&d.root))
@@ -51,19 +68,10 @@ fn an_absorbing_slab_attenuates_by_beer_lambert() {
     assert!(desc.warnings.iter().all(|w| w.contains("rendered as 'path'")), "{:?}", desc.warnings);
     let (_, out) = run(desc, None);
     let sigma = Vec3::new(0.5, 0.2, 0.4) * 2.0;
-    let tan_half = (2.0f64).to_radians().tan();
-    let n = 400;
-    let mut exact = [0f64; 3];
-    for j in 0..n {
-        for i in 0..n {
-            let x = ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
-            let y = ((j as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
-            let len = 2.0 * (1.0 + x * x + y * y).sqrt();
-            for c in 0..3 {
-                exact[c] += (-(sigma[c] as f64) * len).exp() / (n * n) as f64;
-            }
-        }
-    }
+    let exact = film_mean((2.0f64).to_radians().tan(), |x, y| {
+        let len = 2.0 * (1.0 + x * x + y * y).sqrt();
+        [0, 1, 2].map(|c| (-(sigma[c] as f64) * len).exp())
+    });
     for (c, e) in exact.iter().enumerate() {
         let (m, _) = image_mean(&out, c);
         assert!((m - e).abs() < 1e-4 * e, "channel {c}: {m} vs {e}");
@@ -147,22 +155,12 @@ fn light_inside_a_medium_reaches_a_surface_attenuated_along_the_shadow_ray() {
     let sigma = [1.0f64, 0.4, 0.8];
     // ABSORBING: σt = (0.5, 0.2, 0.4) × scale 2.
     let (_, out) = run(load(&text.replace("MEDIUM", ABSORBING)).unwrap(), None);
-    let tan_half = (1.0f64).to_radians().tan();
-    let n = 400;
-    let mut exact = [0f64; 3];
-    for j in 0..n {
-        for i in 0..n {
-            let u = ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
-            let v = ((j as f64 + 0.5) / n as f64 * 2.0 - 1.0) * tan_half;
-            let (x, y) = (4.0 * u, 4.0 * v);
-            let d = (x * x + y * y + 1.0).sqrt();
-            let cam = 2.0 * (1.0 + u * u + v * v).sqrt();
-            for c in 0..3 {
-                let l = 0.5 / std::f64::consts::PI / (d * d * d) * (-sigma[c] * (d + cam)).exp();
-                exact[c] += l / (n * n) as f64;
-            }
-        }
-    }
+    let exact = film_mean((1.0f64).to_radians().tan(), |u, v| {
+        let (x, y) = (4.0 * u, 4.0 * v);
+        let d = (x * x + y * y + 1.0).sqrt();
+        let cam = 2.0 * (1.0 + u * u + v * v).sqrt();
+        [0, 1, 2].map(|c| 0.5 / std::f64::consts::PI / (d * d * d) * (-sigma[c] * (d + cam)).exp())
+    });
     for (c, e) in exact.iter().enumerate() {
         let (m, _) = image_mean(&out, c);
         assert!((m - e).abs() < 1e-4 * e, "channel {c}: {m} vs {e}");

@@ -23,6 +23,7 @@
 //! Mitsuba's and the estimator is unbiased.
 
 use super::microfacet::{Distribution, Microfacet};
+use super::roughdielectric::{refract, sign};
 use super::{BsdfFlags, BsdfSample};
 use crate::math::{fresnel_dielectric, square_to_cosine_hemisphere, Color, Vec2, Vec3, INV_PI};
 use std::f32::consts::PI;
@@ -96,22 +97,8 @@ fn schlick(r0: Color, c: f32, eta: f32) -> Color {
 }
 
 #[inline]
-fn sign(x: f32) -> f32 {
-    if x < 0.0 {
-        -1.0
-    } else {
-        1.0
-    }
-}
-
-#[inline]
 fn reflect(v: Vec3, m: Vec3) -> Vec3 {
     m * (2.0 * v.dot(m)) - v
-}
-
-#[inline]
-fn refract(v: Vec3, m: Vec3, cos_t: f32, eta_ti: f32) -> Vec3 {
-    m * (v.dot(m) * eta_ti + cos_t) - v * eta_ti
 }
 
 /// Whether microfacet m can take v to l (by reflection or by transmission) as seen from

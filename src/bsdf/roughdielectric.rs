@@ -42,7 +42,7 @@ const ALPHAS: usize = 25;
 const ALPHA_MAX: f32 = 1.5;
 
 #[inline]
-fn sign(x: f32) -> f32 {
+pub(super) fn sign(x: f32) -> f32 {
     if x < 0.0 {
         -1.0
     } else {
@@ -52,7 +52,7 @@ fn sign(x: f32) -> f32 {
 
 /// Refraction of `wo` about `m` (Mitsuba's `refract`: cos_t and eta_ti from the Fresnel term).
 #[inline]
-fn refract(wo: Vec3, m: Vec3, cos_t: f32, eta_ti: f32) -> Vec3 {
+pub(super) fn refract(wo: Vec3, m: Vec3, cos_t: f32, eta_ti: f32) -> Vec3 {
     m * (wo.dot(m) * eta_ti + cos_t) - wo * eta_ti
 }
 

@@ -38,6 +38,7 @@ DEFAULT = [
     "mitsuba-data/scenes/matpreview/matpreview.xml",
     "mitsuba-data/tests/scenes/instancing/test_instancing_path.xml",
     "bitterli-staircase2/scene.xml",
+    "mitsuba-data/tests/scenes/various_shapes/test_various_shapes_path.xml",
 ]
 
 # Scenes whose media matter: rendered with Mitsuba's volpath (roulette renders absorbing

@@ -184,6 +184,12 @@ fn no_input_crashes_hangs_or_allocates_without_bound() {
         ("xml-shapes", "xml", read("shapes.xml"), load_scene),
         ("xml-envmap", "xml", read("envmap.xml"), load_scene),
         ("xml-principled", "xml", read("principled.xml"), load_scene),
+        ("xml-sdfgrid", "xml", read("sdfgrid.xml"), load_scene),
+        ("vol", "vol", read("torus-sdf.vol"), |p| {
+            let bytes = std::fs::read(p).map_err(|e| e.to_string())?;
+            let (res, data) = roulette::geometry::sdfgrid::read_vol(&bytes)?;
+            roulette::geometry::sdfgrid::SdfGrid::new(res, data, Default::default(), true).map(|_| ())
+        }),
         ("obj", "obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\n".to_vec(), |p| {
             roulette::scene::meshio::load_obj(p, false).map(|_| ())
         }),

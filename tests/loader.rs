@@ -249,3 +249,47 @@ fn sampler_types_map_to_independent_or_sobol() {
     let e = with("fancy", "").unwrap_err();
     assert!(e.contains("s.xml:3") && e.contains("fancy") && e.contains("ldsampler"), "{e}");
 }
+
+#[test]
+fn sdfgrid_files_and_their_errors() {
+    let d = tmpdir("sdfgrid");
+    // A 2×2×2 grid whose zero plane is x = 0.5.
+    let mut vol = b"VOL\x03".to_vec();
+    for v in [1i32, 2, 2, 2, 1] {
+        vol.extend(v.to_le_bytes());
+    }
+    for v in [0f32, 0.0, 0.0, 1.0, 1.0, 1.0] {
+        vol.extend(v.to_le_bytes());
+    }
+    for i in 0..8 {
+        vol.extend(if i % 2 == 0 { -0.5f32 } else { 0.5 }.to_le_bytes());
+    }
+    std::fs::write(d.join("plane.vol"), &vol).unwrap();
+    std::fs::write(d.join("short.vol"), &vol[..60]).unwrap();
+    let scene = |shape: &str| format!(r#"<scene version="3.0.0">{SENSOR}{shape}</scene>"#);
+    let write = |name: &str, shape: &str| {
+        std::fs::write(d.join(name), scene(shape)).unwrap();
+        load(&d.join(name))
+    };
+    let ok = write("ok.xml", r#"<shape type="sdfgrid"><string name="filename" value="plane.vol"/></shape>"#).unwrap();
+    assert!(ok.warnings.is_empty(), "{:?}", ok.warnings);
+    let cases = [
+        (r#"<shape type="sdfgrid"><string name="filename" value="nothere.vol"/></shape>"#, "nothere.vol"),
+        (r#"<shape type="sdfgrid"><string name="filename" value="short.vol"/></shape>"#, "truncated"),
+        (
+            r#"<shape type="sdfgrid"><string name="filename" value="plane.vol"/>
+                <string name="normals" value="falcao"/></shape>"#,
+            "normals=\"falcao\"",
+        ),
+        (
+            r#"<shape type="sdfgrid"><string name="filename" value="plane.vol"/>
+                <emitter type="area"/></shape>"#,
+            "cannot emit",
+        ),
+        (r#"<shape type="sdfgrid"/>"#, "needs a 'filename'"),
+    ];
+    for (i, (shape, what)) in cases.iter().enumerate() {
+        let e = write(&format!("bad{i}.xml"), shape).map(|_| String::new()).unwrap_or_else(|e| e);
+        assert!(e.contains(what) && e.contains(&format!("bad{i}.xml:")), "case {i}: {e}");
+    }
+}

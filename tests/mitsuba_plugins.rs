@@ -149,3 +149,9 @@ fn principled_matches_mitsuba() {
 fn textured_roughdielectric_matches_mitsuba() {
     compare("roughdielectric-textured", 128, 256);
 }
+
+/// `sdfgrid` with smooth and analytic normals, directly and instanced with a rotation.
+#[test]
+fn sdfgrid_matches_mitsuba() {
+    compare("sdfgrid", 128, 256);
+}

@@ -172,6 +172,8 @@ fn hits_carry_mitsubas_uv() {
       <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
       <shape type="rectangle"><transform name="to_world"><scale x="2"/></transform></shape>
       <shape type="sphere"><point name="center" x="0" y="0" z="5"/></shape>
+      <shape type="sphere"><transform name="to_world"><rotate z="1" angle="90"/><translate y="10"/></transform></shape>
+      <shape type="disk"><transform name="to_world"><translate z="-10"/></transform></shape>
     </scene>"#;
     let scene = Scene::new(desc_from_xml(text, &[]));
     let ray = |o: [f32; 3], d: [f32; 3]| roulette::geometry::Ray::new(o.into(), d.into());
@@ -180,4 +182,21 @@ fn hits_carry_mitsubas_uv() {
     // The sphere seen along −x from outside: the hit is at +x of its centre, φ = 0, θ = π/2.
     let si = scene.intersect_with_uv(&ray([3.0, 0.0, 5.0], [-1.0, 0.0, 0.0]), f32::INFINITY).unwrap();
     assert!((si.uv - roulette::math::Vec2::new(0.0, 0.5)).length() < 1e-5, "{}", si.uv);
+    // A sphere rotated 90° about z: its local +x is the world's +y (Mitsuba's parametrisation
+    // follows the sphere's own axes): local φ = 0.3 is the world's (−sin 0.3, cos 0.3, 0),
+    // and its local +y, φ = π/2, is the world's −x.
+    let (s3, c3) = 0.3f32.sin_cos();
+    let si = scene.intersect_with_uv(&ray([-3.0 * s3, 10.0 + 3.0 * c3, 0.0], [s3, -c3, 0.0]), f32::INFINITY).unwrap();
+    assert!((si.uv - roulette::math::Vec2::new(0.3 / (2.0 * std::f32::consts::PI), 0.5)).length() < 1e-5, "{}", si.uv);
+    let si = scene.intersect_with_uv(&ray([-3.0, 10.0, 0.0], [1.0, 0.0, 0.0]), f32::INFINITY).unwrap();
+    assert!((si.uv - roulette::math::Vec2::new(0.25, 0.5)).length() < 1e-5, "{}", si.uv);
+    // The disk's uv is (r, φ/2π): at r = 0.5 and φ = 3π/4 along every ray (v within half a
+    // fan triangle's angle, 1/512, near the centre; closer at the rim).
+    for (r, phi) in [(0.5f32, 0.75 * std::f32::consts::PI), (0.9, 1.9 * std::f32::consts::PI), (0.1, 0.3)] {
+        let si = scene
+            .intersect_with_uv(&ray([r * phi.cos(), r * phi.sin(), -5.0], [0.0, 0.0, -1.0]), f32::INFINITY)
+            .unwrap();
+        let want = roulette::math::Vec2::new(r, phi / (2.0 * std::f32::consts::PI));
+        assert!((si.uv.x - want.x).abs() < 1e-3 && (si.uv.y - want.y).abs() < 1.0 / 512.0, "{} vs {want}", si.uv);
+    }
 }

@@ -4,7 +4,7 @@
 //! The slab test widens tmax by 1 + 2γ(3) so that floating-point error never culls a box
 //! the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
-use super::{primitives, Aabb, Accel, PrimGeom};
+use super::{primitives, Aabb, Accel, Grids, PrimGeom};
 use crate::geometry::mesh::RayShear;
 use crate::geometry::shape::Shape;
 use crate::geometry::{Hit, Ray};
@@ -28,6 +28,8 @@ pub struct Bvh {
     geom: Vec<PrimGeom>,
     /// Leaf slot → (shape, primitive within the shape).
     order: Vec<(u32, u32)>,
+    /// The SDF grids the primitives point at.
+    _grids: Grids,
 }
 
 const BINS: usize = 12;
@@ -46,10 +48,10 @@ impl Bvh {
     /// Builds over every primitive of `shapes`.
     pub fn build(shapes: &[Shape]) -> Bvh {
         let (prims, ids) = primitives(shapes);
-        Self::build_prims(&prims, &ids)
+        Self::build_prims(&prims, &ids, Grids::of(shapes))
     }
 
-    fn build_prims(prims: &[PrimGeom], ids: &[(u32, u32)]) -> Bvh {
+    fn build_prims(prims: &[PrimGeom], ids: &[(u32, u32)], grids: Grids) -> Bvh {
         let mut bp: Vec<BuildPrim> = prims
             .iter()
             .enumerate()
@@ -61,7 +63,7 @@ impl Bvh {
         let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
         let order: Vec<(u32, u32)> = bp.iter().map(|p| ids[p.index as usize]).collect();
         let geom = bp.iter().map(|p| prims[p.index as usize]).collect();
-        Bvh { wide: widen(&nodes), geom, order }
+        Bvh { wide: widen(&nodes), geom, order, _grids: grids }
     }
 
     /// Bytes used by nodes and primitive copies.

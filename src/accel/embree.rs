@@ -7,7 +7,8 @@
 //!   triangle) as the other backends do; Embree's (u, v) are the barycentrics of the second
 //!   and third vertex, roulette's (b1, b2). Spheres go through roulette's own sphere test:
 //!   up to [`DIRECT_SPHERES`] of them are tested after Embree's traversal, more are one user
-//!   geometry each, whose callbacks run that test.
+//!   geometry each, whose callbacks run that test. An SDF grid is one user geometry whose
+//!   primitives are its voxels, tested by roulette's voxel test.
 //! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (watertight triangle tests: no leaks
 //!   between triangles sharing an edge) at medium build quality, whose builder is
 //!   deterministic: a ray's hit does not depend on the thread count, nor on the run.
@@ -15,7 +16,8 @@
 //!   spawned rays' origins by the hit point's error bound (see [`crate::geometry`]), computed
 //!   from the barycentrics as with the other backends.
 
-use super::Accel;
+use super::{Accel, Grids};
+use crate::geometry::sdfgrid::SdfGrid;
 use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::{Hit, Ray};
@@ -235,6 +237,50 @@ extern "C" fn sphere_occluded(args: *const RTCOccludedFunctionNArguments) {
     }
 }
 
+extern "C" fn voxel_bounds(args: *const RTCBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments; the user pointer is a grid of Embree::_grids.
+    unsafe {
+        let a = &*args;
+        let g = &*(a.geometry_user_ptr as *const SdfGrid);
+        let b = g.bounds[a.prim_id as usize];
+        *a.bounds_o = RTCBounds { lower: b.min.into(), align0: 0.0, upper: b.max.into(), align1: 0.0 };
+    }
+}
+
+extern "C" fn voxel_intersect(args: *const RTCIntersectFunctionNArguments) {
+    // SAFETY: as in sphere_intersect; the user pointer is a grid of Embree::_grids.
+    unsafe {
+        let a = &*args;
+        if a.n != 1 || *a.valid == 0 {
+            return;
+        }
+        let g = &*(a.geometry_user_ptr as *const SdfGrid);
+        let rh = &mut *a.rayhit;
+        if let Some(t) = g.intersect_voxel(&ray_of(&rh.ray), a.prim_id, rh.ray.tfar) {
+            if t >= rh.ray.tnear {
+                rh.ray.tfar = t;
+                let inst_id = [(*a.context).inst_id[0]];
+                rh.hit = RTCHit { ng: [0.0; 3], u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id };
+            }
+        }
+    }
+}
+
+extern "C" fn voxel_occluded(args: *const RTCOccludedFunctionNArguments) {
+    // SAFETY: as in sphere_occluded.
+    unsafe {
+        let a = &*args;
+        if a.n != 1 || *a.valid == 0 {
+            return;
+        }
+        let g = &*(a.geometry_user_ptr as *const SdfGrid);
+        let r = &mut *a.ray;
+        if g.intersect_voxel(&ray_of(r), a.prim_id, r.tfar).is_some_and(|t| t >= r.tnear) {
+            r.tfar = f32::NEG_INFINITY;
+        }
+    }
+}
+
 /// Up to this many spheres are tested directly after Embree's traversal (a callback out of
 /// Embree for every sphere a traversal meets costs more: 10% of the white room's time);
 /// beyond, each is an Embree user geometry.
@@ -247,6 +293,8 @@ pub struct Embree {
     /// The spheres the user geometries point at (made before them and never changed, so
     /// their addresses stay).
     _spheres: Vec<Sphere>,
+    /// The SDF grids the voxel geometries point at.
+    _grids: Grids,
     /// The spheres tested directly (shape index, sphere), when there are few.
     direct: Vec<(u32, Sphere)>,
     /// Bytes the device holds (its memory monitor's count), and those of the direct spheres.
@@ -278,7 +326,7 @@ impl Embree {
                 .iter()
                 .filter_map(|s| match &s.geom {
                     ShapeGeom::Sphere(sp) => Some(*sp),
-                    ShapeGeom::Mesh(_) => None,
+                    _ => None,
                 })
                 .collect();
             let direct: Vec<(u32, Sphere)> = if spheres.len() <= DIRECT_SPHERES {
@@ -287,7 +335,7 @@ impl Embree {
                     .enumerate()
                     .filter_map(|(i, s)| match &s.geom {
                         ShapeGeom::Sphere(sp) => Some((i as u32, *sp)),
-                        ShapeGeom::Mesh(_) => None,
+                        _ => None,
                     })
                     .collect()
             } else {
@@ -333,6 +381,16 @@ impl Embree {
                         rtcSetGeometryOccludedFunction(g, sphere_occluded);
                         g
                     }
+                    ShapeGeom::SdfGrid(grid) => {
+                        // One user primitive per voxel the surface crosses.
+                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+                        rtcSetGeometryUserPrimitiveCount(g, grid.voxels.len() as c_uint);
+                        rtcSetGeometryUserData(g, std::sync::Arc::as_ptr(grid) as *mut c_void);
+                        rtcSetGeometryBoundsFunction(g, voxel_bounds, std::ptr::null_mut());
+                        rtcSetGeometryIntersectFunction(g, voxel_intersect);
+                        rtcSetGeometryOccludedFunction(g, voxel_occluded);
+                        g
+                    }
                 };
                 rtcCommitGeometry(geom);
                 rtcAttachGeometryByID(scene, geom, si as c_uint);
@@ -346,7 +404,7 @@ impl Embree {
                 bail!("Embree: building the scene failed (error {err})");
             }
             let bytes = spheres.len() * std::mem::size_of::<Sphere>() * 2;
-            Ok(Embree { device, scene, _spheres: spheres, direct, memory, bytes })
+            Ok(Embree { device, scene, _spheres: spheres, _grids: Grids::of(shapes), direct, memory, bytes })
         }
     }
 

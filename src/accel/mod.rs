@@ -10,16 +10,54 @@ pub mod embree;
 mod tests;
 
 use crate::geometry::mesh::{intersect_triangle, RayShear};
+use crate::geometry::sdfgrid::SdfGrid;
 use crate::geometry::shape::{Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
 use crate::geometry::{Hit, Ray};
 use crate::math::{Vec2, Vec3};
+use std::sync::Arc;
 
 /// The geometry the acceleration structure tests rays against.
 #[derive(Clone, Copy, Debug)]
 pub enum PrimGeom {
     Triangle([Vec3; 3]),
     Sphere(Sphere),
+    /// A voxel of an SDF grid (an index into [`SdfGrid::voxels`]).
+    SdfVoxel(GridRef, u32),
+}
+
+/// A shared SDF grid as a primitive refers to it: a pointer into an `Arc` that the backend
+/// holding the primitive keeps (see [`Grids`]), so it outlives every query.
+#[derive(Clone, Copy, Debug)]
+pub struct GridRef(*const SdfGrid);
+
+// SAFETY: the grid is immutable once built and kept alive by the backend's `Grids`.
+unsafe impl Send for GridRef {}
+unsafe impl Sync for GridRef {}
+
+impl GridRef {
+    #[inline]
+    fn get(&self) -> &SdfGrid {
+        // SAFETY: see the type's documentation.
+        unsafe { &*self.0 }
+    }
+}
+
+/// The SDF grids of a scene's shapes, held by a backend whose primitives point at them.
+pub struct Grids(#[allow(dead_code)] Vec<Arc<SdfGrid>>);
+
+impl Grids {
+    pub fn of(shapes: &[Shape]) -> Grids {
+        Grids(
+            shapes
+                .iter()
+                .filter_map(|s| match &s.geom {
+                    ShapeGeom::SdfGrid(g) => Some(g.clone()),
+                    _ => None,
+                })
+                .collect(),
+        )
+    }
 }
 
 impl PrimGeom {
@@ -29,6 +67,7 @@ impl PrimGeom {
             PrimGeom::Sphere(s) => {
                 Aabb { min: s.center - Vec3::splat(s.radius), max: s.center + Vec3::splat(s.radius) }
             }
+            PrimGeom::SdfVoxel(g, k) => g.get().bounds[*k as usize],
         }
     }
 
@@ -40,6 +79,7 @@ impl PrimGeom {
                 intersect_triangle(ray, sh, tmax, *a, *b, *c).map(|(t, b1, b2)| (t, Vec2::new(b1, b2)))
             }
             PrimGeom::Sphere(s) => s.intersect(ray, tmax).map(|t| (t, Vec2::ZERO)),
+            PrimGeom::SdfVoxel(g, k) => g.get().intersect_voxel(ray, *k, tmax).map(|t| (t, Vec2::ZERO)),
         }
     }
 }
@@ -156,8 +196,9 @@ pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, O
     }
 }
 
-/// Every primitive of the shapes (a triangle of a mesh, or a sphere) with its (shape,
-/// primitive) id: the one place where shapes are flattened for the backends.
+/// Every primitive of the shapes (a triangle of a mesh, a sphere, a voxel of an SDF grid)
+/// with its (shape, primitive) id: the one place where shapes are flattened for the
+/// backends. A backend that keeps the primitives must keep the shapes' [`Grids`] too.
 pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
     let mut geoms = Vec::new();
     let mut ids = Vec::new();
@@ -173,6 +214,13 @@ pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
                 geoms.push(PrimGeom::Sphere(*sp));
                 ids.push((si as u32, 0));
             }
+            ShapeGeom::SdfGrid(g) => {
+                let r = GridRef(Arc::as_ptr(g));
+                for k in 0..g.voxels.len() as u32 {
+                    geoms.push(PrimGeom::SdfVoxel(r, k));
+                    ids.push((si as u32, k));
+                }
+            }
         }
     }
     (geoms, ids)
@@ -182,12 +230,13 @@ pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
 pub struct BruteForce {
     prims: Vec<PrimGeom>,
     ids: Vec<(u32, u32)>,
+    _grids: Grids,
 }
 
 impl BruteForce {
     pub fn build(shapes: &[Shape]) -> BruteForce {
         let (prims, ids) = primitives(shapes);
-        BruteForce { prims, ids }
+        BruteForce { prims, ids, _grids: Grids::of(shapes) }
     }
 }
 

@@ -1,6 +1,6 @@
-//! Every backend equals brute force: on random and degenerate triangles and spheres, the
-//! nearest hit has the same t, its (shape, primitive) really is hit at that t, and occlusion
-//! agrees. Add a backend to `BACKENDS` and it is checked the same way.
+//! Every backend equals brute force: on random and degenerate triangles, spheres and an SDF
+//! grid, the nearest hit has the same t, its (shape, primitive) really is hit at that t, and
+//! occlusion agrees. Add a backend to `BACKENDS` and it is checked the same way.
 
 use super::*;
 use crate::geometry::mesh::TriangleMesh;
@@ -22,6 +22,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         flip_normals: false,
         name: String::new(),
         rect: None,
+        axes: None,
         medium: None,
     };
     let tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
@@ -54,6 +55,20 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
     if !mesh.indices.is_empty() {
         shapes.insert(0, shape(ShapeGeom::Mesh(mesh)));
     }
+    // An SDF grid (a sampled sphere, under a rotating and scaling to_world) among them.
+    let n = 12u32;
+    let data = (0..n * n * n)
+        .map(|i| {
+            let p = Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32) / (n - 1) as f32;
+            (p - Vec3::splat(0.5)).length() - 0.35
+        })
+        .collect();
+    let m = crate::math::Mat4::from_translation(v(&mut s))
+        * crate::math::Mat4::from_rotation_x(0.6)
+        * crate::math::Mat4::from_scale(Vec3::new(1.5, 1.0, 1.2));
+    let grid =
+        crate::geometry::sdfgrid::SdfGrid::new([n; 3], data, crate::geometry::transform::Transform::new(m), true);
+    shapes.push(shape(ShapeGeom::SdfGrid(std::sync::Arc::new(grid.unwrap()))));
     shapes
 }
 
@@ -62,6 +77,7 @@ fn prim_t(shapes: &[Shape], h: &Hit, ray: &Ray) -> Option<f32> {
     let g = match &shapes[h.shape as usize].geom {
         ShapeGeom::Mesh(m) => PrimGeom::Triangle(m.triangle(h.prim as usize)),
         ShapeGeom::Sphere(s) => PrimGeom::Sphere(*s),
+        ShapeGeom::SdfGrid(g) => return g.intersect_voxel(ray, h.prim, f32::INFINITY),
     };
     g.intersect(ray, &sh, f32::INFINITY).map(|(t, _)| t)
 }
@@ -155,6 +171,7 @@ fn rays_from_a_surface_point_do_not_hit_it_at_zero() {
         flip_normals: false,
         name: String::new(),
         rect: None,
+        axes: None,
         medium: None,
     }];
     let mut s = Sampler::new(11, 0, 0);

@@ -5,6 +5,7 @@
 //! projected on the geometric normal and the origin is rounded away from the surface.
 
 pub mod mesh;
+pub mod sdfgrid;
 pub mod shape;
 pub mod sphere;
 pub mod transform;

@@ -1,14 +1,18 @@
-//! Render-time shapes: a triangle mesh or an analytic sphere, with its material and emitter.
+//! Render-time shapes: a triangle mesh, an analytic sphere or an SDF grid, with its material
+//! and emitter.
 
 use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::sdfgrid::SdfGrid;
 use crate::geometry::sphere::Sphere;
-use crate::geometry::SurfaceInteraction;
+use crate::geometry::{Ray, SurfaceInteraction};
 use crate::math::{Frame, Vec2, Vec3};
 
 #[derive(Clone, Debug)]
 pub enum ShapeGeom {
     Mesh(TriangleMesh),
     Sphere(Sphere),
+    /// Mitsuba's `sdfgrid` (shared: the grid's samples are not copied with the shape).
+    SdfGrid(std::sync::Arc<SdfGrid>),
 }
 
 #[derive(Clone, Debug)]
@@ -25,6 +29,9 @@ pub struct Shape {
     /// For a `rectangle` with orthogonal edges: corner and the two edge vectors, so that
     /// lights can sample it by solid angle.
     pub rect: Option<[Vec3; 3]>,
+    /// A sphere's local axes in the world (the rotation of its to_world), for Mitsuba's
+    /// parametrisation, which follows them; None: the world axes.
+    pub axes: Option<crate::math::Mat3>,
     /// The absorbing media on its two sides, if it bounds any (Mitsuba's `interior` and
     /// `exterior` media; see [`ShapeMedia`]).
     pub medium: Option<ShapeMedia>,
@@ -41,10 +48,24 @@ pub struct ShapeMedia {
 }
 
 impl Shape {
+    /// A world direction in the shape's own axes ([`Shape::axes`]).
+    #[inline]
+    fn to_local(&self, v: Vec3) -> Vec3 {
+        self.axes.map_or(v, |r| r.transpose() * v)
+    }
+
+    /// A direction in the shape's own axes in the world.
+    #[inline]
+    fn to_world(&self, v: Vec3) -> Vec3 {
+        self.axes.map_or(v, |r| r * v)
+    }
+
     pub fn area(&self) -> f32 {
         match &self.geom {
             ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.triangle_area(i)).sum(),
             ShapeGeom::Sphere(s) => s.area(),
+            // As in Mitsuba: an SDF grid has no area (and cannot emit).
+            ShapeGeom::SdfGrid(_) => 0.0,
         }
     }
 
@@ -55,17 +76,25 @@ impl Shape {
         match &self.geom {
             ShapeGeom::Mesh(m) => m.dp_duv(prim as usize),
             ShapeGeom::Sphere(s) => {
-                let l = (p - s.center) / s.radius;
+                let l = self.to_local((p - s.center) / s.radius);
                 let rxy = (l.x * l.x + l.y * l.y).sqrt();
                 let (sin_phi, cos_phi) = if rxy > 0.0 { (l.y / rxy, l.x / rxy) } else { (0.0, 1.0) };
                 let tau = 2.0 * std::f32::consts::PI * s.radius;
                 let dv = Vec3::new(l.z * cos_phi, l.z * sin_phi, -rxy) * (std::f32::consts::PI * s.radius);
-                (Vec3::new(-l.y, l.x, 0.0) * tau, dv)
+                (self.to_world(Vec3::new(-l.y, l.x, 0.0) * tau), self.to_world(dv))
+            }
+            // No parametrisation (as in Mitsuba): the normal's coordinate system.
+            ShapeGeom::SdfGrid(g) => {
+                let ray = Ray::new(p, Vec3::ZERO);
+                let (_, _, ng, _) = g.surface(prim, &ray, 0.0);
+                let f = Frame::from_normal(ng);
+                (f.s, f.t)
             }
         }
     }
 
-    /// Full interaction at a hit of primitive `sub` (triangle index, 0 for spheres). The uv
+    /// Full interaction at t along `ray` at a hit of primitive `sub` (triangle index, 0 for
+    /// spheres, the voxel for SDF grids). The uv
     /// is computed only `with_uv` (for spheres it costs an atan2 and an acos); otherwise it
     /// is zero. The shading frame's tangent follows Mitsuba's ∂p/∂u only `with_tangent` (the
     /// material is anisotropic or perturbs the frame); otherwise any frame around the
@@ -77,7 +106,7 @@ impl Shape {
         shape_index: u32,
         sub: u32,
         b: Vec2,
-        p_ray: Vec3,
+        ray: &Ray,
         t: f32,
         with_uv: bool,
         with_tangent: bool,
@@ -89,17 +118,24 @@ impl Shape {
                 SurfaceInteraction { p, p_error, ng, frame, uv, t, shape: shape_index, prim: sub }
             }
             ShapeGeom::Sphere(s) => {
-                let (p, p_error, n) = s.surface(p_ray);
-                let uv = if with_uv { Sphere::uv(n) } else { Vec2::ZERO };
+                let (p, p_error, n) = s.surface(ray.at(t));
+                let uv = if with_uv { Sphere::uv(self.to_local(n)) } else { Vec2::ZERO };
                 let n = if self.flip_normals { -n } else { n };
-                // Mitsuba's ∂p/∂u of a sphere is azimuthal: (−y, x, 0) about the centre.
+                // Mitsuba's ∂p/∂u of a sphere is azimuthal: (−y, x, 0) about the centre, in
+                // the sphere's own axes.
                 let frame = if with_tangent {
-                    let d = p - s.center;
-                    Frame::with_tangent(n, Vec3::new(-d.y, d.x, 0.0))
+                    let d = self.to_local(p - s.center);
+                    Frame::with_tangent(n, self.to_world(Vec3::new(-d.y, d.x, 0.0)))
                 } else {
                     Frame::from_normal(n)
                 };
                 SurfaceInteraction { p, p_error, ng: n, frame, uv, t, shape: shape_index, prim: 0 }
+            }
+            ShapeGeom::SdfGrid(g) => {
+                let (p, p_error, ng, ns) = g.surface(sub, ray, t);
+                let (ng, ns) = if self.flip_normals { (-ng, -ns) } else { (ng, ns) };
+                let frame = Frame::from_normal(ns);
+                SurfaceInteraction { p, p_error, ng, frame, uv: Vec2::ZERO, t, shape: shape_index, prim: sub }
             }
         }
     }

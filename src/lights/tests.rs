@@ -16,6 +16,7 @@ fn sphere_shape(c: Vec3, r: f32, flip: bool) -> Shape {
         flip_normals: flip,
         name: "s".into(),
         rect: None,
+        axes: None,
         medium: None,
     }
 }
@@ -39,6 +40,7 @@ fn rect_shape() -> Shape {
         flip_normals: false,
         name: "r".into(),
         rect: None,
+        axes: None,
         medium: None,
     }
 }
@@ -55,7 +57,7 @@ fn area_light(shape: &Shape) -> Light {
         ShapeGeom::Mesh(m) => {
             Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
         }
-        _ => None,
+        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) => None,
     };
     Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area() }
 }
@@ -75,6 +77,7 @@ fn first_hit(shape: &Shape, p: Vec3, d: Vec3) -> Option<(Vec3, Vec3)> {
                 .intersect(&ray, &sh, f32::INFINITY)
                 .map(|(t, _)| (ray.at(t), m.face_normal(i)))
         }),
+        ShapeGeom::SdfGrid(_) => None,
     }
 }
 
@@ -142,7 +145,7 @@ fn sphere_from_its_surface_is_consistent() {
     assert!(!sphere_sees_cone(
         match &shapes[0].geom {
             ShapeGeom::Sphere(s) => s,
-            _ => unreachable!(),
+            ShapeGeom::Mesh(_) | ShapeGeom::SdfGrid(_) => unreachable!(),
         },
         p * 1.00001
     ));

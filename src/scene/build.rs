@@ -330,6 +330,13 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     })
 }
 
+/// The rotation (or mirroring) part of a uniformly scaling `m` with scale `scale`, if it is
+/// not the identity: a sphere's own axes.
+fn rotation_of(m: &crate::math::Mat4, scale: f32) -> Option<crate::math::Mat3> {
+    let r = crate::math::Mat3::from_mat4(*m) * (1.0 / scale);
+    (!r.abs_diff_eq(crate::math::Mat3::IDENTITY, 1e-6)).then_some(r)
+}
+
 /// Mitsuba's `instance` of a `shapegroup`: the group's shapes under the instance's
 /// `to_world` (after their own). The shapes are copied into the scene (roulette's BVH has no
 /// instancing yet), so memory grows with the number of instances.
@@ -371,6 +378,17 @@ fn build_instance(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) ->
                 }
                 sp.center = m.transform_point3(sp.center);
                 sp.radius *= sx;
+                let r = rotation_of(&m, sx).unwrap_or(crate::math::Mat3::IDENTITY);
+                shape.axes = rotation_of(
+                    &crate::math::Mat4::from_mat3(r * shape.axes.unwrap_or(crate::math::Mat3::IDENTITY)),
+                    1.0,
+                );
+            }
+            ShapeGeom::SdfGrid(g) => {
+                let composed = Transform::new(m * g.to_world.m);
+                let grid = crate::geometry::sdfgrid::SdfGrid::new(g.res, g.data.clone(), composed, g.smooth)
+                    .map_err(|e| SceneError::at(&c.loc, format!("SDF grid: {e}")))?;
+                *g = std::sync::Arc::new(grid);
             }
         }
         shape.name = format!("{} (instance at {})", shape.name, o.loc);
@@ -456,11 +474,19 @@ fn integrator_as_path(o: &Object, warnings: &mut Vec<String>) -> Result<Option<u
     match o.ty.as_str() {
         "path" => Ok(None),
         "volpath" | "volpathmis" | "prbvolpath" | "moment" => {
-            warnings.push(format!(
-                "{}: warning: integrator '{}' is rendered as 'path' with absorbing media (roulette renders no \
-                 scattering media: a scattering one is an error)",
-                o.loc, o.ty
-            ));
+            if o.ty == "moment" {
+                warnings.push(format!(
+                    "{}: warning: integrator 'moment' is rendered as 'path' (the image of its nested integrator; \
+                     --variance writes the per-pixel variance its second moments give)",
+                    o.loc
+                ));
+            } else {
+                warnings.push(format!(
+                    "{}: warning: integrator '{}' is rendered as 'path' with absorbing media (roulette renders \
+                     no scattering media: a scattering one is an error)",
+                    o.loc, o.ty
+                ));
+            }
             for p in ["hide_emitters", "max_depth", "rr_depth"] {
                 o.touch(p);
             }
@@ -812,6 +838,7 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
     let flip_normals = o.bool("flip_normals", false)?;
     let mut warnings = Vec::new();
     let mut rect = None;
+    let mut axes = None;
     let geom = match o.ty.as_str() {
         "sphere" => {
             let c = o.point_opt("center")?.unwrap_or(Vec3::ZERO);
@@ -828,6 +855,7 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
                     "a sphere's to_world must scale uniformly (no ellipsoids)",
                 ));
             }
+            axes = rotation_of(&m, sx);
             ShapeGeom::Sphere(Sphere { center: m.transform_point3(c), radius: r * sx })
         }
         "rectangle" | "cube" | "disk" | "cylinder" => {
@@ -902,7 +930,33 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             transform_mesh(&mut mesh, &xf, face_normals);
             ShapeGeom::Mesh(mesh)
         }
-        _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk, cylinder")),
+        "sdfgrid" => {
+            let (fname, loc) = o.string_opt("filename")?.ok_or_else(|| {
+                SceneError::at(&o.loc, "sdfgrid needs a 'filename' (a Mitsuba .vol grid; 'grid' is Python-only)")
+            })?;
+            let path = o.resolve(&fname);
+            let bytes = std::fs::read(&path)
+                .map_err(|e| SceneError::at(&loc, format!("SDF grid '{}': {e}", path.display())))?;
+            let (res, data) = crate::geometry::sdfgrid::read_vol(&bytes)
+                .map_err(|e| SceneError::at(&loc, format!("SDF grid '{}': {e}", path.display())))?;
+            let normals = o.string_opt("normals")?.map(|(v, _)| v);
+            let smooth = match normals.as_deref().unwrap_or("smooth") {
+                "smooth" => true,
+                "analytic" => false,
+                other => {
+                    return Err(SceneError::at(
+                        &o.loc_of("normals"),
+                        format!("normals=\"{other}\": expected \"smooth\" or \"analytic\""),
+                    ))
+                }
+            };
+            // Mitsuba's flag for differentiable rendering; the image does not depend on it.
+            o.touch("watertight");
+            let grid = crate::geometry::sdfgrid::SdfGrid::new(res, data, xf, smooth)
+                .map_err(|e| SceneError::at(&loc, format!("SDF grid '{}': {e}", path.display())))?;
+            ShapeGeom::SdfGrid(std::sync::Arc::new(grid))
+        }
+        _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk, cylinder, sdfgrid")),
     };
     if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere" | "cylinder") {
         o.touch("face_normals");
@@ -945,6 +999,9 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
                 if emitter.is_some() {
                     return Err(SceneError::at(&c.loc, "a shape can have only one emitter"));
                 }
+                if o.ty == "sdfgrid" {
+                    return Err(SceneError::at(&c.loc, "an sdfgrid cannot emit light (as in Mitsuba)"));
+                }
                 emitter = Some(non_negative(c, "radiance", c.color("radiance", Color::ONE)?)?);
             }
             _ => return Err(SceneError::at(&c.loc, format!("unexpected {} inside a shape", c.describe()))),
@@ -957,7 +1014,8 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
     });
     let name = o.id.clone().unwrap_or_else(|| format!("shape #{index}"));
     let medium = (media.interior.is_some() || media.exterior.is_some()).then_some(media);
-    Ok((Some((Shape { geom, material: 0, light: None, flip_normals, name, rect, medium }, bsdf, emitter)), warnings))
+    let shape = Shape { geom, material: 0, light: None, flip_normals, name, rect, axes, medium };
+    Ok((Some((shape, bsdf, emitter)), warnings))
 }
 
 /// Mitsuba's `homogeneous` medium, as far as roulette renders media: purely absorbing
@@ -1089,13 +1147,20 @@ fn cylinder(o: &Object, n: u32) -> Result<TriangleMesh> {
 
 /// The unit disk in z = 0 facing +z, as a fan of `n` triangles.
 fn disk(n: u32) -> TriangleMesh {
-    // uv = (r, φ/2π) as Mitsuba's disk, interpolated over each triangle of the fan.
-    let mut m = TriangleMesh { positions: vec![Vec3::ZERO], uvs: vec![Vec2::ZERO], ..Default::default() };
-    for i in 0..n {
-        let a = 2.0 * std::f32::consts::PI * i as f32 / n as f32;
+    // uv = (r, φ/2π) as Mitsuba's disk, interpolated over each triangle of the fan: each
+    // triangle has its own centre vertex, at the angle of its middle (one shared centre at
+    // v = 0 would scale v by r: a spiral), and the seam's rim vertex repeats at v = 1. v errs
+    // by at most half a triangle's angle (1/2n of a turn) near the centre, r by 1 − cos(π/n).
+    let mut m = TriangleMesh::default();
+    for i in 0..=n {
+        let a = 2.0 * std::f32::consts::PI * (i % n) as f32 / n as f32;
         m.positions.push(Vec3::new(a.cos(), a.sin(), 0.0));
         m.uvs.push(Vec2::new(1.0, i as f32 / n as f32));
-        m.indices.push([0, 1 + i, 1 + (i + 1) % n]);
+    }
+    for i in 0..n {
+        m.positions.push(Vec3::ZERO);
+        m.uvs.push(Vec2::new(0.0, (i as f32 + 0.5) / n as f32));
+        m.indices.push([n + 1 + i, i, i + 1]);
     }
     m
 }

@@ -147,6 +147,11 @@ impl Scene {
                     bmin = bmin.min(sp.center - Vec3::splat(sp.radius));
                     bmax = bmax.max(sp.center + Vec3::splat(sp.radius));
                 }
+                ShapeGeom::SdfGrid(g) => {
+                    let b = g.world_bounds();
+                    bmin = bmin.min(b.min);
+                    bmax = bmax.max(b.max);
+                }
             }
         }
         let start = Instant::now();
@@ -171,7 +176,7 @@ impl Scene {
                     ShapeGeom::Mesh(m) => {
                         Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
                     }
-                    ShapeGeom::Sphere(_) => None,
+                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) => None,
                 };
                 s.light = Some(lights.len() as u32);
                 lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area() });
@@ -225,15 +230,7 @@ impl Scene {
         let hit: Hit = self.accel.intersect(ray, tmax)?;
         let s = hit.shape as usize;
         let shape = &self.shapes[s];
-        Some(shape.interaction(
-            hit.shape,
-            hit.prim,
-            hit.uv,
-            ray.at(hit.t),
-            hit.t,
-            self.uv_shapes[s],
-            self.tangent_shapes[s],
-        ))
+        Some(shape.interaction(hit.shape, hit.prim, hit.uv, ray, hit.t, self.uv_shapes[s], self.tangent_shapes[s]))
     }
 
     /// The full interaction at a hit, with its uv whatever the material (for tests, AOVs and
@@ -241,15 +238,7 @@ impl Scene {
     pub fn intersect_with_uv(&self, ray: &Ray, tmax: f32) -> Option<SurfaceInteraction> {
         let hit: Hit = self.accel.intersect(ray, tmax)?;
         let s = hit.shape as usize;
-        Some(self.shapes[s].interaction(
-            hit.shape,
-            hit.prim,
-            hit.uv,
-            ray.at(hit.t),
-            hit.t,
-            true,
-            self.tangent_shapes[s],
-        ))
+        Some(self.shapes[s].interaction(hit.shape, hit.prim, hit.uv, ray, hit.t, true, self.tangent_shapes[s]))
     }
 
     /// The extinction of the medium a ray leaving `si` along `d` travels in, coming from one

@@ -766,13 +766,14 @@ fn print_summary(
         if out.interrupted { " (interrupted)" } else { "" }
     );
     eprintln!(
-        "  scene: {} shapes, {} triangles, {} lights; load + build {:.3} s ({} build {:.3} s)",
+        "  scene: {} shapes, {} triangles, {} lights; load + build {:.3} s ({} build {:.3} s, {:.1} MB)",
         scene.shapes.len(),
         scene.triangle_count,
         scene.lights.len(),
         load_secs,
         scene.accel_kind.name(),
-        scene.bvh_build_seconds
+        scene.bvh_build_seconds,
+        scene.accel_bytes as f64 / 1e6
     );
     eprintln!(
         "  time {:.3} s, {:.3} M samples/s, {:.2} M rays/s, {:.2} rays/sample, mean path length {:.2}",

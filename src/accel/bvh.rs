@@ -4,11 +4,13 @@
 //! The slab test widens tmax by 1 + 2γ(3) so that floating-point error never culls a box
 //! the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
-use super::{primitives, Aabb, Accel, Grids, PrimGeom};
+use super::{distinct_groups, group_primitives, instances, primitives, ray_to_local, Aabb, Accel, Grids, PrimGeom};
 use crate::geometry::mesh::RayShear;
 use crate::geometry::shape::Shape;
+use crate::geometry::transform::Transform;
 use crate::geometry::{Hit, Ray};
 use crate::math::{gamma, Vec3};
+use std::sync::Arc;
 
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
@@ -30,6 +32,16 @@ pub struct Bvh {
     order: Vec<(u32, u32)>,
     /// The SDF grids the primitives point at.
     _grids: Grids,
+    /// The instances that [`PrimGeom::Instance`] primitives index: each traced through its
+    /// group's own BVH (shared by the group's instances), the ray moved into its space.
+    instances: Vec<BvhInstance>,
+}
+
+struct BvhInstance {
+    /// The shape index of the instance's first member.
+    base: u32,
+    to_world: Transform,
+    blas: Arc<Bvh>,
 }
 
 const BINS: usize = 12;
@@ -45,32 +57,65 @@ struct BuildPrim {
 }
 
 impl Bvh {
-    /// Builds over every primitive of `shapes`.
+    /// Builds over every primitive of `shapes`: a two-level hierarchy where shapes are
+    /// instanced (one BVH per shape group, and the instances as primitives of the top).
     pub fn build(shapes: &[Shape]) -> Bvh {
-        let (prims, ids) = primitives(shapes);
-        Self::build_prims(&prims, &ids, Grids::of(shapes))
+        let (mut prims, mut ids) = primitives(shapes);
+        let inst = instances(shapes);
+        let (groups, which) = distinct_groups(&inst);
+        let blas: Vec<Arc<Bvh>> = groups
+            .iter()
+            .map(|g| {
+                let (p, i) = group_primitives(g);
+                Arc::new(Self::build_prims(&p, &i, Grids(Vec::new()), &[]))
+            })
+            .collect();
+        let mut bounds = Vec::with_capacity(inst.len());
+        let mut instances = Vec::with_capacity(inst.len());
+        for (k, ((base, i), g)) in inst.iter().zip(which).enumerate() {
+            let local = groups[g].members.iter().fold(Aabb::EMPTY, |b, m| b.union(&m.bounds()));
+            bounds.push(i.to_world.bounds(&local));
+            prims.push(PrimGeom::Instance(k as u32));
+            ids.push((*base, 0));
+            instances.push(BvhInstance { base: *base, to_world: i.to_world, blas: blas[g].clone() });
+        }
+        let mut bvh = Self::build_prims(&prims, &ids, Grids::of(shapes), &bounds);
+        bvh.instances = instances;
+        bvh
     }
 
-    fn build_prims(prims: &[PrimGeom], ids: &[(u32, u32)], grids: Grids) -> Bvh {
+    /// `instance_bounds[k]`: the world bounds of `PrimGeom::Instance(k)`.
+    fn build_prims(prims: &[PrimGeom], ids: &[(u32, u32)], grids: Grids, instance_bounds: &[Aabb]) -> Bvh {
         let mut bp: Vec<BuildPrim> = prims
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let b = p.bounds();
+                let b = match p {
+                    PrimGeom::Instance(k) => instance_bounds[*k as usize],
+                    _ => p.bounds(),
+                };
                 BuildPrim { bounds: b, centroid: b.centroid(), index: i as u32 }
             })
             .collect();
         let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
         let order: Vec<(u32, u32)> = bp.iter().map(|p| ids[p.index as usize]).collect();
         let geom = bp.iter().map(|p| prims[p.index as usize]).collect();
-        Bvh { wide: widen(&nodes), geom, order, _grids: grids }
+        Bvh { wide: widen(&nodes), geom, order, _grids: grids, instances: Vec::new() }
     }
 
     /// Bytes used by nodes and primitive copies.
     pub fn memory_bytes(&self) -> usize {
+        let mut groups: Vec<&Arc<Bvh>> = Vec::new();
+        for i in &self.instances {
+            if !groups.iter().any(|g| Arc::ptr_eq(g, &i.blas)) {
+                groups.push(&i.blas);
+            }
+        }
         self.wide.len() * std::mem::size_of::<WideNode>()
             + self.geom.len() * std::mem::size_of::<PrimGeom>()
             + self.order.len() * 8
+            + self.instances.len() * std::mem::size_of::<BvhInstance>()
+            + groups.iter().map(|g| g.memory_bytes()).sum::<usize>()
     }
 
     #[inline]
@@ -118,6 +163,18 @@ impl Bvh {
                 }
                 let first = n.child[k] as usize;
                 for slot in first..first + n.count[k] as usize {
+                    if let PrimGeom::Instance(i) = self.geom[slot] {
+                        let inst = &self.instances[i as usize];
+                        if let Some(h) = inst.blas.traverse::<ANY>(&ray_to_local(&inst.to_world, ray), tmax) {
+                            let hit = Hit { shape: inst.base + h.shape, ..h };
+                            if ANY {
+                                return Some(hit);
+                            }
+                            tmax = h.t;
+                            best = Some(hit);
+                        }
+                        continue;
+                    }
                     if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
                         let (shape, prim) = self.order[slot];
                         if ANY {

@@ -36,6 +36,8 @@ type RTCGeometry = *mut c_void;
 
 const RTC_GEOMETRY_TYPE_TRIANGLE: c_uint = 0;
 const RTC_GEOMETRY_TYPE_USER: c_uint = 120;
+const RTC_GEOMETRY_TYPE_INSTANCE: c_uint = 121;
+const RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR: c_uint = 0x9234;
 const RTC_BUFFER_TYPE_INDEX: c_uint = 0;
 const RTC_BUFFER_TYPE_VERTEX: c_uint = 1;
 const RTC_FORMAT_UINT3: c_uint = 0x5003;
@@ -173,6 +175,8 @@ extern "C" {
     );
     fn rtcSetGeometryIntersectFunction(geometry: RTCGeometry, f: extern "C" fn(*const RTCIntersectFunctionNArguments));
     fn rtcSetGeometryOccludedFunction(geometry: RTCGeometry, f: extern "C" fn(*const RTCOccludedFunctionNArguments));
+    fn rtcSetGeometryInstancedScene(geometry: RTCGeometry, scene: RTCScene);
+    fn rtcSetGeometryTransform(geometry: RTCGeometry, time_step: c_uint, format: c_uint, xfm: *const c_void);
     fn rtcIntersect1(scene: RTCScene, context: *mut RTCIntersectContext, rayhit: *mut RTCRayHit);
     fn rtcOccluded1(scene: RTCScene, context: *mut RTCIntersectContext, ray: *mut RTCRay);
 }
@@ -290,16 +294,34 @@ pub const DIRECT_SPHERES: usize = 8;
 pub struct Embree {
     device: RTCDevice,
     scene: RTCScene,
-    /// The spheres the user geometries point at (made before them and never changed, so
-    /// their addresses stay).
-    _spheres: Vec<Sphere>,
+    /// The scenes of the instanced shape groups.
+    groups: Vec<RTCScene>,
+    /// The spheres the user geometries point at: boxed, so that their addresses stay while
+    /// the vector grows during the build.
+    #[allow(clippy::vec_box)]
+    spheres: Vec<Box<Sphere>>,
     /// The SDF grids the voxel geometries point at.
     _grids: Grids,
     /// The spheres tested directly (shape index, sphere), when there are few.
     direct: Vec<(u32, Sphere)>,
-    /// Bytes the device holds (its memory monitor's count), and those of the direct spheres.
+    /// Bytes the device holds (its memory monitor's count), and those of the spheres.
     memory: Box<AtomicIsize>,
     bytes: usize,
+}
+
+/// A scene with roulette's flags: robust (watertight) triangle tests, medium build quality.
+unsafe fn new_scene(device: RTCDevice) -> RTCScene {
+    let scene = rtcNewScene(device);
+    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
+    scene
+}
+
+/// Attaches a committed geometry under `id` and drops our reference to it.
+unsafe fn attach(scene: RTCScene, geometry: RTCGeometry, id: c_uint) {
+    rtcCommitGeometry(geometry);
+    rtcAttachGeometryByID(scene, geometry, id);
+    rtcReleaseGeometry(geometry);
 }
 
 // SAFETY: a committed Embree scene is immutable and its queries are thread-safe (Embree's
@@ -311,7 +333,8 @@ impl Embree {
     pub fn build(shapes: &[Shape]) -> Result<Embree> {
         // SAFETY: plain Embree API use; every pointer handed over is valid for the call, the
         // buffers Embree allocates are written within their sizes, and geometries are
-        // released once attached (the scene keeps its own references).
+        // released once attached (the scene keeps its own references). The spheres and
+        // grids user geometries point at live in `Embree` as long as the scenes.
         unsafe {
             let device = rtcNewDevice(std::ptr::null());
             if device.is_null() {
@@ -319,17 +342,9 @@ impl Embree {
             }
             let memory = Box::new(AtomicIsize::new(0));
             rtcSetDeviceMemoryMonitorFunction(device, count_memory, &*memory as *const AtomicIsize as *mut c_void);
-            let scene = rtcNewScene(device);
-            rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
-            rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
-            let spheres: Vec<Sphere> = shapes
-                .iter()
-                .filter_map(|s| match &s.geom {
-                    ShapeGeom::Sphere(sp) => Some(*sp),
-                    _ => None,
-                })
-                .collect();
-            let direct: Vec<(u32, Sphere)> = if spheres.len() <= DIRECT_SPHERES {
+            let scene = new_scene(device);
+            let n_spheres = shapes.iter().filter(|s| matches!(s.geom, ShapeGeom::Sphere(_))).count();
+            let direct: Vec<(u32, Sphere)> = if n_spheres <= DIRECT_SPHERES {
                 shapes
                     .iter()
                     .enumerate()
@@ -341,71 +356,117 @@ impl Embree {
             } else {
                 Vec::new()
             };
-            let mut next_sphere = spheres.iter();
+            let mut e = Embree {
+                device,
+                scene,
+                groups: Vec::new(),
+                spheres: Vec::new(),
+                _grids: Grids::of(shapes),
+                direct,
+                memory,
+                bytes: 0,
+            };
+            // From here on, dropping `e` releases what was made.
             for (si, s) in shapes.iter().enumerate() {
-                let geom = match &s.geom {
-                    ShapeGeom::Mesh(m) => {
-                        if m.indices.is_empty() {
-                            continue;
+                match &s.geom {
+                    ShapeGeom::Sphere(_) if !e.direct.is_empty() => continue,
+                    ShapeGeom::Instanced(..) => continue,
+                    g => {
+                        if let Some(geom) = e.geometry(g, &s.name)? {
+                            attach(scene, geom, si as c_uint);
                         }
-                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-                        let nv = m.positions.len();
-                        let v = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, nv)
-                            as *mut f32;
-                        let i =
-                            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, m.indices.len())
-                                as *mut u32;
-                        if v.is_null() || i.is_null() {
-                            rtcReleaseGeometry(g);
-                            rtcReleaseScene(scene);
-                            rtcReleaseDevice(device);
-                            bail!("Embree: cannot allocate the buffers of {} ({} triangles)", s.name, m.indices.len());
-                        }
-                        for (k, p) in m.positions.iter().enumerate() {
-                            std::ptr::copy_nonoverlapping(p.to_array().as_ptr(), v.add(3 * k), 3);
-                        }
-                        for (k, t) in m.indices.iter().enumerate() {
-                            std::ptr::copy_nonoverlapping(t.as_ptr(), i.add(3 * k), 3);
-                        }
-                        g
                     }
-                    ShapeGeom::Sphere(_) if !direct.is_empty() => continue,
-                    ShapeGeom::Sphere(_) => {
-                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-                        let sp = next_sphere.next().expect("one sphere per sphere shape");
-                        let ptr = sp as *const Sphere as *mut c_void;
-                        rtcSetGeometryUserPrimitiveCount(g, 1);
-                        rtcSetGeometryUserData(g, ptr);
-                        rtcSetGeometryBoundsFunction(g, sphere_bounds, std::ptr::null_mut());
-                        rtcSetGeometryIntersectFunction(g, sphere_intersect);
-                        rtcSetGeometryOccludedFunction(g, sphere_occluded);
-                        g
+                }
+            }
+            // Instances: one scene per shape group (its members attached by member index),
+            // one instance geometry per instance, attached under its first member's shape
+            // index, so that a hit's shape is instance ID + member ID.
+            let inst = super::instances(shapes);
+            let (groups, which) = super::distinct_groups(&inst);
+            let mut group_scenes = Vec::with_capacity(groups.len());
+            for g in &groups {
+                let gs = new_scene(device);
+                e.groups.push(gs);
+                for (k, m) in g.members.iter().enumerate() {
+                    if let Some(geom) = e.geometry(m, "a shapegroup member")? {
+                        attach(gs, geom, k as c_uint);
                     }
-                    ShapeGeom::SdfGrid(grid) => {
-                        // One user primitive per voxel the surface crosses.
-                        let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-                        rtcSetGeometryUserPrimitiveCount(g, grid.voxels.len() as c_uint);
-                        rtcSetGeometryUserData(g, std::sync::Arc::as_ptr(grid) as *mut c_void);
-                        rtcSetGeometryBoundsFunction(g, voxel_bounds, std::ptr::null_mut());
-                        rtcSetGeometryIntersectFunction(g, voxel_intersect);
-                        rtcSetGeometryOccludedFunction(g, voxel_occluded);
-                        g
-                    }
-                };
-                rtcCommitGeometry(geom);
-                rtcAttachGeometryByID(scene, geom, si as c_uint);
-                rtcReleaseGeometry(geom);
+                }
+                rtcCommitScene(gs);
+                group_scenes.push(gs);
+            }
+            for ((base, i), k) in inst.iter().zip(which) {
+                let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+                rtcSetGeometryInstancedScene(g, group_scenes[k]);
+                let m = i.to_world.m;
+                let xfm: [f32; 12] = [
+                    m.x_axis.x, m.x_axis.y, m.x_axis.z, m.y_axis.x, m.y_axis.y, m.y_axis.z, m.z_axis.x, m.z_axis.y,
+                    m.z_axis.z, m.w_axis.x, m.w_axis.y, m.w_axis.z,
+                ];
+                rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, xfm.as_ptr() as *const c_void);
+                attach(scene, g, *base);
             }
             rtcCommitScene(scene);
             let err = rtcGetDeviceError(device);
             if err != 0 {
-                rtcReleaseScene(scene);
-                rtcReleaseDevice(device);
                 bail!("Embree: building the scene failed (error {err})");
             }
-            let bytes = spheres.len() * std::mem::size_of::<Sphere>() * 2;
-            Ok(Embree { device, scene, _spheres: spheres, _grids: Grids::of(shapes), direct, memory, bytes })
+            e.bytes = e.spheres.len() * std::mem::size_of::<Sphere>() * 2;
+            Ok(e)
         }
+    }
+
+    /// A geometry (to attach) for a mesh (None when it has no triangles), a sphere or an SDF
+    /// grid; not for an instance.
+    unsafe fn geometry(&mut self, geom: &ShapeGeom, name: &str) -> Result<Option<RTCGeometry>> {
+        let device = self.device;
+        let g = match geom {
+            ShapeGeom::Mesh(m) => {
+                if m.indices.is_empty() {
+                    return Ok(None);
+                }
+                let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+                let nv = m.positions.len();
+                let v = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, nv) as *mut f32;
+                let i = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, m.indices.len())
+                    as *mut u32;
+                if v.is_null() || i.is_null() {
+                    rtcReleaseGeometry(g);
+                    bail!("Embree: cannot allocate the buffers of {name} ({} triangles)", m.indices.len());
+                }
+                for (k, p) in m.positions.iter().enumerate() {
+                    std::ptr::copy_nonoverlapping(p.to_array().as_ptr(), v.add(3 * k), 3);
+                }
+                for (k, t) in m.indices.iter().enumerate() {
+                    std::ptr::copy_nonoverlapping(t.as_ptr(), i.add(3 * k), 3);
+                }
+                g
+            }
+            ShapeGeom::Sphere(sp) => {
+                let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+                // A box keeps the sphere's address while `spheres` grows.
+                self.spheres.push(Box::new(*sp));
+                let ptr = &**self.spheres.last().expect("just pushed") as *const Sphere as *mut c_void;
+                rtcSetGeometryUserPrimitiveCount(g, 1);
+                rtcSetGeometryUserData(g, ptr);
+                rtcSetGeometryBoundsFunction(g, sphere_bounds, std::ptr::null_mut());
+                rtcSetGeometryIntersectFunction(g, sphere_intersect);
+                rtcSetGeometryOccludedFunction(g, sphere_occluded);
+                g
+            }
+            ShapeGeom::SdfGrid(grid) => {
+                // One user primitive per voxel the surface crosses.
+                let g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+                rtcSetGeometryUserPrimitiveCount(g, grid.voxels.len() as c_uint);
+                rtcSetGeometryUserData(g, std::sync::Arc::as_ptr(grid) as *mut c_void);
+                rtcSetGeometryBoundsFunction(g, voxel_bounds, std::ptr::null_mut());
+                rtcSetGeometryIntersectFunction(g, voxel_intersect);
+                rtcSetGeometryOccludedFunction(g, voxel_occluded);
+                g
+            }
+            ShapeGeom::Instanced(..) => bail!("Embree: {name}: an instance inside a shape group"),
+        };
+        Ok(Some(g))
     }
 
     #[inline]
@@ -425,9 +486,13 @@ impl Embree {
 
 impl Drop for Embree {
     fn drop(&mut self) {
-        // SAFETY: the scene and device were made by build and are released once.
+        // SAFETY: the scenes and device were made by build and are released once, the top
+        // scene (which holds the instances) before the groups' scenes.
         unsafe {
             rtcReleaseScene(self.scene);
+            for g in &self.groups {
+                rtcReleaseScene(*g);
+            }
             rtcReleaseDevice(self.device);
         }
     }
@@ -453,7 +518,10 @@ impl Accel for Embree {
         let mut best = if rh.hit.geom_id == RTC_INVALID_GEOMETRY_ID || rh.ray.tfar.is_nan() || rh.ray.tfar <= 0.0 {
             None
         } else {
-            Some(Hit { t: rh.ray.tfar, shape: rh.hit.geom_id, prim: rh.hit.prim_id, uv: Vec2::new(rh.hit.u, rh.hit.v) })
+            // In an instance, the shape is the instance's first member's plus the member's.
+            let inst = rh.hit.inst_id[0];
+            let shape = if inst == RTC_INVALID_GEOMETRY_ID { rh.hit.geom_id } else { inst + rh.hit.geom_id };
+            Some(Hit { t: rh.ray.tfar, shape, prim: rh.hit.prim_id, uv: Vec2::new(rh.hit.u, rh.hit.v) })
         };
         for (shape, s) in &self.direct {
             if let Some(t) = s.intersect(ray, best.map_or(tmax, |h| h.t)) {

@@ -11,8 +11,9 @@ mod tests;
 
 use crate::geometry::mesh::{intersect_triangle, RayShear};
 use crate::geometry::sdfgrid::SdfGrid;
-use crate::geometry::shape::{Shape, ShapeGeom};
+use crate::geometry::shape::{Group, Instance, Shape, ShapeGeom};
 use crate::geometry::sphere::Sphere;
+use crate::geometry::transform::Transform;
 use crate::geometry::{Hit, Ray};
 use crate::math::{Vec2, Vec3};
 use std::sync::Arc;
@@ -24,6 +25,9 @@ pub enum PrimGeom {
     Sphere(Sphere),
     /// A voxel of an SDF grid (an index into [`SdfGrid::voxels`]).
     SdfVoxel(GridRef, u32),
+    /// An instance of a shape group (an index into the backend's instances): traced by the
+    /// backend itself, through the group's own structure.
+    Instance(u32),
 }
 
 /// A shared SDF grid as a primitive refers to it: a pointer into an `Arc` that the backend
@@ -43,21 +47,71 @@ impl GridRef {
     }
 }
 
-/// The SDF grids of a scene's shapes, held by a backend whose primitives point at them.
+/// The SDF grids of a scene's shapes (instanced groups' included), held by a backend whose
+/// primitives point at them.
 pub struct Grids(#[allow(dead_code)] Vec<Arc<SdfGrid>>);
 
 impl Grids {
     pub fn of(shapes: &[Shape]) -> Grids {
-        Grids(
-            shapes
-                .iter()
-                .filter_map(|s| match &s.geom {
-                    ShapeGeom::SdfGrid(g) => Some(g.clone()),
-                    _ => None,
-                })
-                .collect(),
-        )
+        fn collect<'a>(geoms: impl Iterator<Item = &'a ShapeGeom>, out: &mut Vec<Arc<SdfGrid>>) {
+            for g in geoms {
+                match g {
+                    ShapeGeom::SdfGrid(g) => out.push(g.clone()),
+                    // Member 0 stands for its instance's group.
+                    ShapeGeom::Instanced(inst, 0) => collect(inst.group.members.iter(), out),
+                    _ => {}
+                }
+            }
+        }
+        let mut out = Vec::new();
+        collect(shapes.iter().map(|s| &s.geom), &mut out);
+        Grids(out)
     }
+}
+
+/// The instances among the shapes: the index of each one's first member (its members are
+/// that shape and the ones after it), its group and placement.
+pub fn instances(shapes: &[Shape]) -> Vec<(u32, Arc<Instance>)> {
+    shapes
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| match &s.geom {
+            ShapeGeom::Instanced(inst, 0) => Some((i as u32, inst.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The distinct groups of `instances` (by identity, in order of first use), and for each
+/// instance the index of its group among them.
+pub fn distinct_groups(instances: &[(u32, Arc<Instance>)]) -> (Vec<Arc<Group>>, Vec<usize>) {
+    let mut groups: Vec<Arc<Group>> = Vec::new();
+    let index = instances
+        .iter()
+        .map(|(_, inst)| match groups.iter().position(|g| Arc::ptr_eq(g, &inst.group)) {
+            Some(k) => k,
+            None => {
+                groups.push(inst.group.clone());
+                groups.len() - 1
+            }
+        })
+        .collect();
+    (groups, index)
+}
+
+/// The primitives of a group's members, with ids (member, primitive).
+pub fn group_primitives(group: &Group) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
+    let (mut geoms, mut ids) = (Vec::new(), Vec::new());
+    for (k, g) in group.members.iter().enumerate() {
+        push_primitives(g, k as u32, &mut geoms, &mut ids);
+    }
+    (geoms, ids)
+}
+
+/// The ray in an instance's space: the same t reaches the same point.
+#[inline]
+pub fn ray_to_local(to_world: &Transform, ray: &Ray) -> Ray {
+    Ray::new(to_world.inv.transform_point3(ray.o), to_world.inv.transform_vector3(ray.d))
 }
 
 impl PrimGeom {
@@ -68,6 +122,8 @@ impl PrimGeom {
                 Aabb { min: s.center - Vec3::splat(s.radius), max: s.center + Vec3::splat(s.radius) }
             }
             PrimGeom::SdfVoxel(g, k) => g.get().bounds[*k as usize],
+            // Known to the backend that made it (see bvh.rs).
+            PrimGeom::Instance(_) => Aabb::EMPTY,
         }
     }
 
@@ -80,6 +136,8 @@ impl PrimGeom {
             }
             PrimGeom::Sphere(s) => s.intersect(ray, tmax).map(|t| (t, Vec2::ZERO)),
             PrimGeom::SdfVoxel(g, k) => g.get().intersect_voxel(ray, *k, tmax).map(|t| (t, Vec2::ZERO)),
+            // Traced by the backend that made it.
+            PrimGeom::Instance(_) => None,
         }
     }
 }
@@ -203,49 +261,65 @@ pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
     let mut geoms = Vec::new();
     let mut ids = Vec::new();
     for (si, s) in shapes.iter().enumerate() {
-        match &s.geom {
-            ShapeGeom::Mesh(m) => {
-                for t in 0..m.indices.len() {
-                    geoms.push(PrimGeom::Triangle(m.triangle(t)));
-                    ids.push((si as u32, t as u32));
-                }
-            }
-            ShapeGeom::Sphere(sp) => {
-                geoms.push(PrimGeom::Sphere(*sp));
-                ids.push((si as u32, 0));
-            }
-            ShapeGeom::SdfGrid(g) => {
-                let r = GridRef(Arc::as_ptr(g));
-                for k in 0..g.voxels.len() as u32 {
-                    geoms.push(PrimGeom::SdfVoxel(r, k));
-                    ids.push((si as u32, k));
-                }
-            }
-        }
+        push_primitives(&s.geom, si as u32, &mut geoms, &mut ids);
     }
     (geoms, ids)
 }
 
-/// The obvious answer: test every primitive. Used to check the other backends.
+/// Appends the primitives of `geom` with ids (`id`, primitive). Instances have none here:
+/// each backend traces them through their group ([`instances`], [`group_primitives`]).
+fn push_primitives(geom: &ShapeGeom, id: u32, geoms: &mut Vec<PrimGeom>, ids: &mut Vec<(u32, u32)>) {
+    match geom {
+        ShapeGeom::Mesh(m) => {
+            for t in 0..m.indices.len() {
+                geoms.push(PrimGeom::Triangle(m.triangle(t)));
+                ids.push((id, t as u32));
+            }
+        }
+        ShapeGeom::Sphere(sp) => {
+            geoms.push(PrimGeom::Sphere(*sp));
+            ids.push((id, 0));
+        }
+        ShapeGeom::SdfGrid(g) => {
+            let r = GridRef(Arc::as_ptr(g));
+            for k in 0..g.voxels.len() as u32 {
+                geoms.push(PrimGeom::SdfVoxel(r, k));
+                ids.push((id, k));
+            }
+        }
+        ShapeGeom::Instanced(..) => {}
+    }
+}
+
+/// A group's primitives and their (member, primitive) ids.
+type GroupPrims = (Vec<PrimGeom>, Vec<(u32, u32)>);
+
+/// The obvious answer: test every primitive (an instance's in its group's space). Used to
+/// check the other backends.
 pub struct BruteForce {
     prims: Vec<PrimGeom>,
     ids: Vec<(u32, u32)>,
+    /// Per instance: its first member's shape index, placement, and group's primitives.
+    instances: Vec<(u32, Transform, Arc<GroupPrims>)>,
     _grids: Grids,
 }
 
 impl BruteForce {
     pub fn build(shapes: &[Shape]) -> BruteForce {
         let (prims, ids) = primitives(shapes);
-        BruteForce { prims, ids, _grids: Grids::of(shapes) }
+        let inst = self::instances(shapes);
+        let (groups, which) = distinct_groups(&inst);
+        let group_prims: Vec<_> = groups.iter().map(|g| Arc::new(group_primitives(g))).collect();
+        let instances =
+            inst.iter().zip(which).map(|((base, i), k)| (*base, i.to_world, group_prims[k].clone())).collect();
+        BruteForce { prims, ids, instances, _grids: Grids::of(shapes) }
     }
-}
 
-impl Accel for BruteForce {
-    fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+    fn nearest(prims: &[PrimGeom], ids: &[(u32, u32)], ray: &Ray, tmax: f32) -> Option<Hit> {
         let sh = RayShear::new(ray.d);
         let mut best: Option<Hit> = None;
         let mut tmax = tmax;
-        for (p, &(shape, prim)) in self.prims.iter().zip(&self.ids) {
+        for (p, &(shape, prim)) in prims.iter().zip(ids) {
             if let Some((t, uv)) = p.intersect(ray, &sh, tmax) {
                 tmax = t;
                 best = Some(Hit { t, shape, prim, uv });
@@ -253,9 +327,27 @@ impl Accel for BruteForce {
         }
         best
     }
+}
+
+impl Accel for BruteForce {
+    fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let mut best = Self::nearest(&self.prims, &self.ids, ray, tmax);
+        for (base, xf, g) in &self.instances {
+            let local = ray_to_local(xf, ray);
+            if let Some(h) = Self::nearest(&g.0, &g.1, &local, best.map_or(tmax, |b| b.t)) {
+                best = Some(Hit { shape: base + h.shape, ..h });
+            }
+        }
+        best
+    }
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let sh = RayShear::new(ray.d);
         self.prims.iter().any(|p| p.intersect(ray, &sh, tmax).is_some())
+            || self.instances.iter().any(|(_, xf, g)| {
+                let local = ray_to_local(xf, ray);
+                let sh = RayShear::new(local.d);
+                g.0.iter().any(|p| p.intersect(&local, &sh, tmax).is_some())
+            })
     }
     fn memory_bytes(&self) -> usize {
         self.prims.len() * std::mem::size_of::<PrimGeom>() + self.ids.len() * 8

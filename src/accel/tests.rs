@@ -1,9 +1,11 @@
-//! Every backend equals brute force: on random and degenerate triangles, spheres and an SDF
-//! grid, the nearest hit has the same t, its (shape, primitive) really is hit at that t, and
+//! Every backend equals brute force: on random and degenerate triangles, spheres, an SDF
+//! grid and instances of a group of them (moved, stretched, mirrored), the nearest hit has the same t, its (shape, primitive) really is hit at that t, and
 //! occlusion agrees. Add a backend to `BACKENDS` and it is checked the same way.
 
 use super::*;
 use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::shape::{Group, Instance};
+use crate::geometry::transform::Transform;
 use crate::math::Vec3;
 use crate::sampler::Sampler;
 
@@ -68,16 +70,50 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         * crate::math::Mat4::from_scale(Vec3::new(1.5, 1.0, 1.2));
     let grid =
         crate::geometry::sdfgrid::SdfGrid::new([n; 3], data, crate::geometry::transform::Transform::new(m), true);
-    shapes.push(shape(ShapeGeom::SdfGrid(std::sync::Arc::new(grid.unwrap()))));
+    let grid = std::sync::Arc::new(grid.unwrap());
+    shapes.push(shape(ShapeGeom::SdfGrid(grid.clone())));
+    // A shape group (a few triangles, a sphere, the grid) and three instances of it: moved,
+    // rotated and stretched, and mirrored.
+    let mut tris = TriangleMesh::default();
+    for _ in 0..20 {
+        let a = v(&mut s) * 0.5;
+        tri(&mut tris, [a, a + v(&mut s) * 0.2, a + v(&mut s) * 0.2]);
+    }
+    let group = std::sync::Arc::new(Group {
+        members: vec![
+            ShapeGeom::Mesh(tris),
+            ShapeGeom::Sphere(Sphere { center: Vec3::new(0.3, -0.2, 0.1), radius: 0.25 }),
+            ShapeGeom::SdfGrid(grid),
+        ],
+    });
+    use crate::math::Mat4;
+    for m in [
+        Mat4::from_translation(v(&mut s)),
+        Mat4::from_translation(v(&mut s)) * Mat4::from_rotation_y(0.8) * Mat4::from_scale(Vec3::new(1.7, 0.6, 1.0)),
+        Mat4::from_translation(v(&mut s)) * Mat4::from_scale(Vec3::new(-1.0, 1.0, 1.0)),
+    ] {
+        let inst = std::sync::Arc::new(Instance { group: group.clone(), to_world: Transform::new(m) });
+        for k in 0..3 {
+            shapes.push(shape(ShapeGeom::Instanced(inst.clone(), k)));
+        }
+    }
     shapes
 }
 
 fn prim_t(shapes: &[Shape], h: &Hit, ray: &Ray) -> Option<f32> {
+    geom_t(&shapes[h.shape as usize].geom, h.prim, ray)
+}
+
+/// Where `ray` meets primitive `prim` of `geom` (an instance's member in its space).
+fn geom_t(geom: &ShapeGeom, prim: u32, ray: &Ray) -> Option<f32> {
     let sh = RayShear::new(ray.d);
-    let g = match &shapes[h.shape as usize].geom {
-        ShapeGeom::Mesh(m) => PrimGeom::Triangle(m.triangle(h.prim as usize)),
+    let g = match geom {
+        ShapeGeom::Mesh(m) => PrimGeom::Triangle(m.triangle(prim as usize)),
         ShapeGeom::Sphere(s) => PrimGeom::Sphere(*s),
-        ShapeGeom::SdfGrid(g) => return g.intersect_voxel(ray, h.prim, f32::INFINITY),
+        ShapeGeom::SdfGrid(g) => return g.intersect_voxel(ray, prim, f32::INFINITY),
+        ShapeGeom::Instanced(inst, k) => {
+            return geom_t(&inst.group.members[*k as usize], prim, &ray_to_local(&inst.to_world, ray))
+        }
     };
     g.intersect(ray, &sh, f32::INFINITY).map(|(t, _)| t)
 }
@@ -102,8 +138,19 @@ fn check(shapes: Vec<Shape>, seed: u64) {
                 (None, None) => {}
                 (Some(a), Some(b)) if kind == AccelKind::Embree => {
                     // Embree's own triangle test rounds differently: t to a few ulps, and the
-                    // primitive it names is hit there by roulette's test too.
-                    let close = |x: f32, y: f32| (x - y).abs() <= 1e-5 * x.abs().max(1.0);
+                    // primitive it names is hit there by roulette's test too. In an instance
+                    // it also moves the ray into the instance's space itself (its own inverse
+                    // of to_world): that rounding moves the hit along the surface's normal by
+                    // ~10⁻⁷ relative, so along a grazing ray by that over |cos θ|.
+                    let slack = match &shapes[a.shape as usize].geom {
+                        ShapeGeom::Instanced(..) => {
+                            let si =
+                                shapes[a.shape as usize].interaction(a.shape, a.prim, a.uv, &ray, a.t, false, false);
+                            1.0 / si.ng.dot(ray.d.normalize()).abs().max(1e-3)
+                        }
+                        _ => 1.0,
+                    };
+                    let close = |x: f32, y: f32| (x - y).abs() <= 1e-5 * slack * x.abs().max(1.0);
                     assert!(close(a.t, b.t), "{kind:?} ray {i}: nearest t {} vs brute force {}", a.t, b.t);
                     let t = prim_t(&shapes, &a, &ray);
                     assert!(t.is_some_and(|t| close(t, a.t)), "{kind:?} ray {i}: wrong primitive reported");
@@ -111,7 +158,7 @@ fn check(shapes: Vec<Shape>, seed: u64) {
                     assert!(ok_uv, "{kind:?} ray {i}: barycentrics {:?}", a.uv);
                     if a.shape == b.shape
                         && a.prim == b.prim
-                        && matches!(shapes[a.shape as usize].geom, ShapeGeom::Mesh(_))
+                        && matches!(shapes[a.shape as usize].geom, ShapeGeom::Mesh(_) | ShapeGeom::Instanced(_, 0))
                     {
                         assert!((a.uv - b.uv).abs().max_element() < 1e-4, "{kind:?} ray {i}: {:?} vs {:?}", a.uv, b.uv);
                     }

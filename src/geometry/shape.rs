@@ -1,18 +1,63 @@
-//! Render-time shapes: a triangle mesh, an analytic sphere or an SDF grid, with its material
-//! and emitter.
+//! Render-time shapes: a triangle mesh, an analytic sphere, an SDF grid, or a member of an
+//! instanced shape group, with its material and emitter.
 
+use crate::accel::Aabb;
 use crate::geometry::mesh::TriangleMesh;
 use crate::geometry::sdfgrid::SdfGrid;
 use crate::geometry::sphere::Sphere;
+use crate::geometry::transform::Transform;
 use crate::geometry::{Ray, SurfaceInteraction};
 use crate::math::{Frame, Vec2, Vec3};
+use std::sync::Arc;
 
 #[derive(Clone, Debug)]
 pub enum ShapeGeom {
     Mesh(TriangleMesh),
     Sphere(Sphere),
     /// Mitsuba's `sdfgrid` (shared: the grid's samples are not copied with the shape).
-    SdfGrid(std::sync::Arc<SdfGrid>),
+    SdfGrid(Arc<SdfGrid>),
+    /// Member `.1` of an instance of a shape group: the member's geometry stays in the
+    /// group's space, shared by every instance, and the accelerators trace it there (one
+    /// acceleration structure per group, the rays transformed into it per instance).
+    Instanced(Arc<Instance>, u32),
+}
+
+/// A `shapegroup`: its members' geometry in the group's own space (meshes, spheres, SDF
+/// grids; never instances), shared by its instances.
+#[derive(Debug)]
+pub struct Group {
+    pub members: Vec<ShapeGeom>,
+}
+
+/// An `instance` of a group: the group, placed in the world by `to_world`. An instance's
+/// members are consecutive shapes of the scene, member 0 first.
+#[derive(Debug)]
+pub struct Instance {
+    pub group: Arc<Group>,
+    pub to_world: Transform,
+}
+
+impl ShapeGeom {
+    /// World-space bounds.
+    pub fn bounds(&self) -> Aabb {
+        match self {
+            ShapeGeom::Mesh(m) => m.positions.iter().fold(Aabb::EMPTY, |b, p| b.grow(*p)),
+            ShapeGeom::Sphere(s) => {
+                Aabb { min: s.center - Vec3::splat(s.radius), max: s.center + Vec3::splat(s.radius) }
+            }
+            ShapeGeom::SdfGrid(g) => g.world_bounds(),
+            ShapeGeom::Instanced(inst, k) => inst.to_world.bounds(&inst.group.members[*k as usize].bounds()),
+        }
+    }
+
+    /// Triangles (an instance's count as often as it is instanced).
+    pub fn triangle_count(&self) -> usize {
+        match self {
+            ShapeGeom::Mesh(m) => m.indices.len(),
+            ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) => 0,
+            ShapeGeom::Instanced(inst, k) => inst.group.members[*k as usize].triangle_count(),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -60,20 +105,26 @@ impl Shape {
         self.axes.map_or(v, |r| r * v)
     }
 
+    /// Surface area, for area lights (an SDF grid or an instance has none: neither can emit,
+    /// as in Mitsuba).
     pub fn area(&self) -> f32 {
         match &self.geom {
             ShapeGeom::Mesh(m) => (0..m.indices.len()).map(|i| m.triangle_area(i)).sum(),
             ShapeGeom::Sphere(s) => s.area(),
-            // As in Mitsuba: an SDF grid has no area (and cannot emit).
-            ShapeGeom::SdfGrid(_) => 0.0,
+            ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => 0.0,
         }
     }
 
     /// ∂p/∂u and ∂p/∂v at a hit, as Mitsuba defines them: from a triangle's texture
     /// coordinates (the geometric normal's coordinate system without them); on a sphere
-    /// 2πr(−y, x, 0) and πr(z cos φ, z sin φ, −sin θ) at the unit point (x, y, z).
+    /// 2πr(−y, x, 0) and πr(z cos φ, z sin φ, −sin θ) at the unit point (x, y, z); an
+    /// instance's are its member's, transformed.
     pub fn dp_duv(&self, prim: u32, p: Vec3) -> (Vec3, Vec3) {
-        match &self.geom {
+        self.dp_duv_of(&self.geom, prim, p)
+    }
+
+    fn dp_duv_of(&self, geom: &ShapeGeom, prim: u32, p: Vec3) -> (Vec3, Vec3) {
+        match geom {
             ShapeGeom::Mesh(m) => m.dp_duv(prim as usize),
             ShapeGeom::Sphere(s) => {
                 let l = self.to_local((p - s.center) / s.radius);
@@ -89,6 +140,11 @@ impl Shape {
                 let (_, _, ng, _) = g.surface(prim, &ray, 0.0);
                 let f = Frame::from_normal(ng);
                 (f.s, f.t)
+            }
+            ShapeGeom::Instanced(inst, k) => {
+                let xf = &inst.to_world;
+                let (du, dv) = self.dp_duv_of(&inst.group.members[*k as usize], prim, xf.inv.transform_point3(p));
+                (xf.vector(du), xf.vector(dv))
             }
         }
     }
@@ -111,7 +167,23 @@ impl Shape {
         with_uv: bool,
         with_tangent: bool,
     ) -> SurfaceInteraction {
-        match &self.geom {
+        self.interaction_of(&self.geom, shape_index, sub, b, ray, t, with_uv, with_tangent)
+    }
+
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn interaction_of(
+        &self,
+        geom: &ShapeGeom,
+        shape_index: u32,
+        sub: u32,
+        b: Vec2,
+        ray: &Ray,
+        t: f32,
+        with_uv: bool,
+        with_tangent: bool,
+    ) -> SurfaceInteraction {
+        match geom {
             ShapeGeom::Mesh(m) => {
                 let (p, p_error, ng, frame) = m.surface(sub as usize, b, self.flip_normals, with_tangent);
                 let uv = if with_uv { m.uv_at(sub as usize, b) } else { Vec2::ZERO };
@@ -136,6 +208,22 @@ impl Shape {
                 let (ng, ns) = if self.flip_normals { (-ng, -ns) } else { (ng, ns) };
                 let frame = Frame::from_normal(ns);
                 SurfaceInteraction { p, p_error, ng, frame, uv: Vec2::ZERO, t, shape: shape_index, prim: sub }
+            }
+            ShapeGeom::Instanced(inst, k) => {
+                // The member's interaction in the group's space, on the ray as the accelerator
+                // traced it there (same t), then placed in the world: points by to_world (with
+                // their error bound), normals by its inverse transpose, tangents by to_world,
+                // as Mitsuba's instance does.
+                let xf = &inst.to_world;
+                let local = Ray::new(xf.inv.transform_point3(ray.o), xf.inv.transform_vector3(ray.d));
+                let member = &inst.group.members[*k as usize];
+                let l = self.interaction_of(member, shape_index, sub, b, &local, t, with_uv, with_tangent);
+                let (p, p_error) = xf.point_with_error(l.p, l.p_error);
+                let ng = xf.normal(l.ng).normalize();
+                let ns = xf.normal(l.frame.n).normalize();
+                let frame =
+                    if with_tangent { Frame::with_tangent(ns, xf.vector(l.frame.s)) } else { Frame::from_normal(ns) };
+                SurfaceInteraction { p, p_error, ng, frame, ..l }
             }
         }
     }

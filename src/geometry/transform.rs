@@ -33,6 +33,33 @@ impl Transform {
     pub fn swaps_handedness(&self) -> bool {
         glam::Mat3::from_mat4(self.m).determinant() < 0.0
     }
+    /// The transformed point and the error bound of a point `p` that already errs by `e`
+    /// (pbrt-v4's Transform of a Point3fi: (γ(3) + 1)·|M|·e + γ(3)·(|M||p| + |t|)).
+    pub fn point_with_error(&self, p: Vec3, e: Vec3) -> (Vec3, Vec3) {
+        let m = self.m;
+        let prop = |row: usize| {
+            let r = m.row(row);
+            r.x.abs() * e.x + r.y.abs() * e.y + r.z.abs() * e.z
+        };
+        let carried = Vec3::new(prop(0), prop(1), prop(2)) * (gamma(3) + 1.0);
+        (self.point(p), carried + self.point_error(p))
+    }
+
+    /// Bounds of the transformed box (its eight corners).
+    pub fn bounds(&self, b: &crate::accel::Aabb) -> crate::accel::Aabb {
+        if b.is_empty() {
+            return *b;
+        }
+        (0..8).fold(crate::accel::Aabb::EMPTY, |acc, i| {
+            let c = Vec3::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            );
+            acc.grow(self.point(c))
+        })
+    }
+
     /// Error bound of a point transformed by this matrix (pbrt's γ(3) bound).
     pub fn point_error(&self, p: Vec3) -> Vec3 {
         let m = self.m;

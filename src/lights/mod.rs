@@ -301,8 +301,8 @@ impl Light {
                     ShapeGeom::Mesh(m) => {
                         sample_mesh_area(m, shape.flip_normals, triangles.as_ref()?, *radiance, *area, p_ref, u)
                     }
-                    // The scene refuses an emitting SDF grid (it has no area), as Mitsuba does.
-                    ShapeGeom::SdfGrid(_) => None,
+                    // The scene refuses an emitting SDF grid or instance, as Mitsuba does.
+                    ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
                 }
             }
         }

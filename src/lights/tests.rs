@@ -57,7 +57,7 @@ fn area_light(shape: &Shape) -> Light {
         ShapeGeom::Mesh(m) => {
             Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
         }
-        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) => None,
+        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
     };
     Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area() }
 }
@@ -77,7 +77,7 @@ fn first_hit(shape: &Shape, p: Vec3, d: Vec3) -> Option<(Vec3, Vec3)> {
                 .intersect(&ray, &sh, f32::INFINITY)
                 .map(|(t, _)| (ray.at(t), m.face_normal(i)))
         }),
-        ShapeGeom::SdfGrid(_) => None,
+        ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
     }
 }
 
@@ -145,7 +145,7 @@ fn sphere_from_its_surface_is_consistent() {
     assert!(!sphere_sees_cone(
         match &shapes[0].geom {
             ShapeGeom::Sphere(s) => s,
-            ShapeGeom::Mesh(_) | ShapeGeom::SdfGrid(_) => unreachable!(),
+            ShapeGeom::Mesh(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => unreachable!(),
         },
         p * 1.00001
     ));

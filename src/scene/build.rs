@@ -132,6 +132,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
     let mut sensor = None;
     let mut shapes = Vec::new();
     let mut materials = Vec::new();
+    let mut groups = Vec::new();
     let mut area_radiance = Vec::new();
     let mut environment = None;
     let mut point_lights = Vec::new();
@@ -165,10 +166,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                 }
             }
             "shape" if c.ty == "instance" => {
-                for (shape, material) in build_instance(c, &cache, &mut warnings)? {
-                    let mut shape = shape;
-                    shape.material = materials.len() as u32;
-                    materials.push(material);
+                for shape in build_instance(c, &cache, &mut groups, &mut materials, &mut warnings)? {
                     shapes.push(shape);
                     area_radiance.push(None);
                 }
@@ -337,12 +335,26 @@ fn rotation_of(m: &crate::math::Mat4, scale: f32) -> Option<crate::math::Mat3> {
     (!r.abs_diff_eq(crate::math::Mat3::IDENTITY, 1e-6)).then_some(r)
 }
 
-/// Mitsuba's `instance` of a `shapegroup`: the group's shapes under the instance's
-/// `to_world` (after their own). The shapes are copied into the scene (roulette's BVH has no
-/// instancing yet), so memory grows with the number of instances.
-fn build_instance(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<Vec<(Shape, Material)>> {
-    let groups: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "shape").collect();
-    let [group] = groups.as_slice() else {
+/// A shape group as its instances share it: the members' geometry, and each member's shape
+/// (material index, flags, name) for its instances to copy.
+struct BuiltGroup {
+    group: std::sync::Arc<crate::geometry::shape::Group>,
+    members: Vec<Shape>,
+}
+
+/// Mitsuba's `instance` of a `shapegroup`: one shape per member of the group, whose geometry
+/// (built once per group, in the group's space) is traced through the group's own
+/// acceleration structure under the instance's `to_world`. Members' materials are shared by
+/// all instances.
+fn build_instance(
+    o: &Object,
+    cache: &ImageCache,
+    groups: &mut Vec<(Rc<Object>, BuiltGroup)>,
+    materials: &mut Vec<Material>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Shape>> {
+    let refs: Vec<&Rc<Object>> = o.children.iter().filter(|c| c.tag == "shape").collect();
+    let [group] = refs.as_slice() else {
         return Err(SceneError::at(&o.loc, "an instance needs exactly one referenced shapegroup"));
     };
     if group.ty != "shapegroup" {
@@ -353,48 +365,45 @@ fn build_instance(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) ->
     if !m.is_finite() || !xf.inv.is_finite() {
         return Err(SceneError::at(&o.loc_of("to_world"), "the instance's to_world is singular"));
     }
-    let mut out = Vec::new();
-    for (k, c) in group.children.iter().enumerate() {
-        if c.tag != "shape" || matches!(c.ty.as_str(), "shapegroup" | "instance") {
-            return Err(SceneError::at(&c.loc, format!("a shapegroup holds shapes, not {}", c.describe())));
-        }
-        let (parts, w) = build_shape(c, k, cache)?;
-        warnings.extend(w);
-        let Some((mut shape, material, emitter)) = parts else { continue };
-        if emitter.is_some() {
-            return Err(SceneError::at(&c.loc, "shapes in a shapegroup cannot emit light (as in Mitsuba)"));
-        }
-        shape.rect = None;
-        match &mut shape.geom {
-            ShapeGeom::Mesh(mesh) => {
-                let flat = mesh.normals.is_empty();
-                transform_mesh(mesh, &xf, flat);
-            }
-            ShapeGeom::Sphere(sp) => {
-                let (sx, sy, sz) =
-                    (m.x_axis.truncate().length(), m.y_axis.truncate().length(), m.z_axis.truncate().length());
-                if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
-                    return Err(SceneError::at(&o.loc_of("to_world"), "an instance of a sphere must scale uniformly"));
+    let k = match groups.iter().position(|(g, _)| Rc::ptr_eq(g, group)) {
+        Some(k) => k,
+        None => {
+            let mut geoms = Vec::new();
+            let mut members = Vec::new();
+            for (k, c) in group.children.iter().enumerate() {
+                if c.tag != "shape" || matches!(c.ty.as_str(), "shapegroup" | "instance") {
+                    return Err(SceneError::at(&c.loc, format!("a shapegroup holds shapes, not {}", c.describe())));
                 }
-                sp.center = m.transform_point3(sp.center);
-                sp.radius *= sx;
-                let r = rotation_of(&m, sx).unwrap_or(crate::math::Mat3::IDENTITY);
-                shape.axes = rotation_of(
-                    &crate::math::Mat4::from_mat3(r * shape.axes.unwrap_or(crate::math::Mat3::IDENTITY)),
-                    1.0,
-                );
+                let (parts, w) = build_shape(c, k, cache)?;
+                warnings.extend(w);
+                let Some((mut shape, material, emitter)) = parts else { continue };
+                if emitter.is_some() {
+                    return Err(SceneError::at(&c.loc, "shapes in a shapegroup cannot emit light (as in Mitsuba)"));
+                }
+                shape.rect = None;
+                shape.material = materials.len() as u32;
+                materials.push(material);
+                // The template keeps an empty mesh: instances copy it, not the geometry.
+                geoms.push(std::mem::replace(&mut shape.geom, ShapeGeom::Mesh(TriangleMesh::default())));
+                members.push(shape);
             }
-            ShapeGeom::SdfGrid(g) => {
-                let composed = Transform::new(m * g.to_world.m);
-                let grid = crate::geometry::sdfgrid::SdfGrid::new(g.res, g.data.clone(), composed, g.smooth)
-                    .map_err(|e| SceneError::at(&c.loc, format!("SDF grid: {e}")))?;
-                *g = std::sync::Arc::new(grid);
-            }
+            let group_geom = std::sync::Arc::new(crate::geometry::shape::Group { members: geoms });
+            groups.push(((*group).clone(), BuiltGroup { group: group_geom, members }));
+            groups.len() - 1
         }
-        shape.name = format!("{} (instance at {})", shape.name, o.loc);
-        out.push((shape, material));
-    }
-    Ok(out)
+    };
+    let built = &groups[k].1;
+    let inst = std::sync::Arc::new(crate::geometry::shape::Instance { group: built.group.clone(), to_world: xf });
+    Ok(built
+        .members
+        .iter()
+        .enumerate()
+        .map(|(j, member)| Shape {
+            geom: ShapeGeom::Instanced(inst.clone(), j as u32),
+            name: format!("{} (instance at {})", member.name, o.loc),
+            ..member.clone()
+        })
+        .collect())
 }
 
 /// Mitsuba's `spot`: `to_world` (position and orientation: it shines along +z), `intensity`,

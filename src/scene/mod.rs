@@ -133,26 +133,10 @@ impl Scene {
         let mut bmin = Vec3::splat(f32::INFINITY);
         let mut bmax = Vec3::splat(f32::NEG_INFINITY);
         for s in &shapes {
-            match &s.geom {
-                ShapeGeom::Mesh(m) => {
-                    for t in 0..m.indices.len() {
-                        for v in m.triangle(t) {
-                            bmin = bmin.min(v);
-                            bmax = bmax.max(v);
-                        }
-                    }
-                    triangle_count += m.indices.len();
-                }
-                ShapeGeom::Sphere(sp) => {
-                    bmin = bmin.min(sp.center - Vec3::splat(sp.radius));
-                    bmax = bmax.max(sp.center + Vec3::splat(sp.radius));
-                }
-                ShapeGeom::SdfGrid(g) => {
-                    let b = g.world_bounds();
-                    bmin = bmin.min(b.min);
-                    bmax = bmax.max(b.max);
-                }
-            }
+            let b = s.geom.bounds();
+            bmin = bmin.min(b.min);
+            bmax = bmax.max(b.max);
+            triangle_count += s.geom.triangle_count();
         }
         let start = Instant::now();
         let (accel, accel_kind, accel_warning) = accel::build(kind, &shapes);
@@ -176,7 +160,7 @@ impl Scene {
                     ShapeGeom::Mesh(m) => {
                         Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
                     }
-                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) => None,
+                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
                 };
                 s.light = Some(lights.len() as u32);
                 lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area() });

@@ -76,7 +76,7 @@ pub struct Shape {
     pub rect: Option<[Vec3; 3]>,
     /// A sphere's local axes in the world (the rotation of its to_world), for Mitsuba's
     /// parametrisation, which follows them; None: the world axes.
-    pub axes: Option<crate::math::Mat3>,
+    pub axes: Option<Box<crate::math::Mat3>>,
     /// The absorbing media on its two sides, if it bounds any (Mitsuba's `interior` and
     /// `exterior` media; see [`ShapeMedia`]).
     pub medium: Option<ShapeMedia>,
@@ -96,13 +96,13 @@ impl Shape {
     /// A world direction in the shape's own axes ([`Shape::axes`]).
     #[inline]
     fn to_local(&self, v: Vec3) -> Vec3 {
-        self.axes.map_or(v, |r| r.transpose() * v)
+        self.axes.as_ref().map_or(v, |r| r.transpose() * v)
     }
 
     /// A direction in the shape's own axes in the world.
     #[inline]
     fn to_world(&self, v: Vec3) -> Vec3 {
-        self.axes.map_or(v, |r| r * v)
+        self.axes.as_ref().map_or(v, |r| **r * v)
     }
 
     /// Surface area, for area lights (an SDF grid or an instance has none: neither can emit,

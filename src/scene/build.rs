@@ -864,7 +864,7 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
                     "a sphere's to_world must scale uniformly (no ellipsoids)",
                 ));
             }
-            axes = rotation_of(&m, sx);
+            axes = rotation_of(&m, sx).map(Box::new);
             ShapeGeom::Sphere(Sphere { center: m.transform_point3(c), radius: r * sx })
         }
         "rectangle" | "cube" | "disk" | "cylinder" => {

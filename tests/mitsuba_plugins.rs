@@ -155,3 +155,9 @@ fn textured_roughdielectric_matches_mitsuba() {
 fn sdfgrid_matches_mitsuba() {
     compare("sdfgrid", 128, 256);
 }
+
+/// Smooth glass whose interpolated normals bend 55° from its faces (an 8-vertex cube).
+#[test]
+fn glass_with_bent_shading_normals_matches_mitsuba() {
+    compare("glass-normals", 128, 256);
+}

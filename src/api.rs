@@ -394,14 +394,47 @@ pub fn render(
     progress: &(dyn Fn(u64) + Sync),
     preview: Option<Preview>,
 ) -> Rendered {
-    render_with(scene, plan, None, cancel, progress, preview, None)
+    run(scene, plan, None, cancel, progress, preview, None)
 }
 
 /// [`render`], continuing `resume` if given (each pixel from its first missing sample: the
 /// result is the film an uninterrupted render makes, bit for bit, as the film's sums are
 /// exact; a learned render continues its state as it was), and calling `checkpoint` after
 /// every pass and at the end.
+///
+/// A `resume` that cannot continue this plan is an error, before anything is rendered: a
+/// film of another size than the scene's, or a learned state where the plan is classic (or
+/// none where it is learned), which would otherwise be dropped without a word.
 pub fn render_with(
+    scene: &Scene,
+    plan: &Plan,
+    resume: Option<Resume>,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(u64) + Sync),
+    preview: Option<Preview>,
+    checkpoint: Option<Checkpoint>,
+) -> std::result::Result<Rendered, String> {
+    if let Some(r) = &resume {
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        if (r.film.width, r.film.height) != (w, h) {
+            return Err(format!("the resumed film is {}×{}, the scene renders {w}×{h}", r.film.width, r.film.height));
+        }
+        match (&plan.learned, &r.learned) {
+            (Some(spec), None) => {
+                return Err(format!(
+                    "the plan's termination is learned ({spec}) but the resumed render has no learned state"
+                ))
+            }
+            (None, Some(_)) => {
+                return Err("the resumed render has a learned state but the plan's termination is classic".into())
+            }
+            _ => {}
+        }
+    }
+    Ok(run(scene, plan, resume, cancel, progress, preview, checkpoint))
+}
+
+fn run(
     scene: &Scene,
     plan: &Plan,
     resume: Option<Resume>,
@@ -943,5 +976,26 @@ mod tests {
             .plan(&file, 64, 0)
             .unwrap();
         assert!(p.learned.is_some() && p.time == Some(2.0));
+    }
+
+    #[test]
+    fn a_resume_that_cannot_continue_the_plan_is_refused() {
+        let defines: HashMap<String, String> = [("res".to_string(), "8".to_string())].into();
+        let l = load("builtin:cornell-box", &defines, false).unwrap();
+        let plan = |t: &str| {
+            RenderOptions { spp: Some(2), termination: Some(t.into()), ..Default::default() }
+                .plan(&l.settings, l.spp, l.seed)
+                .unwrap()
+        };
+        let go = |plan: &Plan, resume| {
+            render_with(&l.scene, plan, Some(resume), &AtomicBool::new(false), &|_| {}, None, None).map(|_| ())
+        };
+        let resume = |w, h| Resume { film: Film::new(w, h), stats: PathStats::default(), seconds: 0.0, learned: None };
+        let e = go(&plan("rr:mitsuba"), resume(4, 8)).unwrap_err();
+        assert!(e.contains("4×8") && e.contains("8×8"), "{e}");
+        let e = go(&plan("ears"), resume(8, 8)).unwrap_err();
+        assert!(e.contains("no learned state"), "{e}");
+        // The same film continues a classic plan (from nothing: an empty film).
+        assert!(go(&plan("rr:mitsuba"), resume(8, 8)).is_ok());
     }
 }

@@ -514,6 +514,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         r
     });
     bar.finish();
+    let r = r.map_err(|e| user(format!("--resume: {e}")))?;
     let complete = !r.output.interrupted;
     // The checkpoint was written at the end (a failure is reported after the outputs: it must
     // not cost the image).

@@ -273,6 +273,22 @@ fn sdfgrid_files_and_their_errors() {
     };
     let ok = write("ok.xml", r#"<shape type="sdfgrid"><string name="filename" value="plane.vol"/></shape>"#).unwrap();
     assert!(ok.warnings.is_empty(), "{:?}", ok.warnings);
+    // Mitsuba's sdfgrid does not read flip_normals: a warning, and no flip.
+    let flipped = write(
+        "flip.xml",
+        r#"<shape type="sdfgrid"><string name="filename" value="plane.vol"/><boolean name="flip_normals" value="true"/></shape>"#,
+    )
+    .unwrap();
+    assert!(flipped.warnings.iter().any(|w| w.contains("flip_normals has no effect")), "{:?}", flipped.warnings);
+    assert!(!flipped.shapes[0].flip_normals);
+    // A sheared sphere (equal axis lengths, axes not orthogonal) is an ellipsoid: refused.
+    let e = write(
+        "shear.xml",
+        r#"<shape type="sphere"><transform name="to_world"><matrix value="1 0.6 0 0  0 0.8 0 0  0 0 1 0  0 0 0 1"/></transform></shape>"#,
+    )
+    .map(|_| String::new())
+    .unwrap_or_else(|e| e);
+    assert!(e.contains("without shear") && e.contains("shear.xml:"), "{e}");
     let cases = [
         (r#"<shape type="sdfgrid"><string name="filename" value="nothere.vol"/></shape>"#, "nothere.vol"),
         (r#"<shape type="sdfgrid"><string name="filename" value="short.vol"/></shape>"#, "truncated"),

@@ -161,3 +161,9 @@ fn sdfgrid_matches_mitsuba() {
 fn glass_with_bent_shading_normals_matches_mitsuba() {
     compare("glass-normals", 128, 256);
 }
+
+/// Spot lights projecting a bitmap and a checkerboard.
+#[test]
+fn spot_textures_match_mitsuba() {
+    compare("spot-texture", 128, 256);
+}

@@ -200,3 +200,47 @@ fn hits_carry_mitsubas_uv() {
         assert!((si.uv.x - want.x).abs() < 1e-3 && (si.uv.y - want.y).abs() < 1.0 / 512.0, "{} vs {want}", si.uv);
     }
 }
+
+#[test]
+fn rays_leaving_a_stretched_instance_do_not_hit_it_again() {
+    // A sphere and a mesh in a group, instanced far from the origin under strong, unequal
+    // scales and a rotation: a ray spawned from a hit (its origin offset by the error bound,
+    // which carries what moving it into the instance's space rounds off) leaving to the
+    // outside must not meet the same surface again right there. (Without an error bound
+    // thousands do; with the member's own bound carried through to_world none did here,
+    // and the round-trip term is added on top, as pbrt-v4's inverse ray transform would.)
+    let text = r#"<scene version="3.0.0">
+      <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+      <shape type="shapegroup" id="g">
+        <shape type="sphere"/>
+        <shape type="rectangle"><transform name="to_world"><translate z="-2"/></transform></shape>
+      </shape>
+      <shape type="instance"><ref id="g"/><transform name="to_world">
+        <scale x="300" y="0.02" z="7"/><rotate x="1" y="1" z="0" angle="37"/><translate x="5000" y="-3000" z="800"/>
+      </transform></shape>
+    </scene>"#;
+    let scene = Scene::new(desc_from_xml(text, &[]));
+    let mut s = roulette::sampler::Sampler::new(3, 0, 0);
+    let target = roulette::math::Vec3::new(5000.0, -3000.0, 800.0);
+    let (mut hits, mut again) = (0, 0);
+    for _ in 0..4000 {
+        let d = roulette::math::square_to_uniform_sphere(s.next_2d());
+        let o = target + d * 2000.0 + roulette::math::square_to_uniform_sphere(s.next_2d()) * 100.0;
+        let ray = roulette::geometry::Ray::new(o, (target - o).normalize());
+        let Some(si) = scene.intersect(&ray, f32::INFINITY) else { continue };
+        hits += 1;
+        // Leave to the side the ray came from, in a random direction of that hemisphere.
+        let mut w = roulette::math::square_to_uniform_sphere(s.next_2d());
+        if w.dot(si.ng) * ray.d.dot(si.ng) > 0.0 {
+            w = -w;
+        }
+        let out = si.spawn_ray(w);
+        if let Some(h) = scene.intersect(&out, f32::INFINITY) {
+            if h.shape == si.shape && h.t < 1e-3 * (si.p - o).length() {
+                again += 1;
+            }
+        }
+    }
+    assert!(hits > 1000, "{hits} hits");
+    assert_eq!(again, 0, "{again} of {hits} spawned rays hit their own surface again at once");
+}

@@ -73,7 +73,7 @@ impl Bvh {
         let mut bounds = Vec::with_capacity(inst.len());
         let mut instances = Vec::with_capacity(inst.len());
         for (k, ((base, i), g)) in inst.iter().zip(which).enumerate() {
-            let local = groups[g].members.iter().fold(Aabb::EMPTY, |b, m| b.union(&m.bounds()));
+            let local = groups[g].bounds.iter().fold(Aabb::EMPTY, |b, m| b.union(m));
             bounds.push(i.to_world.bounds(&local));
             prims.push(PrimGeom::Instance(k as u32));
             ids.push((*base, 0));

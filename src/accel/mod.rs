@@ -100,7 +100,7 @@ pub fn distinct_groups(instances: &[(u32, Arc<Instance>)]) -> (Vec<Arc<Group>>, 
 }
 
 /// The primitives of a group's members, with ids (member, primitive).
-pub fn group_primitives(group: &Group) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
+pub(crate) fn group_primitives(group: &Group) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
     let (mut geoms, mut ids) = (Vec::new(), Vec::new());
     for (k, g) in group.members.iter().enumerate() {
         push_primitives(g, k as u32, &mut geoms, &mut ids);
@@ -257,7 +257,7 @@ pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, O
 /// Every primitive of the shapes (a triangle of a mesh, a sphere, a voxel of an SDF grid)
 /// with its (shape, primitive) id: the one place where shapes are flattened for the
 /// backends. A backend that keeps the primitives must keep the shapes' [`Grids`] too.
-pub fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
+pub(crate) fn primitives(shapes: &[Shape]) -> (Vec<PrimGeom>, Vec<(u32, u32)>) {
     let mut geoms = Vec::new();
     let mut ids = Vec::new();
     for (si, s) in shapes.iter().enumerate() {

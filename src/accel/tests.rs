@@ -79,13 +79,11 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         let a = v(&mut s) * 0.5;
         tri(&mut tris, [a, a + v(&mut s) * 0.2, a + v(&mut s) * 0.2]);
     }
-    let group = std::sync::Arc::new(Group {
-        members: vec![
-            ShapeGeom::Mesh(tris),
-            ShapeGeom::Sphere(Sphere { center: Vec3::new(0.3, -0.2, 0.1), radius: 0.25 }),
-            ShapeGeom::SdfGrid(grid),
-        ],
-    });
+    let group = std::sync::Arc::new(Group::new(vec![
+        ShapeGeom::Mesh(tris),
+        ShapeGeom::Sphere(Sphere { center: Vec3::new(0.3, -0.2, 0.1), radius: 0.25 }),
+        ShapeGeom::SdfGrid(grid),
+    ]));
     use crate::math::Mat4;
     for m in [
         Mat4::from_translation(v(&mut s)),

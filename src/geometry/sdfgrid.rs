@@ -26,6 +26,9 @@ use crate::geometry::transform::Transform;
 use crate::geometry::Ray;
 use crate::math::{gamma, Vec3};
 
+/// The most samples a grid may have (their indices stay within i32 and u32).
+pub const MAX_SAMPLES: u64 = 1 << 31;
+
 /// Tolerance of the root finder, in units of the ray parameter t.
 pub const ROOT_EPSILON: f32 = 1e-5;
 const MAX_ITERATIONS: u32 = 50;
@@ -52,8 +55,11 @@ impl SdfGrid {
         if res.iter().any(|&n| n < 2) {
             return Err(format!("the grid has {}×{}×{} samples; at least 2 along each axis", res[0], res[1], res[2]));
         }
-        let count = res.iter().map(|&n| n as u64).product::<u64>();
-        if count != data.len() as u64 || count > u32::MAX as u64 {
+        let count = res.iter().try_fold(1u64, |a, &n| a.checked_mul(n as u64)).unwrap_or(u64::MAX);
+        if count > MAX_SAMPLES {
+            return Err(format!("{}×{}×{} samples: more than 2³¹", res[0], res[1], res[2]));
+        }
+        if count != data.len() as u64 {
             return Err(format!("{} samples for a {}×{}×{} grid", data.len(), res[0], res[1], res[2]));
         }
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
@@ -257,7 +263,7 @@ impl SdfGrid {
         let w: [f32; 3] = std::array::from_fn(|a| sp[a] - cell[a] as f32);
         let sample = |q: [i32; 3]| {
             let (x, y, z) = (q[0].clamp(0, nx - 1), q[1].clamp(0, ny - 1), q[2].clamp(0, nz - 1));
-            self.data[((z * ny + y) * nx + x) as usize]
+            self.data[((z as i64 * ny as i64 + y as i64) * nx as i64 + x as i64) as usize]
         };
         // The interpolant on the sample plane q along axis a, at p's other two coordinates.
         let plane = |a: usize, q: i32| {
@@ -480,7 +486,11 @@ pub fn read_vol(bytes: &[u8]) -> Result<([u32; 3], Vec<f32>), String> {
     if channels != 1 {
         return Err(format!("the volume has {channels} channels; an SDF grid needs 1"));
     }
-    let n = x as u64 * y as u64 * z as u64;
+    // At most 2³¹ samples (the product is checked: three sizes near 2³¹ overflow u64).
+    let n = (x as u64).checked_mul(y as u64).and_then(|v| v.checked_mul(z as u64)).unwrap_or(u64::MAX);
+    if n > MAX_SAMPLES {
+        return Err(format!("volume resolution {x}×{y}×{z}: more than 2³¹ samples"));
+    }
     let need = 48 + 4 * n;
     if (bytes.len() as u64) < need {
         return Err(format!("the volume is truncated: {} bytes for {x}×{y}×{z} values (need {need})", bytes.len()));
@@ -632,5 +642,16 @@ mod tests {
         v[3] = f32::NAN;
         assert!(SdfGrid::new([2, 2, 2], v, Transform::default(), true).is_err());
         assert!(read_vol(b"VOL\x03").is_err());
+        // Headers that claim more than they hold, or an absurd (overflowing) size.
+        for res in [[2i32, 2, 2], [1 << 22, 1 << 21, 1 << 21], [i32::MAX, i32::MAX, i32::MAX], [1 << 16, 1 << 16, 2]] {
+            let mut v = b"VOL\x03".to_vec();
+            for k in [1, res[0], res[1], res[2], 1] {
+                v.extend(k.to_le_bytes());
+            }
+            v.extend([0u8; 24]);
+            assert!(read_vol(&v).is_err(), "{res:?}");
+        }
+        let big = 1u32 << 11;
+        assert!(SdfGrid::new([big, big, big], vec![0.0; 8], Transform::default(), true).is_err());
     }
 }

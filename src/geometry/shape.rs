@@ -27,6 +27,15 @@ pub enum ShapeGeom {
 #[derive(Debug)]
 pub struct Group {
     pub members: Vec<ShapeGeom>,
+    /// Each member's bounds in the group's space (computed once, not per instance).
+    pub bounds: Vec<Aabb>,
+}
+
+impl Group {
+    pub fn new(members: Vec<ShapeGeom>) -> Group {
+        let bounds = members.iter().map(|m| m.bounds()).collect();
+        Group { members, bounds }
+    }
 }
 
 /// An `instance` of a group: the group, placed in the world by `to_world`. An instance's
@@ -46,7 +55,7 @@ impl ShapeGeom {
                 Aabb { min: s.center - Vec3::splat(s.radius), max: s.center + Vec3::splat(s.radius) }
             }
             ShapeGeom::SdfGrid(g) => g.world_bounds(),
-            ShapeGeom::Instanced(inst, k) => inst.to_world.bounds(&inst.group.members[*k as usize].bounds()),
+            ShapeGeom::Instanced(inst, k) => inst.to_world.bounds(&inst.group.bounds[*k as usize]),
         }
     }
 
@@ -218,7 +227,12 @@ impl Shape {
                 let local = Ray::new(xf.inv.transform_point3(ray.o), xf.inv.transform_vector3(ray.d));
                 let member = &inst.group.members[*k as usize];
                 let l = self.interaction_of(member, shape_index, sub, b, &local, t, with_uv, with_tangent);
+                // The error bound carries the member's own, through to_world, plus what moving a
+                // spawned ray's origin back into the group's space rounds off (pbrt-v4 moves the
+                // origin for this; roulette widens the bound), so that a ray leaving the surface
+                // cannot land behind it in the instance's space.
                 let (p, p_error) = xf.point_with_error(l.p, l.p_error);
+                let p_error = p_error + xf.carry_error(xf.inverse_point_error(p));
                 let ng = xf.normal(l.ng).normalize();
                 let ns = xf.normal(l.frame.n).normalize();
                 let frame =

@@ -48,8 +48,8 @@ impl Sphere {
         }
     }
 
-    /// Mitsuba's parametrisation at outward normal `n`: u = φ/2π, v = θ/π in the sphere's
-    /// frame (roulette's spheres keep no rotation: the world axes).
+    /// Mitsuba's parametrisation at outward normal `n`: u = φ/2π, v = θ/π, `n` given in the
+    /// sphere's own axes (the shape's `axes`: its to_world's rotation).
     pub fn uv(n: Vec3) -> Vec2 {
         let mut phi = n.y.atan2(n.x);
         if phi < 0.0 {

@@ -45,19 +45,37 @@ impl Transform {
         (self.point(p), carried + self.point_error(p))
     }
 
-    /// Bounds of the transformed box (its eight corners).
+    /// An error bound `e` in the source space carried to the target: (γ(3) + 1)·|M|·e.
+    pub fn carry_error(&self, e: Vec3) -> Vec3 {
+        let m = self.m;
+        let prop = |row: usize| {
+            let r = m.row(row);
+            r.x.abs() * e.x + r.y.abs() * e.y + r.z.abs() * e.z
+        };
+        Vec3::new(prop(0), prop(1), prop(2)) * (gamma(3) + 1.0)
+    }
+
+    /// The error bound of a point transformed by the inverse (γ(3)·(|M⁻¹||p| + |t⁻¹|)).
+    pub fn inverse_point_error(&self, p: Vec3) -> Vec3 {
+        Transform { m: self.inv, inv: self.m }.point_error(p)
+    }
+
+    /// Bounds of the transformed box (its eight corners), padded by their rounding.
     pub fn bounds(&self, b: &crate::accel::Aabb) -> crate::accel::Aabb {
         if b.is_empty() {
             return *b;
         }
-        (0..8).fold(crate::accel::Aabb::EMPTY, |acc, i| {
+        let t = (0..8).fold(crate::accel::Aabb::EMPTY, |acc, i| {
             let c = Vec3::new(
                 if i & 1 == 0 { b.min.x } else { b.max.x },
                 if i & 2 == 0 { b.min.y } else { b.max.y },
                 if i & 4 == 0 { b.min.z } else { b.max.z },
             );
             acc.grow(self.point(c))
-        })
+        });
+        // Padded by the corners' rounding (a box must never cut off what it bounds).
+        let pad = t.min.abs().max(t.max.abs()) * gamma(4);
+        crate::accel::Aabb { min: t.min - pad, max: t.max + pad }
     }
 
     /// Error bound of a point transformed by this matrix (pbrt's γ(3) bound).

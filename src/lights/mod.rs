@@ -51,7 +51,7 @@ pub enum Light {
 /// Mitsuba's `spot`: a point light at `to_world`'s origin shining along its +z, with
 /// `intensity` inside `beam_width` falling off linearly in angle to zero at `cutoff_angle`
 /// (Mitsuba 3's falloff curve; defaults 20° and ¾ of the cutoff).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Spot {
     pub position: Vec3,
     /// World to the light's local frame (the inverse of to_world's linear part).
@@ -59,9 +59,31 @@ pub struct Spot {
     pub intensity: Color,
     pub cutoff: f32,
     pub beam_width: f32,
+    /// Mitsuba's projected `texture`, looked up at uv = ½ + ½·(x, y)/(z·tan cutoff) of the
+    /// local direction (the cutoff cone's square spans the texture).
+    pub texture: Option<crate::texture::Texture>,
 }
 
 impl Spot {
+    /// What the light sends toward world direction `d` (from the light): intensity, falloff
+    /// and texture.
+    #[inline]
+    pub fn radiant_intensity(&self, d: Vec3) -> Color {
+        let f = self.falloff(d);
+        if f == 0.0 {
+            return Color::ZERO;
+        }
+        let i = self.intensity * f;
+        match &self.texture {
+            None => i,
+            Some(t) => {
+                let l = self.to_local * d;
+                let k = 0.5 / (l.z * self.cutoff.tan());
+                i * t.eval(crate::math::Vec2::new(0.5 + l.x * k, 0.5 + l.y * k))
+            }
+        }
+    }
+
     /// The falloff (0 to 1) toward world direction `d` from the light.
     #[inline]
     pub fn falloff(&self, d: Vec3) -> f32 {
@@ -76,7 +98,8 @@ impl Spot {
         ((self.cutoff - cos.clamp(-1.0, 1.0).acos()) / (self.cutoff - self.beam_width)).clamp(0.0, 1.0)
     }
 
-    /// Emitted power ∫ I·falloff dω (midpoint rule over the transition ring).
+    /// Emitted power ∫ I·falloff dω (midpoint rule over the transition ring), times a
+    /// projected texture's mean (an estimate: it only sets how often the light is chosen).
     pub fn power(&self) -> f32 {
         let mean = crate::math::channel_mean(self.intensity);
         let core = 2.0 * PI * (1.0 - self.beam_width.cos());
@@ -89,7 +112,8 @@ impl Spot {
                 2.0 * PI * t.sin() * f * w
             })
             .sum();
-        mean * (core + ring)
+        let tex = self.texture.as_ref().map_or(1.0, |t| t.mean());
+        mean * (core + ring) * tex
     }
 }
 
@@ -208,13 +232,13 @@ impl Light {
             Light::Spot(s) => {
                 let d = s.position - p_ref;
                 let d2 = d.length_squared();
-                let f = s.falloff(-d);
-                if d2 == 0.0 || f == 0.0 {
+                let i = s.radiant_intensity(-d);
+                if d2 == 0.0 || i == Color::ZERO {
                     return None;
                 }
                 Some(LightSample {
                     wi: d / d2.sqrt(),
-                    li: s.intensity * (f / d2),
+                    li: i / d2,
                     pdf: 1.0,
                     delta: true,
                     p: s.position,

@@ -197,7 +197,7 @@ pub fn build(root: &Rc<Object>) -> Result<SceneDesc> {
                     };
                     point_lights.push((pos, intensity));
                 }
-                "spot" => spot_lights.push(build_spot(c)?),
+                "spot" => spot_lights.push(build_spot(c, &cache, &mut warnings)?),
                 "envmap" => {
                     if environment.is_some() || envmap.is_some() {
                         return Err(SceneError::at(&c.loc, "more than one environment emitter"));
@@ -387,7 +387,7 @@ fn build_instance(
                 geoms.push(std::mem::replace(&mut shape.geom, ShapeGeom::Mesh(TriangleMesh::default())));
                 members.push(shape);
             }
-            let group_geom = std::sync::Arc::new(crate::geometry::shape::Group { members: geoms });
+            let group_geom = std::sync::Arc::new(crate::geometry::shape::Group::new(geoms));
             groups.push(((*group).clone(), BuiltGroup { group: group_geom, members }));
             groups.len() - 1
         }
@@ -408,7 +408,7 @@ fn build_instance(
 
 /// Mitsuba's `spot`: `to_world` (position and orientation: it shines along +z), `intensity`,
 /// `cutoff_angle` (20°) and `beam_width` (¾ of the cutoff), in degrees.
-fn build_spot(o: &Object) -> Result<crate::lights::Spot> {
+fn build_spot(o: &Object, cache: &ImageCache, warnings: &mut Vec<String>) -> Result<crate::lights::Spot> {
     let intensity = non_negative(o, "intensity", o.color("intensity", Color::ONE)?)?;
     let m = o.transform("to_world")?;
     let lin = crate::math::Mat3::from_mat4(m);
@@ -429,8 +429,22 @@ fn build_spot(o: &Object) -> Result<crate::lights::Spot> {
             format!("beam_width must be in (0, cutoff_angle], found {beam}"),
         ));
     }
-    if o.has("texture") || o.children.iter().any(|c| c.tag == "texture") {
-        return Err(SceneError::at(&o.loc, "a spot light's texture (a projected image) is not supported"));
+    // The projected texture: a bitmap or checkerboard, as Mitsuba requires (it must vary).
+    if o.has("texture") {
+        return Err(SceneError::at(
+            &o.loc_of("texture"),
+            "a spot light's texture must be a texture (bitmap or checkerboard), not a constant",
+        ));
+    }
+    let mut texture = None;
+    for (name, t, loc) in nested_textures(o, cache, warnings)? {
+        if name != "texture" {
+            return Err(SceneError::at(
+                &loc,
+                format!("a spot light has no texture parameter '{name}' (only 'texture')"),
+            ));
+        }
+        texture = Some(t);
     }
     Ok(crate::lights::Spot {
         position: m.transform_point3(Vec3::ZERO),
@@ -438,6 +452,7 @@ fn build_spot(o: &Object) -> Result<crate::lights::Spot> {
         intensity,
         cutoff: cutoff.to_radians(),
         beam_width: beam.to_radians(),
+        texture,
     })
 }
 
@@ -858,10 +873,15 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             let sx = m.x_axis.truncate().length();
             let sy = m.y_axis.truncate().length();
             let sz = m.z_axis.truncate().length();
-            if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
+            // Equal axis lengths and orthogonal axes: a similarity (a shear would make an
+            // ellipsoid, as would unequal scales; an instance of a group may do either).
+            let rot = crate::math::Mat3::from_mat4(m) * (1.0 / sx);
+            let orthogonal = (rot.transpose() * rot).abs_diff_eq(crate::math::Mat3::IDENTITY, 1e-4);
+            if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx || !orthogonal {
                 return Err(SceneError::at(
                     &o.loc_of("to_world"),
-                    "a sphere's to_world must scale uniformly (no ellipsoids)",
+                    "a sphere's to_world must scale uniformly, without shear (no ellipsoids; an instance of a \
+                     shapegroup holding the sphere may stretch it)",
                 ));
             }
             axes = rotation_of(&m, sx).map(Box::new);
@@ -966,6 +986,16 @@ fn build_shape(o: &Object, index: usize, cache: &ImageCache) -> Result<ShapePart
             ShapeGeom::SdfGrid(std::sync::Arc::new(grid))
         }
         _ => return Err(unsupported(o, "obj, ply, serialized, sphere, rectangle, cube, disk, cylinder, sdfgrid")),
+    };
+    // Mitsuba's sdfgrid does not read flip_normals: neither does roulette's (it says so).
+    let flip_normals = if o.ty == "sdfgrid" && flip_normals {
+        warnings.push(format!(
+            "{}: warning: flip_normals has no effect on an sdfgrid (Mitsuba's ignores it too)",
+            o.loc_of("flip_normals")
+        ));
+        false
+    } else {
+        flip_normals
     };
     if matches!(o.ty.as_str(), "rectangle" | "cube" | "disk" | "sphere" | "cylinder") {
         o.touch("face_normals");

@@ -39,6 +39,11 @@ DEFAULT = [
     "mitsuba-data/tests/scenes/instancing/test_instancing_path.xml",
     "bitterli-staircase2/scene.xml",
     "mitsuba-data/tests/scenes/various_shapes/test_various_shapes_path.xml",
+    "mitsuba-data/tests/scenes/bsdf_spheres/test_textured_diffuse_path.xml",
+    "mitsuba-data/tests/scenes/bsdf_spheres/test_arealight_path.xml",
+    "mitsuba-data/tests/scenes/infinite_mirrors/scene_path.xml",
+    "mitsuba-data/tests/scenes/floating_sphere/test_directional_direct.xml",
+    "mitsuba-data/scenes/hello.xml",
 ]
 
 # Scenes whose media matter: rendered with Mitsuba's volpath (roulette renders absorbing
@@ -47,6 +52,12 @@ VOLUMETRIC = {"bitterli-staircase2/scene.xml": "volpath"}
 
 # Per scene: (regex, replacement) applied to the copy both renderers read.
 EDITS = {
+    # Mitsuba 3.9.1's `direct` integrator adds its emitter samples of a delta light without
+    # dividing by emitter_samples (4 here): its image is 4× too bright. Both render `path`
+    # with max_depth 2 (what roulette renders `direct` as) instead.
+    "mitsuba-data/scenes/hello.xml": [
+        (r"<integrator type='direct'>.*?</integrator>", '<integrator type="path"><integer name="max_depth" value="2"/></integrator>'),
+    ],
     # The two teapot meshes are missing from our copy (SOURCES.md).
     "bitterli-veach-ajar/scene.xml": [
         (r'<shape type="obj"[^>]*>\s*<string name="filename" value="models/Mesh00[09].obj"\s*/>.*?</shape>', ""),

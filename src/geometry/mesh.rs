@@ -105,14 +105,25 @@ impl TriangleMesh {
         (p, p_error, ng, ns)
     }
 
-    /// Area-weighted vertex normals, used when a mesh file has none (as Mitsuba does).
+    /// Vertex normals for a mesh file that has none, weighted as Mitsuba 3 weights them.
     pub fn compute_vertex_normals(&mut self) {
+        // Mitsuba 3's weighting (Thürmer & Wüthrich 1998): each face's unit normal times
+        // the face's angle at the vertex; faces of zero area add nothing, and a vertex left
+        // without a normal gets (1, 0, 0), as in Mitsuba.
         let mut n = vec![Vec3::ZERO; self.positions.len()];
         for t in &self.indices {
-            let [a, b, c] = t.map(|i| self.positions[i as usize]);
-            let fnrm = (b - a).cross(c - a);
-            for &i in t {
-                n[i as usize] += fnrm;
+            let v = t.map(|i| self.positions[i as usize]);
+            let fnrm = (v[1] - v[0]).cross(v[2] - v[0]);
+            let l2 = fnrm.length_squared();
+            if l2.is_nan() || l2 <= 0.0 {
+                continue;
+            }
+            let fnrm = fnrm / l2.sqrt();
+            for k in 0..3 {
+                let d0 = (v[(k + 1) % 3] - v[k]).normalize_or_zero();
+                let d1 = (v[(k + 2) % 3] - v[k]).normalize_or_zero();
+                let angle = d0.dot(d1).clamp(-1.0, 1.0).acos();
+                n[t[k] as usize] += fnrm * angle;
             }
         }
         self.normals = n
@@ -122,7 +133,7 @@ impl TriangleMesh {
                 if l > 0.0 {
                     v / l
                 } else {
-                    Vec3::Z
+                    Vec3::X
                 }
             })
             .collect();

@@ -118,6 +118,7 @@ pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc>
         xml::parse_file(Path::new(source), params)?
     };
     let mut desc = build(&doc.root)?;
+    desc.warnings.splice(0..0, doc.warnings);
     desc.content_hash = doc.root.content_hash();
     Ok(desc)
 }

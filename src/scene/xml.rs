@@ -289,6 +289,8 @@ impl Object {
 /// The parsed file: the `<scene>` object with its children.
 pub struct Document {
     pub root: Rc<Object>,
+    /// What the parse itself has to say (e.g. a rotation axis that is not unit length).
+    pub warnings: Vec<String>,
 }
 
 struct Parser<'p> {
@@ -302,6 +304,7 @@ struct Parser<'p> {
     /// [`upgrade_name`]).
     upgrade: bool,
     search: SearchPath,
+    warnings: std::cell::RefCell<Vec<String>>,
 }
 
 /// Mitsuba 3's rule for names in files older than 2.0.0: at each lower→upper case boundary an
@@ -347,11 +350,19 @@ fn parse_version(v: &str) -> Option<(u32, u32, u32)> {
 /// Parses XML text. `file` names the source in messages; `dir` resolves relative paths.
 pub fn parse_str(text: &str, file: &str, dir: &Path, params: &HashMap<String, String>) -> Result<Document> {
     let search: SearchPath = Rc::new(std::cell::RefCell::new(vec![dir.to_path_buf()]));
-    let mut p = Parser { params: params.clone(), ids: HashMap::new(), fixed: params, depth: 0, upgrade: false, search };
+    let mut p = Parser {
+        params: params.clone(),
+        ids: HashMap::new(),
+        fixed: params,
+        depth: 0,
+        upgrade: false,
+        search,
+        warnings: Default::default(),
+    };
     let root = p.parse_doc(text, file, dir)?;
     // References to objects declared later (Mitsuba resolves them after the parse too).
     let root = resolve_refs(&root, &p.ids, &mut HashMap::new(), &mut Vec::new())?;
-    Ok(Document { root })
+    Ok(Document { root, warnings: p.warnings.into_inner() })
 }
 
 /// Tag of the placeholder a `<ref>` to a not-yet-declared id leaves in the tree.
@@ -852,7 +863,30 @@ impl Parser<'_> {
                     if axis.length_squared() == 0.0 {
                         return Err(SceneError::at(&loc, "<rotate> needs a non-zero axis (x, y, z or value)"));
                     }
-                    Mat4::from_axis_angle(axis.normalize(), angle.to_radians())
+                    let len = axis.length();
+                    if self.upgrade || (len - 1.0).abs() <= 1e-5 {
+                        // Mitsuba 0.x normalised the axis (and a unit axis is its own).
+                        Mat4::from_axis_angle(axis / len, angle.to_radians())
+                    } else {
+                        // Mitsuba 3 does not: Rodrigues' formula with the axis as given,
+                        // cos θ·I + sin θ·[a]× + (1 − cos θ)·a aᵀ, which also scales and shears.
+                        // Its images are what this renders, so the same matrix, said aloud.
+                        self.warnings.borrow_mut().push(format!(
+                            "{loc}: warning: <rotate> axis ({}, {}, {}) has length {len:.4}: Mitsuba 3 uses it \
+                             as given, so the matrix scales as well as rotates (so does roulette, to render \
+                             what Mitsuba renders); give a unit axis for a pure rotation",
+                            axis.x, axis.y, axis.z
+                        ));
+                        let (s, c) = angle.to_radians().sin_cos();
+                        let a = axis;
+                        let k = glam::Mat3::from_cols(
+                            Vec3::new(0.0, a.z, -a.y),
+                            Vec3::new(-a.z, 0.0, a.x),
+                            Vec3::new(a.y, -a.x, 0.0),
+                        );
+                        let outer = glam::Mat3::from_cols(a * a.x, a * a.y, a * a.z);
+                        Mat4::from_mat3(glam::Mat3::IDENTITY * c + k * s + outer * (1.0 - c))
+                    }
                 }
                 "matrix" => {
                     let f = parse_floats(&self.req_attr(doc, &c, file, "value")?, &loc, "matrix")?;
@@ -957,6 +991,28 @@ mod tests {
     fn transform_of(body: &str) -> Mat4 {
         let d = doc(&format!("<scene version=\"3.0.0\"><shape type=\"sphere\"><transform name=\"to_world\">{body}</transform></shape></scene>"), Path::new("."));
         d.root.children[0].transform("to_world").unwrap()
+    }
+
+    #[test]
+    fn a_rotation_axis_is_used_as_given_as_mitsuba_3_does() {
+        // Mitsuba 3.9.1's ScalarTransform4f().rotate([0, 1, 1], 15), printed there (rows).
+        let want =
+            [[0.9659258, -0.25881904, 0.25881904], [0.25881904, 1.0, 0.03407419], [-0.25881904, 0.03407419, 1.0]];
+        let text = r#"<scene version="3.0.0"><shape type="sphere"><transform name="to_world">
+            <rotate x="0" y="1" z="1" angle="15"/></transform></shape></scene>"#;
+        let d = doc(text, Path::new("."));
+        let m = d.root.children[0].transform("to_world").unwrap();
+        for (r, row) in want.iter().enumerate() {
+            for (c, &v) in row.iter().enumerate() {
+                assert!((m.row(r)[c] - v).abs() < 1e-6, "({r}, {c}): {} vs {v}", m.row(r)[c]);
+            }
+        }
+        assert!(d.warnings.iter().any(|w| w.contains("has length 1.4142")), "{:?}", d.warnings);
+        // A 0.x file's axis is normalised (Mitsuba 0.6 did), and a unit axis says nothing.
+        let old = doc(&text.replace("3.0.0", "0.6.0"), Path::new("."));
+        let m = old.root.children[0].transform("to_world").unwrap();
+        assert!((glam::Mat3::from_mat4(m).determinant() - 1.0).abs() < 1e-5 && old.warnings.is_empty());
+        assert!(doc(&text.replace("y=\"1\" z=\"1\"", "y=\"1\""), Path::new(".")).warnings.is_empty());
     }
 
     #[test]

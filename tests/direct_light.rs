@@ -48,6 +48,23 @@ fn rectangle_light_on_a_floor_is_exact() {
         let (m, se) = image_mean(&out, 0);
         assert!((m - exact).abs() < 4.0 * se, "{sampling}: pixel {m} ± {se} vs exact {exact}");
     }
+    // A floor masked to opacity 0.4 reflects 0.4 of it (what passes through finds nothing
+    // below), by every strategy: light sampling (NEE evaluates 0.4·f), BSDF sampling (the
+    // surface is chosen with probability 0.4) and their MIS. (Mitsuba 3.9.1 applies the
+    // opacity twice under light sampling: 0.4²·f for a point light; see the README.)
+    let masked = SCENE.replace(
+        r#"<bsdf type="diffuse"/>"#,
+        r#"<bsdf type="mask"><float name="opacity" value="0.4"/><bsdf type="diffuse"/></bsdf>"#,
+    );
+    use roulette::integrator::Sampling;
+    for sampling in [Sampling::Mis, Sampling::Light, Sampling::Bsdf] {
+        let desc = desc_from_xml(&masked, &[("spp", "400000".into())]);
+        let mut s = settings_of(&desc);
+        s.sampling = sampling;
+        let (_, out) = run_with(desc, s, None);
+        let (m, se) = image_mean(&out, 0);
+        assert!((m - 0.4 * exact).abs() < 4.0 * se, "masked, {sampling}: pixel {m} ± {se} vs exact {}", 0.4 * exact);
+    }
 }
 
 #[test]

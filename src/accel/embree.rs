@@ -206,39 +206,59 @@ fn ray_of(r: &RTCRay) -> Ray {
     Ray::new(Vec3::from(r.org), Vec3::from(r.dir))
 }
 
-extern "C" fn sphere_intersect(args: *const RTCIntersectFunctionNArguments) {
-    // SAFETY: rtcIntersect1 calls with N = 1, whose RTCRayHitN is laid out as an RTCRayHit.
-    unsafe {
-        let a = &*args;
-        if a.n != 1 || *a.valid == 0 {
-            return;
-        }
-        let s = &*(a.geometry_user_ptr as *const Sphere);
-        let rh = &mut *a.rayhit;
-        if let Some(t) = s.intersect(&ray_of(&rh.ray), rh.ray.tfar) {
-            if t >= rh.ray.tnear {
-                rh.ray.tfar = t;
-                let n = (ray_of(&rh.ray).at(t) - s.center).normalize_or_zero();
-                let inst_id = [(*a.context).inst_id[0]];
-                rh.hit = RTCHit { ng: n.into(), u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id };
-            }
+/// A user geometry's intersection callback: `test(data, ray, prim, tfar)` is the nearest t
+/// below tfar of primitive `prim` of the geometry whose user data is `data`.
+///
+/// # Safety
+/// `args` must be Embree's, for a geometry whose user pointer points at a live `T`.
+unsafe fn user_intersect<T>(
+    args: *const RTCIntersectFunctionNArguments,
+    test: impl Fn(&T, &Ray, u32, f32) -> Option<f32>,
+) {
+    // rtcIntersect1 calls with N = 1, whose RTCRayHitN is laid out as an RTCRayHit.
+    let a = &*args;
+    if a.n != 1 || *a.valid == 0 {
+        return;
+    }
+    let data = &*(a.geometry_user_ptr as *const T);
+    let rh = &mut *a.rayhit;
+    if let Some(t) = test(data, &ray_of(&rh.ray), a.prim_id, rh.ray.tfar) {
+        if t >= rh.ray.tnear {
+            rh.ray.tfar = t;
+            // roulette computes the normal from the hit itself; Embree's is not read.
+            let inst_id = [(*a.context).inst_id[0]];
+            rh.hit = RTCHit { ng: [0.0; 3], u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id };
         }
     }
 }
 
-extern "C" fn sphere_occluded(args: *const RTCOccludedFunctionNArguments) {
-    // SAFETY: as in sphere_intersect, for an RTCRay.
-    unsafe {
-        let a = &*args;
-        if a.n != 1 || *a.valid == 0 {
-            return;
-        }
-        let s = &*(a.geometry_user_ptr as *const Sphere);
-        let r = &mut *a.ray;
-        if s.intersect(&ray_of(r), r.tfar).is_some_and(|t| t >= r.tnear) {
-            r.tfar = f32::NEG_INFINITY;
-        }
+/// A user geometry's occlusion callback, as [`user_intersect`] for an `RTCRay`.
+///
+/// # Safety
+/// As for [`user_intersect`].
+unsafe fn user_occluded<T>(
+    args: *const RTCOccludedFunctionNArguments,
+    test: impl Fn(&T, &Ray, u32, f32) -> Option<f32>,
+) {
+    let a = &*args;
+    if a.n != 1 || *a.valid == 0 {
+        return;
     }
+    let data = &*(a.geometry_user_ptr as *const T);
+    let r = &mut *a.ray;
+    if test(data, &ray_of(r), a.prim_id, r.tfar).is_some_and(|t| t >= r.tnear) {
+        r.tfar = f32::NEG_INFINITY;
+    }
+}
+
+extern "C" fn sphere_intersect(args: *const RTCIntersectFunctionNArguments) {
+    // SAFETY: the user pointer is a sphere of Embree::spheres, alive with the scene.
+    unsafe { user_intersect(args, |s: &Sphere, ray, _, tmax| s.intersect(ray, tmax)) }
+}
+
+extern "C" fn sphere_occluded(args: *const RTCOccludedFunctionNArguments) {
+    // SAFETY: as in sphere_intersect.
+    unsafe { user_occluded(args, |s: &Sphere, ray, _, tmax| s.intersect(ray, tmax)) }
 }
 
 extern "C" fn voxel_bounds(args: *const RTCBoundsFunctionArguments) {
@@ -252,37 +272,13 @@ extern "C" fn voxel_bounds(args: *const RTCBoundsFunctionArguments) {
 }
 
 extern "C" fn voxel_intersect(args: *const RTCIntersectFunctionNArguments) {
-    // SAFETY: as in sphere_intersect; the user pointer is a grid of Embree::_grids.
-    unsafe {
-        let a = &*args;
-        if a.n != 1 || *a.valid == 0 {
-            return;
-        }
-        let g = &*(a.geometry_user_ptr as *const SdfGrid);
-        let rh = &mut *a.rayhit;
-        if let Some(t) = g.intersect_voxel(&ray_of(&rh.ray), a.prim_id, rh.ray.tfar) {
-            if t >= rh.ray.tnear {
-                rh.ray.tfar = t;
-                let inst_id = [(*a.context).inst_id[0]];
-                rh.hit = RTCHit { ng: [0.0; 3], u: 0.0, v: 0.0, prim_id: a.prim_id, geom_id: a.geom_id, inst_id };
-            }
-        }
-    }
+    // SAFETY: the user pointer is a grid of Embree::_grids, alive with the scene.
+    unsafe { user_intersect(args, |g: &SdfGrid, ray, k, tmax| g.intersect_voxel(ray, k, tmax)) }
 }
 
 extern "C" fn voxel_occluded(args: *const RTCOccludedFunctionNArguments) {
-    // SAFETY: as in sphere_occluded.
-    unsafe {
-        let a = &*args;
-        if a.n != 1 || *a.valid == 0 {
-            return;
-        }
-        let g = &*(a.geometry_user_ptr as *const SdfGrid);
-        let r = &mut *a.ray;
-        if g.intersect_voxel(&ray_of(r), a.prim_id, r.tfar).is_some_and(|t| t >= r.tnear) {
-            r.tfar = f32::NEG_INFINITY;
-        }
-    }
+    // SAFETY: as in voxel_intersect.
+    unsafe { user_occluded(args, |g: &SdfGrid, ray, k, tmax| g.intersect_voxel(ray, k, tmax)) }
 }
 
 /// Up to this many spheres are tested directly after Embree's traversal (a callback out of

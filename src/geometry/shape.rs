@@ -224,7 +224,7 @@ impl Shape {
                 // their error bound), normals by its inverse transpose, tangents by to_world,
                 // as Mitsuba's instance does.
                 let xf = &inst.to_world;
-                let local = Ray::new(xf.inv.transform_point3(ray.o), xf.inv.transform_vector3(ray.d));
+                let local = crate::accel::ray_to_local(xf, ray);
                 let member = &inst.group.members[*k as usize];
                 let l = self.interaction_of(member, shape_index, sub, b, &local, t, with_uv, with_tangent);
                 // The error bound carries the member's own, through to_world, plus what moving a

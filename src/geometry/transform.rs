@@ -36,13 +36,7 @@ impl Transform {
     /// The transformed point and the error bound of a point `p` that already errs by `e`
     /// (pbrt-v4's Transform of a Point3fi: (γ(3) + 1)·|M|·e + γ(3)·(|M||p| + |t|)).
     pub fn point_with_error(&self, p: Vec3, e: Vec3) -> (Vec3, Vec3) {
-        let m = self.m;
-        let prop = |row: usize| {
-            let r = m.row(row);
-            r.x.abs() * e.x + r.y.abs() * e.y + r.z.abs() * e.z
-        };
-        let carried = Vec3::new(prop(0), prop(1), prop(2)) * (gamma(3) + 1.0);
-        (self.point(p), carried + self.point_error(p))
+        (self.point(p), self.carry_error(e) + self.point_error(p))
     }
 
     /// An error bound `e` in the source space carried to the target: (γ(3) + 1)·|M|·e.

@@ -273,3 +273,90 @@ fn adrrs_reaches_its_analytic_fixed_point_in_the_furnace() {
     let expected = sum_q / count;
     assert!((measured - expected).abs() < 0.01, "mean factor {measured} vs the fixed point's {expected}");
 }
+
+/// A 32² pinhole camera looking straight down at the plane z = 0 from height 10, its view
+/// exactly [−1, 1]²: a plane parallel to the film is mapped linearly, so each pixel sees a
+/// square of side s = 1/16. The plane is made of strips of width s/2 along y, alternately
+/// emitting `$le` and dark, both diffuse with reflectance `$rho`, their edges on the pixels'
+/// edges: every pixel sees half of each. Above, a constant sky of radiance `$sky`.
+fn striped_plane(le: f64, rho: f64, sky: f64, spp: u32) -> SceneDesc {
+    let s = 2.0 / 32.0;
+    let mut strips = String::new();
+    // Two strips past the view on each side.
+    for k in -2..34 {
+        for (half, emit) in [(0, true), (1, false)] {
+            let cx = -1.0 + k as f64 * s + (half as f64 + 0.5) * s / 2.0;
+            let emitter = if emit {
+                format!(r#"<emitter type="area"><rgb name="radiance" value="{le}"/></emitter>"#)
+            } else {
+                String::new()
+            };
+            strips.push_str(&format!(
+                r#"<shape type="rectangle"><transform name="to_world"><scale x="{}" y="2"/><translate x="{cx}"/></transform>
+                   <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf>{emitter}</shape>"#,
+                s / 4.0
+            ));
+        }
+    }
+    let fov = 2.0 * (0.1f64).atan().to_degrees();
+    let text = format!(
+        r#"<scene version="3.0.0">
+  <integrator type="path"/>
+  <sensor type="perspective">
+    <float name="fov" value="{fov}"/>
+    <transform name="to_world"><lookat origin="0, 0, 10" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="{spp}"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="32"/><rfilter type="box"/></film>
+  </sensor>
+  <emitter type="constant"><rgb name="radiance" value="{sky}"/></emitter>
+  {strips}
+</scene>"#
+    );
+    desc_from_xml(&text, &[])
+}
+
+#[test]
+fn ears_reaches_the_efficiency_optimum_of_an_analytic_scene() {
+    // The striped plane of `striped_plane` with BSDF sampling only: a camera sample is
+    // X = Le·s + (ρE/q)·b, s ~ Bernoulli(½) the strip it lands on, b ~ Bernoulli(q) whether
+    // the one decision (the ray leaving the first hit, whose sky radiance E comes back with
+    // weight ρ and no variance) lets it go on. Every pixel has I = Le/2 + ρE, and
+    //   Var X = A + M/q with A = Le²/4 − (ρE)², M = (ρE)², and C = 1 + q rays per sample.
+    // V·C is least at q* = √(M/A) (for A > 0). EARS sets q = T_rel·√(E[L²]/c)·√(C/V) with
+    // T_rel·√E[L²] = ρE/I, c = 1 and C, V of the last iteration in the same relative units:
+    // q² = M(1 + q)/(A + M/q), whose fixed point is q² = M/A, the optimum. From q = 1
+    // (pretraining) it contracts by ~0.2 per iteration: 20 learned iterations are far more
+    // than it needs. Le = 4, ρE = 0.5: q* = √(0.25/3.75) = 0.258.
+    //
+    // Noise: the last iteration's factor comes from the V and C of the one before it
+    // (4 spp × 1024 pixels = 4096 samples). X's kurtosis at q* is 1.55, so V̂ has a relative
+    // error √(0.55/4096) = 1.2% and Ĉ one of √(q(1−q)/4096)/(1+q) = 0.5%: q (∝ √(C/V)) is
+    // known to ≈ 0.65%; the pixel estimates Ĩ (25 pixels × 56 spp each) cancel between T_rel
+    // and V to first order. 3% is 4.6 of those standard errors. `trim=0`: the analytic V
+    // keeps every pixel.
+    let (le, rho, sky) = (4.0, 0.5, 1.0);
+    let desc = striped_plane(le, rho, sky, 64);
+    let mut s = settings_of(&desc);
+    s.sampling = Sampling::Bsdf;
+    let scene = Scene::new(desc);
+    let m = (rho * sky) * (rho * sky);
+    let a = le * le / 4.0 - m;
+    let q_star = (m / a).sqrt();
+    let exact = le / 2.0 + rho * sky;
+    for mode in ["ears:nosplit-primary,trim=0", "ears:rr,trim=0"] {
+        let r = learned(&scene, &s, mode, 64, None);
+        let last = r.iterations.last().unwrap();
+        assert!(last.learned, "{mode}");
+        let q = last.mean_factor;
+        assert!((q - q_star).abs() < 0.03 * q_star, "{mode}: mean factor {q} vs the optimum {q_star}");
+        // The image stays unbiased (4 SE, as every test here).
+        let (mean, se) = image_mean(&r.output, 0);
+        assert!((mean - exact).abs() < 4.0 * se, "{mode}: {mean} vs {exact} (se {se})");
+    }
+    // ADRRS on the same scene: r = T·E[L]/(Ĩ + ε) = ρE/(I + ε) = 0.199, below the window
+    // [1/3, 5/3]: q = 3r = 0.598 (Ĩ to ≈ 1.2% per pixel: 4 SE ≈ 5%).
+    let r = learned(&scene, &s, "adrrs", 64, None);
+    let q = r.iterations.last().unwrap().mean_factor;
+    let q_adrrs = 3.0 * rho * sky / (exact + 0.01);
+    assert!((q - q_adrrs).abs() < 0.05 * q_adrrs, "adrrs: mean factor {q} vs {q_adrrs}");
+}

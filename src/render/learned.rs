@@ -23,7 +23,7 @@
 use super::{in_pool, render_digested, RenderJob, RenderOutput};
 use crate::bytes::{Put, Reader};
 use crate::film::Film;
-use crate::integrator::termination::cache::{BlockViews, Blocks, Moments, Trainer, Views};
+use crate::integrator::termination::cache::{BlockViews, Blocks, KeyMap, Moments, Trainer, Views};
 use crate::integrator::termination::learned::{Combine, Estimate, Learned, LearnedPolicy, LearnedSpec};
 use crate::integrator::termination::{Classic, VertexRecord};
 use crate::integrator::{PathIntegrator, PathSettings, PathStats};
@@ -298,12 +298,13 @@ impl Combiner {
 }
 
 /// What one tile's records add to the training, reduced on the worker: the moments per
-/// cache key and per pixel block (records of one key added in record order), the sum and
-/// count of the decisions' factors after the first hit, and per pixel those at the ray
-/// leaving the first hit (learned iterations only).
+/// cache key and per pixel block (each key's records added in record order, so the sums are
+/// those of a sequential pass), the sum and count of the decisions' factors after the first
+/// hit, and per pixel those at the ray leaving the first hit (learned iterations only).
+#[derive(Default)]
 struct TileDigest {
-    cells: Vec<(u32, Moments)>,
-    blocks: Vec<(u32, Moments)>,
+    cells: KeyMap<Moments>,
+    blocks: KeyMap<Moments>,
     q_sum: f64,
     q_count: u64,
     split: Vec<(u32, f64, u32)>,
@@ -311,68 +312,50 @@ struct TileDigest {
     tree: Vec<(u32, u32)>,
 }
 
-fn digest_tile(
-    records: &mut Vec<VertexRecord>,
-    trainer: &Trainer,
-    blocks: &Blocks,
-    inv_norm: Option<&[Color]>,
-    learned: bool,
-) -> TileDigest {
-    let mut d = TileDigest {
-        cells: Vec::new(),
-        blocks: Vec::new(),
-        q_sum: 0.0,
-        q_count: 0,
-        split: Vec::new(),
-        tree: Vec::new(),
-    };
-    let mut cells: Vec<(u32, Color, f32)> = Vec::with_capacity(records.len());
-    let mut blk: Vec<(u32, Color, f32)> = Vec::new();
-    for r in records.iter() {
-        if r.depth >= 1 && r.branch == 0 {
-            d.q_sum += r.q as f64;
-            d.q_count += 1;
-            if r.depth == 1 && learned {
-                match d.split.last_mut() {
-                    Some(last) if last.0 == r.pixel as u32 => {
-                        last.1 += r.q as f64;
-                        last.2 += 1;
+impl TileDigest {
+    /// Adds `records` (the tile's next ones, in order) and empties the vector.
+    fn fold(
+        &mut self,
+        records: &mut Vec<VertexRecord>,
+        trainer: &Trainer,
+        blocks: &Blocks,
+        inv_norm: Option<&[Color]>,
+        learned: bool,
+    ) {
+        let d = self;
+        for r in records.iter() {
+            if r.depth >= 1 && r.branch == 0 {
+                d.q_sum += r.q as f64;
+                d.q_count += 1;
+                if r.depth == 1 && learned {
+                    match d.split.last_mut() {
+                        Some(last) if last.0 == r.pixel as u32 => {
+                            last.1 += r.q as f64;
+                            last.2 += 1;
+                        }
+                        _ => d.split.push((r.pixel as u32, r.q as f64, 1)),
                     }
-                    _ => d.split.push((r.pixel as u32, r.q as f64, 1)),
                 }
             }
-        }
-        if r.n == 0 {
-            continue;
-        }
-        match d.tree.last_mut() {
-            Some(last) if last.0 == r.pixel as u32 => last.1 += 1,
-            _ => d.tree.push((r.pixel as u32, 1)),
-        }
-        if r.depth == 0 {
-            if let Some(inv) = inv_norm {
-                blk.push((blocks.index(r.pixel) as u32, r.radiance * inv[r.pixel as usize], r.rays as f32));
+            if r.n == 0 {
+                continue;
             }
-        } else {
-            cells.push((trainer.key(r.position, r.direction), r.radiance, r.rays as f32));
-        }
-    }
-    records.clear();
-    for (list, out) in [(&mut cells, &mut d.cells), (&mut blk, &mut d.blocks)] {
-        // A stable sort keeps record order within a key.
-        list.sort_by_key(|e| e.0);
-        for &(key, l, rays) in list.iter() {
-            match out.last_mut() {
-                Some(last) if last.0 == key => last.1.add(l, rays as f64),
-                _ => {
-                    let mut m = Moments::default();
-                    m.add(l, rays as f64);
-                    out.push((key, m));
+            match d.tree.last_mut() {
+                Some(last) if last.0 == r.pixel as u32 => last.1 += 1,
+                _ => d.tree.push((r.pixel as u32, 1)),
+            }
+            if r.depth == 0 {
+                if let Some(inv) = inv_norm {
+                    let b = blocks.index(r.pixel) as u32;
+                    d.blocks.entry(b).or_default().add(r.radiance * inv[r.pixel as usize], r.rays as f64);
                 }
+            } else {
+                let key = trainer.key(r.position, r.direction);
+                d.cells.entry(key).or_default().add(r.radiance, r.rays as f64);
             }
         }
+        records.clear();
     }
-    d
 }
 
 /// Below this V_img the image is taken as exact (F and the weights stay finite).
@@ -728,8 +711,9 @@ fn run(
             // 1/(Ĩ + ε) in force: that of the last build (none before the first iteration).
             let inv_norm: Option<&[Color]> = st.learned.as_ref().map(|l| l.inv_norm.as_slice());
             let (trainer, blocks) = (&st.trainer, &st.blocks);
-            let digest = |r: &mut Vec<VertexRecord>| digest_tile(r, trainer, blocks, inv_norm, use_learned);
-            let (out, tiles) = render_digested(scene, &integrator, &job, &mut st.film, &digest);
+            let fold =
+                |d: &mut TileDigest, r: &mut Vec<VertexRecord>| d.fold(r, trainer, blocks, inv_norm, use_learned);
+            let (out, tiles) = render_digested(scene, &integrator, &job, &mut st.film, &TileDigest::default, &fold);
             retrace = None;
             st.at.it_render += t0.elapsed().as_secs_f64();
             if !out.completed {
@@ -747,8 +731,8 @@ fn run(
                 for (key, m) in &t.cells {
                     st.trainer.add_moments(*key, m);
                 }
-                for (b, m) in &t.blocks {
-                    st.blocks.add_moments(*b as usize, m);
+                for (&b, m) in &t.blocks {
+                    st.blocks.add_moments(b as usize, m);
                 }
                 st.at.q_sum += t.q_sum;
                 st.at.q_count += t.q_count;

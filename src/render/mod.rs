@@ -61,8 +61,7 @@ fn tiles(width: u32, height: u32) -> Vec<(u32, u32)> {
 
 /// Adds the job's samples of every pixel to `film` (same size as the camera's image).
 pub fn render(scene: &Scene, integrator: &dyn Integrator, job: &RenderJob, film: &mut Film) -> PassOutput {
-    let (mut out, tiles) =
-        render_digested(scene, integrator, job, film, &|r: &mut Vec<VertexRecord>| std::mem::take(r));
+    let (mut out, tiles) = render_digested(scene, integrator, job, film, &Vec::new, &|all, r| all.append(r));
     let total: usize = tiles.iter().map(Vec::len).sum();
     out.records.reserve_exact(total);
     for t in tiles {
@@ -71,15 +70,21 @@ pub fn render(scene: &Scene, integrator: &dyn Integrator, job: &RenderJob, film:
     out
 }
 
-/// [`render`], with each tile's vertex records handed to `digest` on the worker that made
-/// them (records stay tile-local: a learner can reduce them in parallel); returns the
-/// digests in tile order (tiles a cancel skipped have none) and no records.
+/// Records a tile hands to its digest at a time (after the sample that reaches it): the
+/// records stay in the worker's cache instead of piling up for the whole tile.
+const RECORD_CHUNK: usize = 4096;
+
+/// [`render`], with each tile's vertex records folded into a digest on the worker that made
+/// them (`init` makes a tile's digest; `fold` takes the records so far, in order, and leaves
+/// the vector empty; records stay tile-local: a learner can reduce them in parallel);
+/// returns the digests in tile order (tiles a cancel skipped have none) and no records.
 pub fn render_digested<T: Send>(
     scene: &Scene,
     integrator: &dyn Integrator,
     job: &RenderJob,
     film: &mut Film,
-    digest: &(dyn Fn(&mut Vec<VertexRecord>) -> T + Sync),
+    init: &(dyn Fn() -> T + Sync),
+    fold: &(dyn Fn(&mut T, &mut Vec<VertexRecord>) + Sync),
 ) -> (PassOutput, Vec<T>) {
     let cam = &scene.camera;
     debug_assert_eq!((film.width, film.height), (cam.width, cam.height));
@@ -90,9 +95,10 @@ pub fn render_digested<T: Send>(
             if job.cancel.load(Ordering::Relaxed) {
                 return None;
             }
-            let (tile, stats, mut records) = render_tile(scene, integrator, job, x0, y0, learns);
+            let mut d = init();
+            let mut fold_into = |r: &mut Vec<VertexRecord>| fold(&mut d, r);
+            let (tile, stats) = render_tile(scene, integrator, job, x0, y0, learns, &mut fold_into);
             (job.progress)(stats.samples);
-            let d = digest(&mut records);
             Some((tile, stats, d))
         })
         .collect();
@@ -119,7 +125,8 @@ fn render_tile(
     x0: u32,
     y0: u32,
     learns: bool,
-) -> (FilmTile, PathStats, Vec<VertexRecord>) {
+    fold: &mut dyn FnMut(&mut Vec<VertexRecord>),
+) -> (FilmTile, PathStats) {
     let cam = &scene.camera;
     let x1 = (x0 + TILE).min(cam.width);
     let y1 = (y0 + TILE).min(cam.height);
@@ -133,7 +140,10 @@ fn render_tile(
             // A cancel stops within a pixel's samples of this job: the pixels done keep them,
             // the rest keep what earlier jobs gave them.
             if job.cancel.load(Ordering::Relaxed) {
-                return (tile, stats, records);
+                if !records.is_empty() {
+                    fold(&mut records);
+                }
+                return (tile, stats);
             }
             let pixel = y as u64 * cam.width as u64 + x as u64;
             let missing = job.resume.map_or(job.samples.start, |r| r[pixel as usize].max(job.samples.start));
@@ -162,10 +172,16 @@ fn render_tile(
                 if s >= missing {
                     tile.add(x, y, if is_finite3(l) { l } else { crate::math::Color::ZERO });
                 }
+                if records.len() >= RECORD_CHUNK {
+                    fold(&mut records);
+                }
             }
         }
     }
-    (tile, stats, records)
+    if !records.is_empty() {
+        fold(&mut records);
+    }
+    (tile, stats)
 }
 
 /// Splits a sample range into passes of 1, 2, 4, … samples per pixel, then chunks of 1/8 of

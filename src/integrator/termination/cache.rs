@@ -21,6 +21,36 @@ use crate::bytes::{Put, Reader};
 use crate::math::{Color, Vec3};
 use anyhow::{bail, Result};
 
+/// A map from cache keys (or block indices) to what is gathered there, hashed by a
+/// multiply-shift of the key (keys are dense indices: no adversary, no need for SipHash). Its
+/// iteration order is never used for anything order-sensitive: distinct keys add to distinct
+/// moments.
+pub type KeyMap<V> = std::collections::HashMap<u32, V, std::hash::BuildHasherDefault<KeyHasher>>;
+
+/// The hasher of [`KeyMap`].
+#[derive(Default)]
+pub struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+
+    #[inline]
+    fn write_u32(&mut self, k: u32) {
+        self.0 = (k as u64 ^ self.0).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+
+    #[inline]
+    fn finish(&self) -> u64 {
+        // The product's high bits mix every bit of the key; fold them into the low ones the
+        // table indexes by.
+        self.0 ^ (self.0 >> 32)
+    }
+}
+
 /// Direction bins per cell.
 pub const BINS: usize = 16;
 

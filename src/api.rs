@@ -414,19 +414,27 @@ pub fn render_with(
     preview: Option<Preview>,
     checkpoint: Option<Checkpoint>,
 ) -> std::result::Result<Rendered, String> {
+    if let Some(spec) = &plan.learned {
+        spec.check_size(scene.camera.width, scene.camera.height)?;
+    }
     if let Some(r) = &resume {
         let (w, h) = (scene.camera.width, scene.camera.height);
         if (r.film.width, r.film.height) != (w, h) {
-            return Err(format!("the resumed film is {}×{}, the scene renders {w}×{h}", r.film.width, r.film.height));
+            return Err(format!(
+                "--resume: the resumed film is {}×{}, the scene renders {w}×{h}",
+                r.film.width, r.film.height
+            ));
         }
         match (&plan.learned, &r.learned) {
             (Some(spec), None) => {
                 return Err(format!(
-                    "the plan's termination is learned ({spec}) but the resumed render has no learned state"
+                    "--resume: the plan's termination is learned ({spec}) but the resumed render has no learned state"
                 ))
             }
             (None, Some(_)) => {
-                return Err("the resumed render has a learned state but the plan's termination is classic".into())
+                return Err(
+                    "--resume: the resumed render has a learned state but the plan's termination is classic".into()
+                )
             }
             _ => {}
         }

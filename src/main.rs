@@ -514,7 +514,9 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         r
     });
     bar.finish();
-    let r = r.map_err(|e| user(format!("--resume: {e}")))?;
+    // A plan the render cannot carry out (a resume that does not continue it, an oracle
+    // estimate of another size): each message says which.
+    let r = r.map_err(user)?;
     let complete = !r.output.interrupted;
     // The checkpoint was written at the end (a failure is reported after the outputs: it must
     // not cost the image).

@@ -162,9 +162,15 @@ fn relative_variance_of(film: &Film, estimate: &[Color], eps: f32, trim: f64, sq
 }
 
 /// The pixel estimate Ĩ from the image so far.
-pub fn pixel_estimate(mean: &[Color], width: u32, height: u32, mode: Estimate) -> Vec<Color> {
+pub fn pixel_estimate(mean: &[Color], width: u32, height: u32, mode: &Estimate) -> Vec<Color> {
     match mode {
         Estimate::Raw => mean.iter().map(|c| c.max(Color::ZERO)).collect(),
+        // Of the film's size (checked by the front doors: `LearnedSpec::check_size`); the
+        // blur of the image so far otherwise.
+        Estimate::Image(img) if img.pixels.len() == mean.len() => {
+            img.pixels.iter().map(|c| c.max(Color::ZERO)).collect()
+        }
+        Estimate::Image(_) => pixel_estimate(mean, width, height, &Estimate::Blur),
         Estimate::Blur => {
             // A 5×5 box, shrunk at the image edges.
             let (w, h) = (width as usize, height as usize);
@@ -763,7 +769,7 @@ fn run(
         let against: &[Color] = match &st.estimate {
             Some(e) => e,
             None => {
-                own = pixel_estimate(&film.mean_image(), w, h, spec.estimate);
+                own = pixel_estimate(&film.mean_image(), w, h, &spec.estimate);
                 &own
             }
         };
@@ -788,7 +794,7 @@ fn run(
         let views = st.trainer.build();
         let image_factor = (c / v.max(V_FLOOR)).sqrt();
         let so_far = st.combiner.mean();
-        let est = pixel_estimate(&so_far, w, h, spec.estimate);
+        let est = pixel_estimate(&so_far, w, h, &spec.estimate);
         st.learned = Some(Arc::new(Learned {
             views,
             blocks: st.blocks.build(),
@@ -940,7 +946,7 @@ mod tests {
         let (w, h) = (7u32, 5u32);
         let mut img = vec![Color::ZERO; 35];
         img[2 * 7 + 3] = Color::splat(25.0);
-        let b = pixel_estimate(&img, w, h, Estimate::Blur);
+        let b = pixel_estimate(&img, w, h, &Estimate::Blur);
         // The centre pixel's box holds all 25 pixels: 25/25 = 1. At x = 1 the box is shrunk
         // to columns 0..=3 (4 wide, 5 high): 25/20; at x = 0 it misses the bright pixel.
         assert_eq!(b[2 * 7 + 3], Color::ONE);
@@ -948,9 +954,9 @@ mod tests {
         assert_eq!(b[2 * 7 + 5], Color::splat(1.25));
         assert_eq!(b[2 * 7], Color::ZERO);
         // A corner pixel (0, 0) of the 7×5 image averages its 3×3 shrunk box.
-        let ones = pixel_estimate(&vec![Color::ONE; 35], w, h, Estimate::Blur);
+        let ones = pixel_estimate(&vec![Color::ONE; 35], w, h, &Estimate::Blur);
         assert!(ones.iter().all(|c| (*c - Color::ONE).abs().max_element() < 1e-6));
-        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], 1, 1, Estimate::Raw), vec![Color::ZERO]);
+        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], 1, 1, &Estimate::Raw), vec![Color::ZERO]);
     }
 
     #[test]

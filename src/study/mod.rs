@@ -120,11 +120,20 @@ impl std::str::FromStr for Strategy {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Strategy, String> {
         let s = s.trim();
-        let mut parts = s.split('/');
-        let t = parts.next().unwrap_or_default();
+        // After the termination: a dielectric mode and a sampler, each at most once, in any
+        // order. They are peeled off the end, so that a learned strategy may name a file
+        // (`estimate=dir/ref.exr`).
+        let segs: Vec<&str> = s.split('/').collect();
+        let suffix = |p: &str| p.parse::<SamplerKind>().is_ok() || p.parse::<DielectricMode>().is_ok();
+        let mut end = segs.len();
+        while end > 1 && suffix(segs[end - 1]) {
+            end -= 1;
+        }
+        let head = segs[..end].join("/");
+        let t = if LearnedSpec::is_learned(segs[0]) { head.as_str() } else { segs[0] };
+        let parts = if t.len() == head.len() { &segs[end..] } else { &segs[1..] };
         let (mut d, mut sampler) = (None, None);
-        // After the termination: a dielectric mode and a sampler, each at most once, in any order.
-        for p in parts {
+        for &p in parts {
             if let Ok(k) = p.parse::<SamplerKind>() {
                 if sampler.replace(k).is_some() {
                     return Err(format!("strategy '{s}': names a sampler twice"));
@@ -624,6 +633,15 @@ pub fn run_job(
     Some(JobOutput { run, stats, curve, render_seconds: rs, bookkeeping_seconds: bs })
 }
 
+/// Whether every strategy can render the scene's film (a learned one's oracle estimate must
+/// have its size).
+pub fn check_sizes(strategies: &[Strategy], scene: &Scene) -> Result<()> {
+    for l in strategies.iter().filter_map(|st| st.learned.as_ref()) {
+        l.check_size(scene.camera.width, scene.camera.height).map_err(|e| InputError(format!("strategy {e}")))?;
+    }
+    Ok(())
+}
+
 /// Runs the study: one integrator per strategy over the one scene, whose other settings are
 /// `settings`. Stops (keeping the strategies done) when `cancel` is set.
 pub fn run(
@@ -636,6 +654,7 @@ pub fn run(
     if cfg.runs == 0 {
         return Err(InputError("a study needs at least one run".into()).into());
     }
+    check_sizes(strategies, scene)?;
     let reference = make_reference(scene, settings, cfg, cancel)?;
     let mut done = Vec::new();
     let mut interrupted = false;
@@ -1015,6 +1034,12 @@ mod tests {
         assert!(e.contains("sampler twice"), "{e}");
         let e = parse_strategies("rr:albedo/halton").unwrap_err();
         assert!(e.contains("neither a sampler") && e.contains("halton"), "{e}");
+        // A learned strategy may name a file: its '/'s are not suffixes (only a trailing
+        // sampler or dielectric mode is).
+        let e = parse_strategies("ears,estimate=/no/such/ref.exr/sobol").unwrap_err();
+        assert!(e.contains("estimate=/no/such/ref.exr:"), "{e}");
+        let e = parse_strategies("rr:albedo/no/sobol").unwrap_err();
+        assert!(e.contains("'no' is neither"), "{e}");
     }
 
     #[test]

@@ -306,6 +306,7 @@ pub fn run_plan_job(dir: &Path, job: Job, threads: Option<usize>, cancel: &Atomi
                 return Err(input(format!("job {j}: the plan has jobs 0..{} and reference", plan.jobs)));
             }
             let strategies = parse_strategies(&plan.strategies.join(";")).map_err(input)?;
+            super::check_sizes(&strategies, scene)?;
             let st = &strategies[j / plan.runs as usize];
             let k = (j % plan.runs as usize) as u32;
             let seed = plan.seed.wrapping_add(k as u64);

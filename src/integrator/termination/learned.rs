@@ -40,12 +40,38 @@ pub enum Method {
 }
 
 /// How a pixel's estimate Ĩ is made from the image so far.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Estimate {
     /// A 5×5 box filter of the image so far (the paper denoises it with OIDN).
     Blur,
     /// The image so far, as it is.
     Raw,
+    /// A given image, read from an EXR when the strategy is parsed (a converged reference: an
+    /// oracle that measures what a perfect denoiser would give; its size must be the film's).
+    Image(Arc<OracleImage>),
+}
+
+/// The image of [`Estimate::Image`], with the path it was read from.
+#[derive(Debug, PartialEq)]
+pub struct OracleImage {
+    pub path: String,
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Color>,
+}
+
+impl LearnedSpec {
+    /// Whether the strategy can render a `width`×`height` film (an oracle estimate must
+    /// have its size).
+    pub fn check_size(&self, width: u32, height: u32) -> Result<(), String> {
+        match &self.estimate {
+            Estimate::Image(img) if (img.width, img.height) != (width, height) => Err(format!(
+                "{}: estimate={} is {}×{}, the film is {width}×{height}",
+                self, img.path, img.width, img.height
+            )),
+            Estimate::Blur | Estimate::Raw | Estimate::Image(_) => Ok(()),
+        }
+    }
 }
 
 /// How the iterations' images are combined.
@@ -114,7 +140,7 @@ impl LearnedSpec {
 }
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
-optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,breadth=B ,trim=F ,estimate=blur|raw \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,breadth=B ,trim=F ,estimate=blur|raw|FILE.exr \
 ,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
@@ -160,7 +186,15 @@ impl FromStr for LearnedSpec {
                     t.estimate = match v {
                         "blur" => Estimate::Blur,
                         "raw" => Estimate::Raw,
-                        _ => return Err(err(format!("estimate='{v}': blur or raw"))),
+                        _ if v.to_ascii_lowercase().ends_with(".exr") => {
+                            let (width, height, pixels) = crate::image::read_exr(std::path::Path::new(v))
+                                .map_err(|e| err(format!("estimate={v}: {e:#}")))?;
+                            if pixels.iter().any(|c| !(c[0].is_finite() && c[1].is_finite() && c[2].is_finite())) {
+                                return Err(err(format!("estimate={v}: the image has NaN or infinite pixels")));
+                            }
+                            Estimate::Image(Arc::new(OracleImage { path: v.to_string(), width, height, pixels }))
+                        }
+                        _ => return Err(err(format!("estimate='{v}': blur, raw or an image FILE.exr"))),
                     }
                 }
                 "combine" => {
@@ -240,8 +274,10 @@ impl fmt::Display for LearnedSpec {
         if self.trim != d.trim {
             write!(f, ",trim={}", self.trim)?;
         }
-        if self.estimate != d.estimate {
-            f.write_str(",estimate=raw")?;
+        match &self.estimate {
+            Estimate::Blur => {}
+            Estimate::Raw => f.write_str(",estimate=raw")?,
+            Estimate::Image(img) => write!(f, ",estimate={}", img.path)?,
         }
         if self.combine != d.combine {
             f.write_str(match self.combine {
@@ -421,7 +457,39 @@ mod tests {
             assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");
         }
         assert!(LearnedSpec::is_learned("ears:rr,min=0.1") && LearnedSpec::is_learned("adrrs"));
+        assert!("ears,estimate=/nonexistent/ref.exr"
+            .parse::<LearnedSpec>()
+            .unwrap_err()
+            .contains("/nonexistent/ref.exr"));
         assert!(!LearnedSpec::is_learned("rr:albedo") && !LearnedSpec::is_learned("earsx"));
+    }
+}
+
+#[cfg(test)]
+mod oracle_tests {
+    use super::*;
+    use crate::image::{write_exr, ExrMeta};
+    use crate::render::learned::pixel_estimate;
+
+    #[test]
+    fn an_image_estimate_is_read_checked_against_the_film_and_used_as_it_is() {
+        let dir = std::env::temp_dir().join(format!("roulette-oracle-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("ref.exr");
+        let px: Vec<Color> = (0..6).map(|i| Color::splat(i as f32 * 0.5 - 0.5)).collect();
+        write_exr(&path, 3, 2, &px, None, &ExrMeta { spp: 1, seconds: 0.0, seed: 0 }).unwrap();
+        let text = format!("ears:rr,estimate={}", path.display());
+        let spec: LearnedSpec = text.parse().unwrap();
+        assert_eq!(spec.to_string(), text);
+        assert_eq!(spec.to_string().parse::<LearnedSpec>().unwrap(), spec);
+        assert!(spec.check_size(3, 2).is_ok());
+        let e = spec.check_size(4, 2).unwrap_err();
+        assert!(e.contains("3×2") && e.contains("4×2"), "{e}");
+        // The estimate is the image (negative values clamped at 0), whatever the film holds.
+        let est = pixel_estimate(&[Color::splat(9.0); 6], 3, 2, &spec.estimate);
+        assert_eq!(est[0], Color::ZERO);
+        assert_eq!(est[5], Color::splat(2.0));
+        std::fs::remove_dir_all(&dir).ok();
     }
 }
 

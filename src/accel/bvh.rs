@@ -280,10 +280,13 @@ fn set_child(w: &mut WideNode, k: usize, n: &Node, target: u32) {
 
 impl Accel for Bvh {
     fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        if !super::valid_ray(ray, tmax) {
+            return None;
+        }
         self.traverse::<false>(ray, tmax)
     }
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
-        self.traverse::<true>(ray, tmax).is_some()
+        !super::valid_ray(ray, tmax) || self.traverse::<true>(ray, tmax).is_some()
     }
     fn memory_bytes(&self) -> usize {
         Bvh::memory_bytes(self)

@@ -497,6 +497,11 @@ impl Drop for Embree {
 impl Accel for Embree {
     #[inline]
     fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        // Embree asserts (aborts, in Debian's build) on a ray with a non-finite origin or
+        // direction (`super::valid_ray`).
+        if !super::valid_ray(ray, tmax) {
+            return None;
+        }
         let mut rh = RTCRayHit {
             ray: Self::ray(ray, tmax),
             hit: RTCHit {
@@ -530,6 +535,10 @@ impl Accel for Embree {
     #[inline]
     fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         if self.direct.iter().any(|(_, s)| s.intersect(ray, tmax).is_some()) {
+            return true;
+        }
+        if !super::valid_ray(ray, tmax) {
+            // No light arrives along a ray that is not one.
             return true;
         }
         let mut r = Self::ray(ray, tmax);

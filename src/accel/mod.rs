@@ -232,6 +232,18 @@ impl std::str::FromStr for AccelKind {
 
 /// Builds the chosen backend over the shapes, and says which it is: the BVH where Embree is
 /// not built in or fails (with the reason).
+/// Whether a ray is one: a finite origin and direction (below Embree's 1.8e18, as its
+/// `RayK::valid` asks) and a t range that is not NaN. Every backend finds no hit along a ray
+/// that is not one, and no light arrives along it (occluded): the sample that made it is then
+/// non-finite and counted as such by the integrator, instead of Embree's assertion aborting
+/// the process.
+#[inline]
+pub fn valid_ray(ray: &Ray, tmax: f32) -> bool {
+    // (cmple is false for NaN.)
+    let large = Vec3::splat(1.844e18);
+    ray.o.abs().cmple(large).all() && ray.d.abs().cmple(large).all() && !tmax.is_nan()
+}
+
 pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, Option<String>) {
     match kind {
         AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), kind, None),

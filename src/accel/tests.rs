@@ -242,3 +242,25 @@ fn small_and_empty() {
         assert!(empty.intersect(&Ray::new(Vec3::ZERO, Vec3::X), f32::INFINITY).is_none());
     }
 }
+
+#[test]
+fn rays_that_are_not_rays_hit_nothing_and_see_no_light() {
+    // A NaN direction once reached Embree from a GGX sample at the edge of the visible disk
+    // (fixed in microfacet.rs) and aborted the process on its assertion: every backend must
+    // take such a ray without crashing, finding no hit (Embree: none; the BVH's slab tests
+    // fail on NaN).
+    let shapes = random_scene(3, 40, false);
+    for &kind in BACKENDS {
+        let accel = build(kind, &shapes).0;
+        for (o, d, t) in [
+            (Vec3::ZERO, Vec3::splat(f32::NAN), f32::INFINITY),
+            (Vec3::new(f32::NAN, 0.0, 0.0), Vec3::X, f32::INFINITY),
+            (Vec3::ZERO, Vec3::new(f32::INFINITY, 0.0, 0.0), 1.0),
+            (Vec3::ZERO, Vec3::X, f32::NAN),
+        ] {
+            let r = Ray { o, d };
+            assert!(accel.intersect(&r, t).is_none(), "{kind:?}: {o} {d} {t}");
+            let _ = accel.occluded(&r, t);
+        }
+    }
+}

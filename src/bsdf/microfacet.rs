@@ -116,6 +116,12 @@ impl Microfacet {
         let sx = (cos_phi * slope.x - sin_phi * slope.y) * au;
         let sy = (sin_phi * slope.x + cos_phi * slope.y) * av;
         let m = Vec3::new(-sx, -sy, 1.0).normalize();
+        if !m.is_finite() {
+            // u on the edge of the visible disk (p·(sin θ, cos θ) = 0 in `ggx_visible_slope`):
+            // an infinite slope, a normal at the horizon, where D = 0. Measure zero; callers
+            // treat a zero pdf as no sample (or evaluate the pdf of what they make of m).
+            return (Vec3::Z, 0.0);
+        }
         (m, self.pdf(wo, m))
     }
 
@@ -297,6 +303,20 @@ mod tests {
             }
         }
         v
+    }
+
+    #[test]
+    fn a_sample_at_the_edge_of_the_visible_disk_is_no_sample_not_a_nan() {
+        // Found rendering Veach's door (a GGX conductor, α = 0.1): this u lands where
+        // y·sin θ + z·cos θ = 0 in the visible-slope mapping, an infinite slope.
+        let m = Microfacet::new(Distribution::Ggx, 0.1, 0.1, true);
+        let wo = Vec3::new(0.9585551, 0.062486243, 0.27797055);
+        let (h, pdf) = m.sample(wo, Vec2::new(0.4887674, 5.9604645e-8));
+        assert!(h.is_finite() && !pdf.is_nan(), "{h} {pdf}");
+        let c = crate::bsdf::RoughConductor { distr: m, eta_k: None, specular_reflectance: crate::math::Color::ONE };
+        assert!(c
+            .sample(wo, Vec2::new(0.4887674, 5.9604645e-8))
+            .is_none_or(|s| s.wi.is_finite() && s.weight.is_finite()));
     }
 
     #[test]

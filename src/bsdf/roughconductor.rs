@@ -62,7 +62,7 @@ impl RoughConductor {
         }
         let (m, pdf_m) = self.distr.sample(wo, u);
         let wi = 2.0 * wo.dot(m) * m - wo;
-        if pdf_m <= 0.0 || wi.z <= 0.0 || wi.dot(m) <= 0.0 {
+        if pdf_m.is_nan() || pdf_m <= 0.0 || wi.z <= 0.0 || wi.dot(m) <= 0.0 {
             return None;
         }
         let w = if self.distr.sample_visible {

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# What the pixel estimate costs EARS (BENCHMARKS.md, "Learned termination: a perfect pixel
+# estimate"): on the three interiors of learned_study.sh, the classic rules against EARS
+# with its own estimate (the 5×5 blur of the image so far) and with an oracle, a converged
+# render of the scene (`estimate=FILE.exr`; rendered with another seed than the study's
+# reference, so that the two are independent). Training is included in each strategy's time.
+# Usage: bench/learned_oracle.sh [SECONDS_PER_RUN] [RUNS] [ORACLE_SPP]   (~25 min at 20 s, 2 runs)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+t=${1:-20}; runs=${2:-2}; ospp=${3:-1024}
+cargo build --release --quiet
+r=target/release/roulette
+out=target/learned-oracle
+mkdir -p "$out"
+prep() {
+    python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
+}
+summary() {
+    python3 - "$1" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1] + "/metrics.json"))
+classic = [s for s in d["strategies"] if not s.get("learned")]
+best = max(classic, key=lambda s: s["efficiency"])
+print(f"{d['scene']} ({d['width']}×{d['height']}, {d['runs']} runs); best classic rule: {best['name']}")
+for s in d["strategies"]:
+    m = s["metrics"]
+    print(f"  {s['name'][:40]:40s} spp {s['spp']:8.1f} rays/sample {s['rays_per_sample']:6.2f} relMSE {m['rel_mse']:.3e} "
+          f"efficiency {s['efficiency']:.4g} ± {s['efficiency_se']:.2g} vs best classic {s['efficiency'] / best['efficiency']:.2f}×")
+PY
+}
+study() { # NAME FILE DEFINE REFERENCE_SPP
+    local name=$1 file=$2 define=$3 rspp=$4 oracle="$out/$1-oracle.exr"
+    [ -e "$oracle" ] || "$r" render "$file" $define --spp "$ospp" --seed 1000 -o "$oracle" --quiet
+    local list="rr:mitsuba;rr:throughput;rr:albedo;ears:rr;ears;ears:rr,estimate=$oracle;ears,estimate=$oracle"
+    # shellcheck disable=SC2086
+    "$r" study "$file" $define --strategies "$list" --time "$t" --runs "$runs" --reference-spp "$rspp" \
+        --out "$out/$name" --quiet
+    summary "$out/$name"
+}
+study veach-ajar "$(prep bitterli-veach-ajar/scene.xml 160)" "-D integrator=path" 4096
+study living-room "$(prep bitterli-living-room/scene.xml 128)" "-D method=path" 2048
+study staircase "$(prep bitterli-staircase2/scene.xml 128)" "-D integrator=volpath" 2048

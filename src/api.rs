@@ -386,15 +386,17 @@ pub struct Resume {
 }
 
 /// Renders `scene` as `plan` says. `cancel` stops it within a pixel (the image keeps the
-/// samples it has); `progress` gets the samples each finished tile added.
+/// samples it has); `progress` gets the samples each finished tile added. A plan the scene
+/// cannot render (a learned strategy's oracle estimate of another size) is an error, before
+/// anything is rendered.
 pub fn render(
     scene: &Scene,
     plan: &Plan,
     cancel: &AtomicBool,
     progress: &(dyn Fn(u64) + Sync),
     preview: Option<Preview>,
-) -> Rendered {
-    run(scene, plan, None, cancel, progress, preview, None)
+) -> std::result::Result<Rendered, String> {
+    render_with(scene, plan, None, cancel, progress, preview, None)
 }
 
 /// [`render`], continuing `resume` if given (each pixel from its first missing sample: the
@@ -415,7 +417,7 @@ pub fn render_with(
     checkpoint: Option<Checkpoint>,
 ) -> std::result::Result<Rendered, String> {
     if let Some(spec) = &plan.learned {
-        spec.check_size(scene.camera.width, scene.camera.height)?;
+        spec.check_size(scene.camera.width, scene.camera.height).map_err(|e| format!("termination {spec}: {e}"))?;
     }
     if let Some(r) = &resume {
         let (w, h) = (scene.camera.width, scene.camera.height);

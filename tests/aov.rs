@@ -13,7 +13,7 @@ fn render(spp: u64, seed: u64, aovs: &[Aov], threads: Option<usize>) -> api::Ren
     let loaded = api::load("builtin:cornell-box", &defines, false).unwrap();
     let opts = RenderOptions { spp: Some(spp), seed: Some(seed), threads, aovs: aovs.to_vec(), ..Default::default() };
     let plan = opts.plan(&loaded.settings, loaded.spp, loaded.seed).unwrap();
-    api::render(&loaded.scene, &plan, &AtomicBool::new(false), &|_| {}, None)
+    api::render(&loaded.scene, &plan, &AtomicBool::new(false), &|_| {}, None).unwrap()
 }
 
 #[test]

@@ -325,14 +325,15 @@ fn ears_reaches_the_efficiency_optimum_of_an_analytic_scene() {
     // V·C is least at q* = √(M/A) (for A > 0). EARS sets q = T_rel·√(E[L²]/c)·√(C/V) with
     // T_rel·√E[L²] = ρE/I, c = 1 and C, V of the last iteration in the same relative units:
     // q² = M(1 + q)/(A + M/q), whose fixed point is q² = M/A, the optimum. From q = 1
-    // (pretraining) it contracts by ~0.2 per iteration: 20 learned iterations are far more
-    // than it needs. Le = 4, ρE = 0.5: q* = √(0.25/3.75) = 0.258.
+    // (pretraining) it contracts by ~0.2 per iteration: the 22 learned iterations of the
+    // 64-spp schedule are far more than it needs. Le = 4, ρE = 0.5: q* = √(0.25/3.75) = 0.258.
     //
     // Noise: the last iteration's factor comes from the V and C of the one before it
     // (4 spp × 1024 pixels = 4096 samples). X's kurtosis at q* is 1.55, so V̂ has a relative
     // error √(0.55/4096) = 1.2% and Ĉ one of √(q(1−q)/4096)/(1+q) = 0.5%: q (∝ √(C/V)) is
-    // known to ≈ 0.65%; the pixel estimates Ĩ (25 pixels × 56 spp each) cancel between T_rel
-    // and V to first order. 3% is 4.6 of those standard errors. `trim=0`: the analytic V
+    // known to ≈ 0.65%; the pixel estimates Ĩ (each the blur of 25 pixels × 56 spp, 2.2%
+    // apart from I) cancel between T_rel and V to first order, and the mean factor averages
+    // them over 1024 pixels. 3% is 4.6 of those standard errors. `trim=0`: the analytic V
     // keeps every pixel.
     let (le, rho, sky) = (4.0, 0.5, 1.0);
     let desc = striped_plane(le, rho, sky, 64);

@@ -239,6 +239,7 @@ impl Scene {
                 return Err(e);
             }
         }
+        let r = r.map_err(RouletteError::new_err)?;
         let mean = r.output.film.mean_image();
         let image = f32_bytes(py, mean.iter().flat_map(|c| [c.x, c.y, c.z]).collect::<Vec<_>>().into_iter());
         let channels = PyDict::new(py);

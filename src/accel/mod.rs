@@ -230,13 +230,11 @@ impl std::str::FromStr for AccelKind {
     }
 }
 
-/// Builds the chosen backend over the shapes, and says which it is: the BVH where Embree is
-/// not built in or fails (with the reason).
 /// Whether a ray is one: a finite origin and direction (below Embree's 1.8e18, as its
 /// `RayK::valid` asks) and a t range that is not NaN. Every backend finds no hit along a ray
-/// that is not one, and no light arrives along it (occluded): the sample that made it is then
-/// non-finite and counted as such by the integrator, instead of Embree's assertion aborting
-/// the process.
+/// that is not one, and no light arrives along it (occluded), instead of Embree's assertion
+/// aborting the process. Only a bug makes such a ray (a NaN direction: the sample is then
+/// NaN too, and counted and dropped by the integrator); this keeps one from ending the render.
 #[inline]
 pub fn valid_ray(ray: &Ray, tmax: f32) -> bool {
     // (cmple is false for NaN.)
@@ -244,6 +242,8 @@ pub fn valid_ray(ray: &Ray, tmax: f32) -> bool {
     ray.o.abs().cmple(large).all() && ray.d.abs().cmple(large).all() && !tmax.is_nan()
 }
 
+/// Builds the chosen backend over the shapes, and says which it is: the BVH where Embree is
+/// not built in or fails (with the reason).
 pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, Option<String>) {
     match kind {
         AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), kind, None),

@@ -260,7 +260,7 @@ fn rays_that_are_not_rays_hit_nothing_and_see_no_light() {
         ] {
             let r = Ray { o, d };
             assert!(accel.intersect(&r, t).is_none(), "{kind:?}: {o} {d} {t}");
-            let _ = accel.occluded(&r, t);
+            assert!(accel.occluded(&r, t), "{kind:?}: light arrives along {o} {d} {t}");
         }
     }
 }

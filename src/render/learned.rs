@@ -11,7 +11,7 @@
 //!    C_i, rays per sample;
 //! 3. the iteration's image joins the result with weight spp_i / V'_i, V'_i being V_i over
 //!    every pixel (or spp_i with `combine=spp`); the estimate Ĩ is rebuilt from the result (5×5 box filter,
-//!    or as it is with `estimate=raw`);
+//!    or as it is with `estimate=raw`; `estimate=FILE.exr` keeps the given image throughout);
 //! 4. the cache is rebuilt (splits, views) and F = √(C_i / V_i) set for the next iteration.
 //!
 //! Schedules: with `--spp N`, iteration i has 2^⌊i/8⌋ spp (1 × 8, 2 × 8, 4 × 8, …), and the

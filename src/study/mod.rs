@@ -121,17 +121,24 @@ impl std::str::FromStr for Strategy {
     fn from_str(s: &str) -> std::result::Result<Strategy, String> {
         let s = s.trim();
         // After the termination: a dielectric mode and a sampler, each at most once, in any
-        // order. They are peeled off the end, so that a learned strategy may name a file
-        // (`estimate=dir/ref.exr`).
+        // order. A learned strategy's `estimate=FILE.exr` may hold '/'s: the segments up to
+        // the one that ends the file name belong to the termination.
         let segs: Vec<&str> = s.split('/').collect();
-        let suffix = |p: &str| p.parse::<SamplerKind>().is_ok() || p.parse::<DielectricMode>().is_ok();
-        let mut end = segs.len();
-        while end > 1 && suffix(segs[end - 1]) {
-            end -= 1;
+        let in_path = |head: &str| {
+            head.rfind("estimate=").is_some_and(|i| {
+                let v = head[i + "estimate=".len()..].split(',').next().unwrap_or("");
+                v != "blur" && v != "raw" && !v.to_ascii_lowercase().ends_with(".exr")
+            })
+        };
+        let mut k = 1;
+        if LearnedSpec::is_learned(segs[0]) {
+            while k < segs.len() && in_path(&segs[..k].join("/")) {
+                k += 1;
+            }
         }
-        let head = segs[..end].join("/");
-        let t = if LearnedSpec::is_learned(segs[0]) { head.as_str() } else { segs[0] };
-        let parts = if t.len() == head.len() { &segs[end..] } else { &segs[1..] };
+        let head = segs[..k].join("/");
+        let t = head.as_str();
+        let parts = &segs[k..];
         let (mut d, mut sampler) = (None, None);
         for &p in parts {
             if let Ok(k) = p.parse::<SamplerKind>() {
@@ -635,9 +642,11 @@ pub fn run_job(
 
 /// Whether every strategy can render the scene's film (a learned one's oracle estimate must
 /// have its size).
-pub fn check_sizes(strategies: &[Strategy], scene: &Scene) -> Result<()> {
-    for l in strategies.iter().filter_map(|st| st.learned.as_ref()) {
-        l.check_size(scene.camera.width, scene.camera.height).map_err(|e| InputError(format!("strategy {e}")))?;
+pub fn check_sizes(strategies: &[Strategy], (w, h): (u32, u32)) -> Result<()> {
+    for st in strategies {
+        if let Some(l) = &st.learned {
+            l.check_size(w, h).map_err(|e| InputError(format!("strategy '{}': {e}", st.name)))?;
+        }
     }
     Ok(())
 }
@@ -654,7 +663,7 @@ pub fn run(
     if cfg.runs == 0 {
         return Err(InputError("a study needs at least one run".into()).into());
     }
-    check_sizes(strategies, scene)?;
+    check_sizes(strategies, (scene.camera.width, scene.camera.height))?;
     let reference = make_reference(scene, settings, cfg, cancel)?;
     let mut done = Vec::new();
     let mut interrupted = false;
@@ -1040,6 +1049,13 @@ mod tests {
         assert!(e.contains("estimate=/no/such/ref.exr:"), "{e}");
         let e = parse_strategies("rr:albedo/no/sobol").unwrap_err();
         assert!(e.contains("'no' is neither"), "{e}");
+        // A learned strategy's bad suffix is named as such, as a classic one's.
+        for (s, bad) in
+            [("ears/halton", "halton"), ("ears,min=0.1/split:99", "split:99"), ("ears,estimate=blur/zap", "zap")]
+        {
+            let e = parse_strategies(s).unwrap_err();
+            assert!(e.contains(&format!("'{bad}' is neither")), "{s}: {e}");
+        }
     }
 
     #[test]

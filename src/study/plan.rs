@@ -16,6 +16,7 @@ use super::{
 };
 use crate::api::{self, Overrides, StudyOptions};
 use crate::image::{read_exr_channels, write_bytes_atomic, write_exr_with, ExrMeta};
+use crate::integrator::termination::learned::Estimate;
 use crate::math::Color;
 use crate::partial::PartStats;
 use crate::render::learned::Iteration;
@@ -122,6 +123,15 @@ pub fn write_plan(
         std::fs::canonicalize(source).map(|p| p.display().to_string()).unwrap_or_else(|_| source.to_string())
     };
     let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
+    super::check_sizes(&strategies, (desc.camera.width, desc.camera.height))?;
+    // An oracle estimate's path too (the strategy's name holds it).
+    let names: Vec<String> = strategies
+        .iter()
+        .map(|s| match s.learned.as_ref().map(|l| &l.estimate) {
+            Some(Estimate::Image(img)) => s.name.replacen(&img.path, &abs(Path::new(&img.path)), 1),
+            _ => s.name.clone(),
+        })
+        .collect();
     let plan = StudyPlan {
         format: FORMAT,
         renderer: env!("CARGO_PKG_VERSION").to_string(),
@@ -132,7 +142,7 @@ pub fn write_plan(
         rr_depth: opts.overrides.rr_depth,
         dielectric: opts.overrides.dielectric.clone(),
         sampler: opts.overrides.sampler.clone(),
-        strategies: strategies.iter().map(|s| s.name.clone()).collect(),
+        strategies: names,
         spp: match budget {
             Budget::Spp(n) => Some(n),
             Budget::Seconds(_) => None,
@@ -306,7 +316,7 @@ pub fn run_plan_job(dir: &Path, job: Job, threads: Option<usize>, cancel: &Atomi
                 return Err(input(format!("job {j}: the plan has jobs 0..{} and reference", plan.jobs)));
             }
             let strategies = parse_strategies(&plan.strategies.join(";")).map_err(input)?;
-            super::check_sizes(&strategies, scene)?;
+            super::check_sizes(&strategies, (w, h))?;
             let st = &strategies[j / plan.runs as usize];
             let k = (j % plan.runs as usize) as u32;
             let seed = plan.seed.wrapping_add(k as u64);

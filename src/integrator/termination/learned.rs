@@ -65,10 +65,9 @@ impl LearnedSpec {
     /// have its size).
     pub fn check_size(&self, width: u32, height: u32) -> Result<(), String> {
         match &self.estimate {
-            Estimate::Image(img) if (img.width, img.height) != (width, height) => Err(format!(
-                "{}: estimate={} is {}×{}, the film is {width}×{height}",
-                self, img.path, img.width, img.height
-            )),
+            Estimate::Image(img) if (img.width, img.height) != (width, height) => {
+                Err(format!("estimate={} is {}×{}, the film is {width}×{height}", img.path, img.width, img.height))
+            }
             Estimate::Blur | Estimate::Raw | Estimate::Image(_) => Ok(()),
         }
     }

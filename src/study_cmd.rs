@@ -154,7 +154,7 @@ pub fn study(a: StudyArgs) -> Result<()> {
 fn print_table(r: &study::StudyResult) {
     eprintln!("{} ({}×{}), {}, {} run(s), reference {}", r.scene, r.width, r.height, r.mode, r.runs, r.reference);
     eprintln!(
-        "  {:<28} {:>7} {:>8} {:>9} {:>10} {:>10} {:>20} {:>10} {:>20} {:>7}",
+        "  {:<28} {:>7} {:>8} {:>9} {:>10} {:>10} {:>20} {:>10} {:>20} {:>7} {:>8}",
         "strategy",
         "spp",
         "seconds",
@@ -164,12 +164,13 @@ fn print_table(r: &study::StudyResult) {
         "bias² ± SE",
         "variance",
         "efficiency ± SE",
-        "vs best"
+        "vs best",
+        "own err."
     );
     for s in &r.strategies {
         let m = &s.metrics;
         eprintln!(
-            "  {:<28} {:>7.0} {:>8.3} {:>9.2} {:>10.3e} {:>10.3e} {:>10.2e} ± {:<8.1e} {:>10.3e} {:>10.4} ± {:<7.2} {:>6.2}×{}",
+            "  {:<28} {:>7.0} {:>8.3} {:>9.2} {:>10.3e} {:>10.3e} {:>10.2e} ± {:<8.1e} {:>10.3e} {:>10.4} ± {:<7.2} {:>6.2}× {:>7.2}×{}",
             s.name,
             s.spp,
             s.seconds,
@@ -182,6 +183,7 @@ fn print_table(r: &study::StudyResult) {
             s.efficiency,
             s.efficiency_se,
             s.relative_efficiency,
+            s.relative_own_efficiency,
             if s.best { " ★" } else { "" }
         );
     }

@@ -183,6 +183,15 @@ pub fn runs_metrics(runs: &[RunImage], reference: &[Color], reference_var: Optio
     m
 }
 
+/// The strategy's own relative error: what its relMSE would be against the exact image,
+/// variance plus squared bias, the reference's noise taken out (relMSE ≈ rel_bias2 +
+/// rel_variance + reference_rel_variance, and a bias² estimate below 0 counts as 0). Where
+/// the reference is noisy next to the strategies' own error, relMSE pulls every
+/// strategy's efficiency towards the same value; this does not.
+pub fn own_rel_error(m: &RunsMetrics) -> f64 {
+    m.rel_variance + m.rel_bias2.max(0.0)
+}
+
 /// Efficiency 1 / (relMSE × seconds): how much error a second of rendering buys off.
 pub fn efficiency(rel_mse: f64, seconds: f64) -> f64 {
     let d = rel_mse * seconds;
@@ -279,6 +288,27 @@ mod tests {
         assert!((m.reference_rel_variance - w * 0.01).abs() < 1e-9);
         assert!((m.rel_variance - w * 0.04).abs() < 1e-8);
         assert_eq!(m.rel_bias2_se, 0.0);
+    }
+
+    #[test]
+    fn the_own_error_takes_the_reference_noise_out() {
+        // Two unbiased runs x = t ± 0.1 around the truth t = 1 on 512 pixels, against a
+        // reference that is off by ±0.2 (variance 0.04, said by its variance image): relMSE
+        // is about w·(σ² + 0.04), the own error w·σ² (σ² = 0.01, w = 1/1.01), within the
+        // sampling error of 1536 entries (a few %).
+        let n = 512;
+        let truth = vec![Color::splat(1.0); n];
+        let sign = |i: usize, k: u32| if (i.wrapping_mul(2654435761) >> k) & 1 == 0 { 1.0 } else { -1.0 };
+        let r: Vec<Color> = (0..n).map(|i| truth[i] + Color::splat(0.2 * sign(i, 7))).collect();
+        let a: Vec<Color> = (0..n).map(|i| truth[i] + Color::splat(0.1 * sign(i, 3))).collect();
+        let b: Vec<Color> = (0..n).map(|i| truth[i] + Color::splat(0.1 * sign(i, 5))).collect();
+        let zero = vec![Color::ZERO; n];
+        let vr = vec![Color::splat(0.04); n];
+        let runs = [RunImage { mean: &a, var_of_mean: &zero }, RunImage { mean: &b, var_of_mean: &zero }];
+        let m = runs_metrics(&runs, &r, Some(&vr));
+        let wbar = m.reference_rel_variance / 0.04;
+        assert!((m.rel_mse / wbar - 0.05).abs() < 0.005, "relMSE {}", m.rel_mse / wbar);
+        assert!((own_rel_error(&m) / wbar - 0.01).abs() < 0.002, "own {}", own_rel_error(&m) / wbar);
     }
 
     #[test]

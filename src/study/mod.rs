@@ -223,6 +223,10 @@ pub struct StrategyResult {
     pub efficiency_se: f64,
     /// Efficiency over the best strategy's (1 for the best).
     pub relative_efficiency: f64,
+    /// 1 / (own error × seconds), the own error being relMSE with the reference's noise taken
+    /// out ([`metrics::own_rel_error`]), and that over the best strategy's by this measure.
+    pub own_efficiency: f64,
+    pub relative_own_efficiency: f64,
     pub best: bool,
     /// relMSE against samples and seconds, averaged over runs.
     pub curve: Vec<CurvePoint>,
@@ -749,6 +753,7 @@ pub fn assemble(
             0.0
         };
         let eff = efficiency(m.rel_mse, secs);
+        let own_eff = efficiency(metrics::own_rel_error(&m), secs);
         let paths = stats.paths().max(1) as f64;
         results.push(StrategyResult {
             name: st.name.clone(),
@@ -773,6 +778,8 @@ pub fn assemble(
             rel_mse_se,
             metrics: m,
             relative_efficiency: 0.0,
+            own_efficiency: own_eff,
+            relative_own_efficiency: 0.0,
             best: false,
             curve: mean_curve(&curves),
             bookkeeping_seconds: book_s,
@@ -789,8 +796,10 @@ pub fn assemble(
         ));
     }
     let best = results.iter().map(|r| r.efficiency).fold(0.0, f64::max);
+    let best_own = results.iter().map(|r| r.own_efficiency).fold(0.0, f64::max);
     for r in &mut results {
         r.relative_efficiency = if best > 0.0 { r.efficiency / best } else { 0.0 };
+        r.relative_own_efficiency = if best_own > 0.0 { r.own_efficiency / best_own } else { 0.0 };
     }
     if let Some(b) =
         results.iter_mut().filter(|r| r.efficiency > 0.0).max_by(|a, b| a.efficiency.total_cmp(&b.efficiency))
@@ -972,13 +981,13 @@ pub fn csv(study: &StudyResult) -> String {
     let mut o = String::from(
         "strategy,termination,dielectric,spp,seconds,samples_per_second,rays_per_second,rays_per_sample,\
          mean_path_length,mse,rel_mse,rel_mse_se,rel_bias2,rel_bias2_se,rel_variance,bias,bias_se,\
-         efficiency,efficiency_se,relative_efficiency,best\n",
+         efficiency,efficiency_se,relative_efficiency,best,own_efficiency,relative_own_efficiency\n",
     );
     for s in &study.strategies {
         let m = &s.metrics;
         let q = |x: &str| format!("\"{}\"", x.replace('"', "\"\""));
         o.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             q(&s.name),
             q(&s.termination),
             q(&s.dielectric),
@@ -999,7 +1008,9 @@ pub fn csv(study: &StudyResult) -> String {
             s.efficiency,
             s.efficiency_se,
             s.relative_efficiency,
-            s.best
+            s.best,
+            s.own_efficiency,
+            s.relative_own_efficiency
         ));
     }
     o

@@ -238,7 +238,8 @@ fn row(s: &StrategyResult, i: usize) -> String {
     format!(
         "<tr{cls}><td><span class=\"sw\" style=\"background:{col}\"></span>{name}{star}</td><td>{spp:.0}</td>\
          <td>{secs:.3}</td><td>{sps:.3}</td><td>{rps:.3}</td><td>{len:.2}</td><td>{mse}</td><td>{rel} ± {relse}</td>\
-         <td>{b2} ± {b2se}</td><td>{var}</td><td>{bias}</td><td>{eff} ± {effse}</td><td>{reff:.2}×</td></tr>",
+         <td>{b2} ± {b2se}</td><td>{var}</td><td>{bias}</td><td>{eff} ± {effse}</td><td>{reff:.2}×</td>\
+         <td>{roff:.2}×</td></tr>",
         cls = if s.best { " class=\"best\"" } else { "" },
         name = esc(&s.name),
         star = if s.best { " ★" } else { "" },
@@ -257,6 +258,7 @@ fn row(s: &StrategyResult, i: usize) -> String {
         eff = sig4(s.efficiency),
         effse = sig4(s.efficiency_se),
         reff = s.relative_efficiency,
+        roff = s.relative_own_efficiency,
     )
 }
 
@@ -330,12 +332,14 @@ pub fn html(study: &StudyResult, reference: &[Color], images: &[Vec<Color>], map
         "<p>relMSE = mean of (x − r)² / (r² + 0.01) over pixels and channels; bias² and variance are its \
          parts (relative, so relMSE ≈ bias² + variance + the reference's own noise); bias is the signed error \
          of the image mean; efficiency = 1 / (relMSE × seconds per run). ★ marks the most efficient strategy. \
+         The last column compares 1 / ((variance + bias²) × seconds): the error with the reference's own noise \
+         taken out, which a noisy reference does not pull towards one value for every strategy. \
          A dashed line in the plots is a biased strategy's bias²: its error cannot fall below it.</p>\n",
     );
     o.push_str(
         "<table><tr><th>strategy</th><th>spp</th><th>seconds</th><th>M samples/s</th><th>M rays/s</th>\
          <th>mean path length</th><th>MSE</th><th>relMSE ± SE</th><th>bias² ± SE</th><th>variance</th>\
-         <th>bias of mean ± SE</th><th>efficiency ± SE</th><th>vs best</th></tr>\n",
+         <th>bias of mean ± SE</th><th>efficiency ± SE</th><th>vs best</th><th>vs best, own error</th></tr>\n",
     );
     for (i, s) in study.strategies.iter().enumerate() {
         o.push_str(&row(s, i));

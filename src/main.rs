@@ -731,6 +731,10 @@ fn print_learned(settings: &PathSettings, r: &api::LearnedInfo) {
         secs(&post),
         r.bookkeeping_seconds
     );
+    let frozen = r.iterations.iter().filter(|i| !i.trained).count();
+    if frozen > 0 {
+        eprintln!("  of them {frozen} frozen (train=: no records, the cache as the last training iteration left it)");
+    }
     if let Some(last) = r.iterations.last() {
         eprintln!(
             "  cache {} cells ({:.2} MiB); last iteration: mean factor after the first hit {:.3}, {:.2} paths and \

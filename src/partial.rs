@@ -103,6 +103,10 @@ pub struct PartStats {
     pub roulette_weight_max: f64,
     pub roulette_survivals: u64,
     pub splits: u64,
+    #[serde(default)]
+    pub decisions: u64,
+    #[serde(default)]
+    pub decision_q_sum: f64,
 }
 
 impl From<&PathStats> for PartStats {
@@ -119,6 +123,8 @@ impl From<&PathStats> for PartStats {
             roulette_weight_max: s.roulette_weight_max,
             roulette_survivals: s.roulette_survivals,
             splits: s.splits,
+            decisions: s.decisions,
+            decision_q_sum: s.decision_q_sum,
         }
     }
 }
@@ -136,6 +142,8 @@ impl PartStats {
             roulette_weight_max: self.roulette_weight_max,
             roulette_survivals: self.roulette_survivals,
             splits: self.splits,
+            decisions: self.decisions,
+            decision_q_sum: self.decision_q_sum,
             ..PathStats::default()
         };
         for (d, v) in s.length_hist.iter_mut().zip(&self.length_hist) {

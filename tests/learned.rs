@@ -24,6 +24,7 @@ const MODES: &[&str] = &[
     "adrrs,split-at=40,valid-at=80,breadth=8,combine=spp",
     "adrrs:rr,split-at=40,valid-at=80,combine=spp",
     "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp",
+    "ears,split-at=40,valid-at=80,breadth=8,train=12,combine=spp",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
@@ -124,7 +125,7 @@ fn images_are_bit_identical_for_any_thread_count() {
         let desc = build::load(&format!("builtin:{name}"), &params).unwrap();
         let s = settings_of(&desc);
         let scene = Scene::new(desc);
-        for mode in ["ears,split-at=200,valid-at=400", "adrrs,split-at=200,valid-at=400"] {
+        for mode in ["ears,split-at=200,valid-at=400", "adrrs,split-at=200,valid-at=400", "ears,train=10"] {
             let bits = |threads| -> Vec<u32> {
                 let r = learned(&scene, &s, mode, 20, Some(threads));
                 let mut v: Vec<u32> = r
@@ -360,4 +361,32 @@ fn ears_reaches_the_efficiency_optimum_of_an_analytic_scene() {
     let q = r.iterations.last().unwrap().mean_factor;
     let q_adrrs = 3.0 * rho * sky / (exact + 0.01);
     assert!((q - q_adrrs).abs() < 0.05 * q_adrrs, "adrrs: mean factor {q} vs {q_adrrs}");
+}
+
+#[test]
+fn a_frozen_state_records_nothing_and_keeps_its_cache() {
+    // train=10 on the 128-spp schedule (33 iterations): the first 10 record and build the
+    // cache; the 23 after render with the state the 10th left (same cells, same F) and make
+    // no path trees, and the mean factor (from the integrator's counters) is still that of
+    // the learned factors. The image is unbiased (furnace A, 4 SE).
+    let rho = 0.8;
+    let (desc, s) = furnace(rho, AREA, "", 128);
+    let scene = Scene::new(desc);
+    let r = learned(&scene, &s, "ears,train=10,split-at=40,valid-at=80,breadth=8", 128, None);
+    let its = &r.iterations;
+    assert_eq!(its.len(), 33);
+    for (i, it) in its.iter().enumerate() {
+        assert_eq!(it.trained, i < 10, "iteration {i}");
+        if i >= 10 {
+            assert_eq!(it.cells, its[9].cells, "iteration {i}: the cache changed");
+            assert_eq!(it.image_factor as f32, its[9].image_factor as f32, "iteration {i}: F changed");
+        }
+    }
+    assert!(its[20].mean_factor != 1.0 && its[20].mean_factor > 0.0, "{:?}", its[20]);
+    let (m, se) = image_mean(&r.output, 0);
+    let exact = 0.5 / (1.0 - rho);
+    assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
+    // The path-tree map counts the recorded samples only: about as large as a fully
+    // trained render's (every pixel's tree ≥ 1 ray, the camera's).
+    assert!(r.tree.iter().all(|&t| t >= 1.0 && t.is_finite()), "{:?}", &r.tree[..4]);
 }

@@ -153,6 +153,10 @@ impl PathIntegrator {
             from,
         };
         let q = self.termination.factor(&v);
+        if b.depth >= 1 {
+            cx.stats.decisions += 1;
+            cx.stats.decision_q_sum += q as f64;
+        }
         let n = branch_count(q, &mut b.sampler);
         if n == 0 {
             cx.stats.end(End::Roulette, b.depth);

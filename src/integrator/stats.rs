@@ -34,6 +34,10 @@ pub struct PathStats {
     pub roulette_survivals: u64,
     /// Extra continuations created by splitting (primary-hit and dielectric).
     pub splits: u64,
+    /// Decisions after the first hit (the rays leaving vertices, every decision, ended or
+    /// not) and the sum of their factors q: the learned driver's mean factor.
+    pub decisions: u64,
+    pub decision_q_sum: f64,
 }
 
 impl Default for PathStats {
@@ -50,6 +54,8 @@ impl Default for PathStats {
             roulette_weight_max: 0.0,
             roulette_survivals: 0,
             splits: 0,
+            decisions: 0,
+            decision_q_sum: 0.0,
         }
     }
 }
@@ -71,6 +77,8 @@ impl PathStats {
         self.roulette_weight_max = self.roulette_weight_max.max(o.roulette_weight_max);
         self.roulette_survivals += o.roulette_survivals;
         self.splits += o.splits;
+        self.decisions += o.decisions;
+        self.decision_q_sum += o.decision_q_sum;
     }
 
     #[inline]

@@ -64,10 +64,17 @@ pub struct Iteration {
     pub image_factor: f64,
     /// Mean factor q of the decisions after the first hit (every decision, ended or not).
     pub mean_factor: f64,
+    /// Whether it trained (false: the state was frozen, `train=N`).
+    #[serde(default = "yes")]
+    pub trained: bool,
     /// Paths per camera sample (1 + splits per sample): the path tree's size.
     pub paths_per_sample: f64,
     /// Cache cells after the iteration's build.
     pub cells: usize,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// A learned render: the image and its counters, and what the learning did.
@@ -311,8 +318,6 @@ impl Combiner {
 struct TileDigest {
     cells: KeyMap<Moments>,
     blocks: KeyMap<Moments>,
-    q_sum: f64,
-    q_count: u64,
     split: Vec<(u32, f64, u32)>,
     /// Per pixel: continuations traced (camera rays and every ray after a decision).
     tree: Vec<(u32, u32)>,
@@ -330,17 +335,13 @@ impl TileDigest {
     ) {
         let d = self;
         for r in records.iter() {
-            if r.depth >= 1 && r.branch == 0 {
-                d.q_sum += r.q as f64;
-                d.q_count += 1;
-                if r.depth == 1 && learned {
-                    match d.split.last_mut() {
-                        Some(last) if last.0 == r.pixel as u32 => {
-                            last.1 += r.q as f64;
-                            last.2 += 1;
-                        }
-                        _ => d.split.push((r.pixel as u32, r.q as f64, 1)),
+            if r.depth == 1 && r.branch == 0 && learned {
+                match d.split.last_mut() {
+                    Some(last) if last.0 == r.pixel as u32 => {
+                        last.1 += r.q as f64;
+                        last.2 += 1;
                     }
+                    _ => d.split.push((r.pixel as u32, r.q as f64, 1)),
                 }
             }
             if r.n == 0 {
@@ -409,9 +410,9 @@ pub struct Progress {
     pub spp: u32,
     /// The render's samples per pixel so far: the sample index the next pass starts at.
     pub done: u32,
-    /// Σ and count of the factors of the in-flight iteration's decisions after the first hit.
-    pub q_sum: f64,
-    pub q_count: u64,
+    /// Samples per pixel rendered by frozen iterations (which record no path trees).
+    #[serde(default)]
+    pub frozen_spp: u32,
     /// Seconds of bookkeeping and of rendering (the finished iterations'), the in-flight
     /// iteration's render seconds, the bookkeeping seconds at its start, and where it ends on
     /// a time budget.
@@ -673,10 +674,12 @@ fn run(
             }
         };
         let use_learned = i >= spec.pretrain;
+        let training = spec.train.is_none_or(|n| i < n);
         let policy = Arc::new(LearnedPolicy {
             spec: spec.clone(),
             classic: classic.clone(),
             learned: if use_learned { st.learned.clone() } else { None },
+            record: training,
         });
         let integrator = PathIntegrator::with_policy(settings.clone(), policy);
         loop {
@@ -740,8 +743,6 @@ fn run(
                 for (&b, m) in &t.blocks {
                     st.blocks.add_moments(b as usize, m);
                 }
-                st.at.q_sum += t.q_sum;
-                st.at.q_count += t.q_count;
                 for &(px, q, n) in &t.split {
                     st.split_sum[px as usize] += q;
                     st.split_count[px as usize] += n;
@@ -753,6 +754,9 @@ fn run(
             st.at.book += t1.elapsed().as_secs_f64();
             st.at.spp += k;
             st.at.done += k;
+            if !training {
+                st.at.frozen_spp += k;
+            }
             if interrupted {
                 break;
             }
@@ -791,17 +795,24 @@ fn run(
         };
         let weight = 0.5 * (weights[0] + weights[1]);
         st.combiner.add(film, weights);
-        let views = st.trainer.build();
-        let image_factor = (c / v.max(V_FLOOR)).sqrt();
         let so_far = st.combiner.mean();
-        let est = pixel_estimate(&so_far, w, h, &spec.estimate);
-        st.learned = Some(Arc::new(Learned {
-            views,
-            blocks: st.blocks.build(),
-            inv_norm: inv_norm(&est, spec.eps),
-            image_factor: image_factor as f32,
-        }));
-        st.estimate = Some(est);
+        // A frozen state stays as the last training iteration left it (cache, Ĩ and F).
+        let image_factor = match (&st.learned, training) {
+            (Some(l), false) => l.image_factor as f64,
+            _ => {
+                let views = st.trainer.build();
+                let image_factor = (c / v.max(V_FLOOR)).sqrt();
+                let est = pixel_estimate(&so_far, w, h, &spec.estimate);
+                st.learned = Some(Arc::new(Learned {
+                    views,
+                    blocks: st.blocks.build(),
+                    inv_norm: inv_norm(&est, spec.eps),
+                    image_factor: image_factor as f32,
+                }));
+                st.estimate = Some(est);
+                image_factor
+            }
+        };
         st.at.book += t2.elapsed().as_secs_f64();
         st.iterations.push(Iteration {
             spp,
@@ -813,7 +824,12 @@ fn run(
             rays_per_sample: c,
             weight,
             image_factor,
-            mean_factor: if st.at.q_count > 0 { st.at.q_sum / st.at.q_count as f64 } else { 1.0 },
+            mean_factor: if st.it_stats.decisions > 0 {
+                st.it_stats.decision_q_sum / st.it_stats.decisions as f64
+            } else {
+                1.0
+            },
+            trained: training,
             paths_per_sample: (st.it_stats.samples + st.it_stats.splits) as f64 / st.it_stats.samples.max(1) as f64,
             cells: st.trainer.cells(),
         });
@@ -829,7 +845,6 @@ fn run(
         st.film = Film::new(w, h);
         st.it_stats = PathStats::default();
         st.at.it_render = 0.0;
-        (st.at.q_sum, st.at.q_count) = (0.0, 0);
         st.at.book_start = st.at.book;
     }
     let seconds = before + start.elapsed().as_secs_f64();
@@ -846,7 +861,10 @@ fn run(
         .map(|(&s, &k)| if k > 0 { (s / k as f64) as f32 } else { 0.0 })
         .collect();
     let film = st.combiner.film(w, h);
-    let tree = (0..npix).map(|i| st.tree_sum[i] as f32 / film.count(i).max(1) as f32).collect();
+    // Over the samples of the iterations that recorded their trees.
+    let tree = (0..npix)
+        .map(|i| st.tree_sum[i] as f32 / film.count(i).saturating_sub(st.at.frozen_spp).max(1) as f32)
+        .collect();
     LearnedRender {
         output: RenderOutput { film, stats: st.stats, seconds, interrupted, spp: st.at.done },
         iterations: st.iterations,

@@ -21,7 +21,9 @@
 //! sampling and bounce: the paper's splitting at the primary hit) uses the moments of the
 //! camera rays of the pixel's 8×8 block, relative to each pixel's estimate. As in the paper,
 //! q = 1 where the vertex left has no smooth lobe, ADRRS starts after the first hit, and the
-//! first `pretrain` iterations use the scene's classic rule (statistics are still gathered).
+//! first `pretrain` iterations use the scene's classic rule (statistics are still gathered);
+//! with `train=N` only the first N iterations record and train, the rest render with the
+//! state they left.
 //! Splitting stops where the expected branch count of the path tree (the product of the
 //! factors so far) would pass `breadth` (a cap the paper does not have; any q > 0 stays
 //! unbiased). Every factor is > 0, so every mode is unbiased.
@@ -103,6 +105,10 @@ pub struct LearnedSpec {
     pub window: f32,
     /// Iterations rendered with the classic rule before the learned factors are used.
     pub pretrain: u32,
+    /// Iterations that train (record their decisions into the cache); the later ones render
+    /// with the state the last of them left, frozen, and record nothing. None: every
+    /// iteration trains (the paper).
+    pub train: Option<u32>,
     /// Expected branches per camera sample past which no factor above 1 is given.
     pub breadth: f32,
     /// Fraction of pixels with the largest error left out of V_img (outlier rejection).
@@ -123,6 +129,7 @@ impl LearnedSpec {
             eps: 0.01,
             window: 5.0,
             pretrain: 3,
+            train: None,
             breadth: 8.0,
             trim: 1e-3,
             estimate: Estimate::Blur,
@@ -139,7 +146,7 @@ impl LearnedSpec {
 }
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
-optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,breadth=B ,trim=F ,estimate=blur|raw|FILE.exr \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N ,breadth=B ,trim=F ,estimate=blur|raw|FILE.exr \
 ,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
@@ -179,6 +186,13 @@ impl FromStr for LearnedSpec {
                 "eps" => t.eps = num(k, v)? as f32,
                 "s" if method == Method::Adrrs => t.window = num(k, v)? as f32,
                 "pretrain" => t.pretrain = v.parse().map_err(|_| err(format!("pretrain='{v}' is not a count")))?,
+                "train" => {
+                    let n: u32 = v.parse().map_err(|_| err(format!("train='{v}' is not a count")))?;
+                    if n == 0 {
+                        return Err(err("train=0 would learn nothing: give at least 1".into()));
+                    }
+                    t.train = Some(n);
+                }
                 "breadth" => t.breadth = num(k, v)? as f32,
                 "trim" => t.trim = num(k, v)?,
                 "estimate" => {
@@ -267,6 +281,9 @@ impl fmt::Display for LearnedSpec {
         if self.pretrain != d.pretrain {
             write!(f, ",pretrain={}", self.pretrain)?;
         }
+        if let Some(n) = self.train {
+            write!(f, ",train={n}")?;
+        }
         if self.breadth != d.breadth {
             write!(f, ",breadth={}", self.breadth)?;
         }
@@ -311,6 +328,8 @@ pub struct LearnedPolicy {
     pub spec: LearnedSpec,
     pub classic: Classic,
     pub learned: Option<Arc<Learned>>,
+    /// Whether the iteration trains (its decisions are recorded); false once frozen.
+    pub record: bool,
 }
 
 impl LearnedPolicy {
@@ -405,7 +424,7 @@ impl Policy for LearnedPolicy {
     }
 
     fn wants_records(&self) -> bool {
-        true
+        self.record
     }
 
     fn name(&self) -> String {
@@ -426,7 +445,7 @@ mod tests {
             "ears:rr:nosplit-primary",
             "adrrs",
             "adrrs:rr",
-            "ears,min=0.1,max=8,eps=0.05,pretrain=1,breadth=16,trim=0,estimate=raw,combine=spp",
+            "ears,min=0.1,max=8,eps=0.05,pretrain=1,train=6,breadth=16,trim=0,estimate=raw,combine=spp",
             "adrrs,s=3,memory=4,split-at=500,valid-at=1000",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
@@ -449,6 +468,7 @@ mod tests {
             "ears,min",
             "ears,estimate=oidn",
             "ears,pretrain=-1",
+            "ears,train=0",
             "ears,memory=0.1",
             "ears,max=nan",
         ] {
@@ -521,7 +541,7 @@ mod factor_tests {
     fn q(spec: &str, factor: f32, throughput: f32, breadth: f32) -> f32 {
         let spec: LearnedSpec = spec.parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))) };
+        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))), record: true };
         let si = si_at(Vec3::splat(0.01));
         let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
         let from = diffuse_scatter(&si, &bsdf);
@@ -580,7 +600,7 @@ mod factor_tests {
         // Pretraining (no learned state) uses the classic rule: rr:mitsuba from depth 5.
         let spec: LearnedSpec = "ears".parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: None };
+        let policy = LearnedPolicy { spec, classic, learned: None, record: true };
         let v = Vertex {
             depth: 0,
             throughput: Color::ONE,

@@ -1,13 +1,14 @@
 """The equal-time table of BENCHMARKS.md ("Learned termination at equal time") from the
 studies bench/learned_study.sh wrote: per scene, each strategy's efficiency relative to the
-best classic rule of that scene (± from the efficiencies' standard errors), and its spp and
-rays per sample. Usage: python3 bench/learned_table.py [target/learned-studies]"""
+best classic rule of that scene (± from the efficiencies' standard errors), the same by the
+strategies' own error (the study's `own_efficiency`: the reference's noise taken out), and
+their spp and rays per sample. Usage: python3 bench/learned_table.py [target/learned-studies]"""
 import json
 import os
 import sys
 
 root = sys.argv[1] if len(sys.argv) > 1 else "target/learned-studies"
-order = ["white-room", "dark-room", "glass", "veach-ajar", "living-room"]
+order = ["white-room", "dark-room", "glass", "veach-ajar", "living-room", "staircase"]
 studies = [(n, json.load(open(os.path.join(root, n, "metrics.json")))) for n in order
            if os.path.exists(os.path.join(root, n, "metrics.json"))]
 names = [s["name"] for s in studies[0][1]["strategies"]]
@@ -22,6 +23,16 @@ for scene, d in studies:
         se = r * ((s["efficiency_se"] / s["efficiency"]) ** 2 + (best["efficiency_se"] / best["efficiency"]) ** 2) ** 0.5
         cells.append(f"{r:.2f} ± {se:.2f}")
     print(f"| {scene} ({d['width']}×{d['height']}) | `{best['name']}` | " + " | ".join(cells) + " |")
+print()
+print("By the strategies' own error (variance + bias², without the reference's noise):")
+print()
+print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
+print("|---|---|" + "---|" * len(names))
+for scene, d in studies:
+    classic = [s for s in d["strategies"] if not s.get("learned")]
+    best = max(classic, key=lambda s: s["own_efficiency"])
+    cells = [f"{s['own_efficiency'] / best['own_efficiency']:.2f}" for s in d["strategies"]]
+    print(f"| {scene} | `{best['name']}` | " + " | ".join(cells) + " |")
 print()
 print("spp per run and rays per sample:")
 print()

@@ -19,9 +19,6 @@ import subprocess
 import sys
 import tempfile
 
-import mitsuba as mi
-import numpy as np
-
 HERE = os.path.dirname(os.path.abspath(__file__))
 REAL = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "scenes", "real"))
 if not os.path.isdir(REAL):
@@ -134,6 +131,10 @@ def params_of(path):
 
 
 def main():
+    # Only the comparison needs them: prepare() (used by bench/learned_*.sh) does not.
+    import mitsuba as mi
+    import numpy as np
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*")
     ap.add_argument("--res", type=int, default=64)

@@ -7,27 +7,13 @@
 # Usage: bench/learned_oracle.sh [SECONDS_PER_RUN] [RUNS] [ORACLE_SPP]   (~25 min at 20 s, 2 runs)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=bench/learned_lib.sh
+. bench/learned_lib.sh
 t=${1:-20}; runs=${2:-2}; ospp=${3:-1024}
 cargo build --release --quiet
 r=target/release/roulette
 out=target/learned-oracle
 mkdir -p "$out"
-prep() {
-    python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
-}
-summary() {
-    python3 - "$1" <<'PY'
-import json, sys
-d = json.load(open(sys.argv[1] + "/metrics.json"))
-classic = [s for s in d["strategies"] if not s.get("learned")]
-best = max(classic, key=lambda s: s["efficiency"])
-print(f"{d['scene']} ({d['width']}×{d['height']}, {d['runs']} runs); best classic rule: {best['name']}")
-for s in d["strategies"]:
-    m = s["metrics"]
-    print(f"  {s['name'][:40]:40s} spp {s['spp']:8.1f} rays/sample {s['rays_per_sample']:6.2f} relMSE {m['rel_mse']:.3e} "
-          f"efficiency {s['efficiency']:.4g} ± {s['efficiency_se']:.2g} vs best classic {s['efficiency'] / best['efficiency']:.2f}×")
-PY
-}
 study() { # NAME FILE DEFINE REFERENCE_SPP
     local name=$1 file=$2 define=$3 rspp=$4 oracle="$out/$1-oracle.exr"
     [ -e "$oracle" ] || "$r" render "$file" $define --spp "$ospp" --seed 1000 -o "$oracle" --quiet

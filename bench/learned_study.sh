@@ -9,6 +9,8 @@
 # Usage: bench/learned_study.sh [SECONDS_PER_RUN] [RUNS]   (about 40 minutes at 20 s, 2 runs)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=bench/learned_lib.sh
+. bench/learned_lib.sh
 t=${1:-20}; runs=${2:-2}
 # SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only.
 cargo build --release --quiet
@@ -16,28 +18,11 @@ r=target/release/roulette
 list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=raw'
 out=target/learned-studies
 mkdir -p "$out"
-summary() {
-    python3 - "$1" <<'PY'
-import json, sys
-d = json.load(open(sys.argv[1] + "/metrics.json"))
-classic = [s for s in d["strategies"] if not s.get("learned")]
-best = max(classic, key=lambda s: s["efficiency"])
-print(f"{d['scene']} ({d['width']}×{d['height']}, {d['mode']}, {d['runs']} runs); best classic rule: {best['name']}")
-for s in d["strategies"]:
-    m = s["metrics"]
-    print(f"  {s['name']:22s} spp {s['spp']:8.1f} rays/sample {s['rays_per_sample']:6.2f} relMSE {m['rel_mse']:.3e} "
-          f"(variance {m['rel_variance']:.3e}) efficiency {s['efficiency']:.4g} ± {s['efficiency_se']:.2g} "
-          f"vs best classic {s['efficiency'] / best['efficiency']:.2f}×")
-PY
-}
 for room in $([ -n "${SKIP_ROOMS:-}" ] || echo white-room dark-room glass); do
     "$r" study "builtin:$room" -D res=96 --strategies "$list" --time "$t" --runs "$runs" --reference-spp 4096 \
         --out "$out/$room" --quiet
     summary "$out/$room"
 done
-prep() {
-    python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
-}
 if [ -n "${ONLY_STAIRCASE:-}" ]; then ajar=""; fi
 if [ -z "${ONLY_STAIRCASE:-}" ]; then
 ajar=$(prep bitterli-veach-ajar/scene.xml 160)

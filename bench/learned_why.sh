@@ -9,14 +9,13 @@
 # Usage: bench/learned_why.sh [REPS] [SECONDS]   (~12 min at 3, 60)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=bench/learned_lib.sh
+. bench/learned_lib.sh
 reps=${1:-3}; t=${2:-60}
 cargo build --release --quiet
 r=target/release/roulette
 out=target/learned-oracle
 mkdir -p "$out"
-prep() {
-    python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
-}
 ajar=$(prep bitterli-veach-ajar/scene.xml 160)
 living=$(prep bitterli-living-room/scene.xml 128)
 stairs=$(prep bitterli-staircase2/scene.xml 128)

@@ -312,8 +312,9 @@ impl Combiner {
 
 /// What one tile's records add to the training, reduced on the worker: the moments per
 /// cache key and per pixel block (each key's records added in record order, so the sums are
-/// those of a sequential pass), the sum and count of the decisions' factors after the first
-/// hit, and per pixel those at the ray leaving the first hit (learned iterations only).
+/// those of a sequential pass), and per pixel the factors at the ray leaving the first hit
+/// (learned iterations only) and the path trees' sizes. (The mean factor over all decisions
+/// comes from the integrator's counters, `PathStats::decisions`.)
 #[derive(Default)]
 struct TileDigest {
     cells: KeyMap<Moments>,

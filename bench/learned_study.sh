@@ -15,7 +15,7 @@ t=${1:-20}; runs=${2:-2}
 # SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only.
 cargo build --release --quiet
 r=target/release/roulette
-list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=raw'
+list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=blur'
 out=target/learned-studies
 mkdir -p "$out"
 for room in $([ -n "${SKIP_ROOMS:-}" ] || echo white-room dark-room glass); do

@@ -10,8 +10,10 @@
 //!    for the first), leaving out the `trim` fraction of pixels with the largest error; and
 //!    C_i, rays per sample;
 //! 3. the iteration's image joins the result with weight spp_i / V'_i, V'_i being V_i over
-//!    every pixel (or spp_i with `combine=spp`); the estimate Ĩ is rebuilt from the result (5×5 box filter,
-//!    or as it is with `estimate=raw`; `estimate=FILE.exr` keeps the given image throughout);
+//!    every pixel (or spp_i with `combine=spp`); the estimate Ĩ is rebuilt from the result
+//!    (non-local means guided by the variance of the result's pixels, known from the second
+//!    iteration on, [`super::denoise`]; a 5×5 box filter before that and with `estimate=blur`;
+//!    the result as it is with `estimate=raw`; `estimate=FILE.exr` keeps the given image);
 //! 4. the cache is rebuilt (splits, views) and F = √(C_i / V_i) set for the next iteration.
 //!
 //! Schedules: with `--spp N`, iteration i has 2^⌊i/8⌋ spp (1 × 8, 2 × 8, 4 × 8, …), and the
@@ -168,8 +170,15 @@ fn relative_variance_of(film: &Film, estimate: &[Color], eps: f32, trim: f64, sq
     }
 }
 
-/// The pixel estimate Ĩ from the image so far.
-pub fn pixel_estimate(mean: &[Color], width: u32, height: u32, mode: &Estimate) -> Vec<Color> {
+/// The pixel estimate Ĩ from the image so far, `variance` being that of its pixels' means
+/// where it is known (`estimate=nlm` needs it, and is the box filter without it).
+pub fn pixel_estimate(
+    mean: &[Color],
+    variance: Option<&[Color]>,
+    width: u32,
+    height: u32,
+    mode: &Estimate,
+) -> Vec<Color> {
     match mode {
         Estimate::Raw => mean.iter().map(|c| c.max(Color::ZERO)).collect(),
         // Of the film's size (checked by the front doors: `LearnedSpec::check_size`); the
@@ -177,29 +186,16 @@ pub fn pixel_estimate(mean: &[Color], width: u32, height: u32, mode: &Estimate) 
         Estimate::Image(img) if img.pixels.len() == mean.len() => {
             img.pixels.iter().map(|c| c.max(Color::ZERO)).collect()
         }
-        Estimate::Image(_) => pixel_estimate(mean, width, height, &Estimate::Blur),
-        Estimate::Blur => {
-            // A 5×5 box, shrunk at the image edges.
-            let (w, h) = (width as usize, height as usize);
-            let r = 2usize;
-            let mut rows = vec![Color::ZERO; w * h];
-            for y in 0..h {
-                for x in 0..w {
-                    let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
-                    let s: Color = (a..=b).map(|k| mean[y * w + k]).sum();
-                    rows[y * w + x] = s / (b - a + 1) as f32;
-                }
-            }
-            let mut out = vec![Color::ZERO; w * h];
-            for y in 0..h {
-                let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
-                for x in 0..w {
-                    let s: Color = (a..=b).map(|k| rows[k * w + x]).sum();
-                    out[y * w + x] = (s / (b - a + 1) as f32).max(Color::ZERO);
-                }
-            }
-            out
-        }
+        Estimate::Image(_) => pixel_estimate(mean, variance, width, height, &Estimate::Blur),
+        Estimate::Nlm => match variance {
+            Some(v) => super::denoise::nl_means(mean, v, width, height),
+            None => pixel_estimate(mean, None, width, height, &Estimate::Blur),
+        },
+        // A 5×5 box, shrunk at the image edges.
+        Estimate::Blur => super::denoise::box_filter(mean, width as usize, height as usize, 2)
+            .into_iter()
+            .map(|c| c.max(Color::ZERO))
+            .collect(),
     }
 }
 
@@ -289,8 +285,12 @@ impl Combiner {
     }
 
     fn film(&self, width: u32, height: u32) -> Film {
-        let mean = self.mean();
-        let var: Vec<Color> = (0..self.sum.len())
+        Film::from_estimates(width, height, &self.mean(), &self.variance(), &self.count)
+    }
+
+    /// Per pixel, the variance of the combined mean (0 where a single image was added).
+    fn variance(&self) -> Vec<Color> {
+        (0..self.sum.len())
             .map(|i| {
                 let ww = self.weight[i] * self.weight[i];
                 let a2 = if ww > 0.0 { self.weight2[i] / ww } else { 1.0 };
@@ -305,8 +305,7 @@ impl Combiner {
                 }
                 Color::from(v)
             })
-            .collect();
-        Film::from_estimates(width, height, &mean, &var, &self.count)
+            .collect()
     }
 }
 
@@ -774,7 +773,7 @@ fn run(
         let against: &[Color] = match &st.estimate {
             Some(e) => e,
             None => {
-                own = pixel_estimate(&film.mean_image(), w, h, &spec.estimate);
+                own = pixel_estimate(&film.mean_image(), None, w, h, &spec.estimate);
                 &own
             }
         };
@@ -803,7 +802,10 @@ fn run(
             _ => {
                 let views = st.trainer.build();
                 let image_factor = (c / v.max(V_FLOOR)).sqrt();
-                let est = pixel_estimate(&so_far, w, h, &spec.estimate);
+                // The spread of the iterations' means gives each pixel's variance from the
+                // second iteration on.
+                let var = (!st.iterations.is_empty()).then(|| st.combiner.variance());
+                let est = pixel_estimate(&so_far, var.as_deref(), w, h, &spec.estimate);
                 st.learned = Some(Arc::new(Learned {
                     views,
                     blocks: st.blocks.build(),
@@ -965,7 +967,7 @@ mod tests {
         let (w, h) = (7u32, 5u32);
         let mut img = vec![Color::ZERO; 35];
         img[2 * 7 + 3] = Color::splat(25.0);
-        let b = pixel_estimate(&img, w, h, &Estimate::Blur);
+        let b = pixel_estimate(&img, None, w, h, &Estimate::Blur);
         // The centre pixel's box holds all 25 pixels: 25/25 = 1. At x = 1 the box is shrunk
         // to columns 0..=3 (4 wide, 5 high): 25/20; at x = 0 it misses the bright pixel.
         assert_eq!(b[2 * 7 + 3], Color::ONE);
@@ -973,9 +975,9 @@ mod tests {
         assert_eq!(b[2 * 7 + 5], Color::splat(1.25));
         assert_eq!(b[2 * 7], Color::ZERO);
         // A corner pixel (0, 0) of the 7×5 image averages its 3×3 shrunk box.
-        let ones = pixel_estimate(&vec![Color::ONE; 35], w, h, &Estimate::Blur);
+        let ones = pixel_estimate(&vec![Color::ONE; 35], None, w, h, &Estimate::Blur);
         assert!(ones.iter().all(|c| (*c - Color::ONE).abs().max_element() < 1e-6));
-        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], 1, 1, &Estimate::Raw), vec![Color::ZERO]);
+        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], None, 1, 1, &Estimate::Raw), vec![Color::ZERO]);
     }
 
     #[test]

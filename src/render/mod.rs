@@ -7,6 +7,7 @@
 //! reported to the caller's callback; the library draws nothing.
 
 pub mod aov;
+pub mod denoise;
 pub mod learned;
 
 use crate::film::{Film, FilmTile};

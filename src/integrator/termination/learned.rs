@@ -44,10 +44,14 @@ pub enum Method {
 /// How a pixel's estimate Ĩ is made from the image so far.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Estimate {
-    /// A 5×5 box filter of the image so far (the paper denoises it with OIDN).
+    /// A 5×5 box filter of the image so far.
     Blur,
     /// The image so far, as it is.
     Raw,
+    /// The default: a non-local-means filter of the image so far guided by each pixel's
+    /// variance ([`crate::render::denoise`]: edges larger than the noise are kept; the paper
+    /// denoises with OIDN). The box filter until the variance is known (two iterations).
+    Nlm,
     /// A given image, read from an EXR when the strategy is parsed (a converged reference: an
     /// oracle that measures what a perfect denoiser would give; its size must be the film's).
     Image(Arc<OracleImage>),
@@ -70,7 +74,7 @@ impl LearnedSpec {
             Estimate::Image(img) if (img.width, img.height) != (width, height) => {
                 Err(format!("estimate={} is {}×{}, the film is {width}×{height}", img.path, img.width, img.height))
             }
-            Estimate::Blur | Estimate::Raw | Estimate::Image(_) => Ok(()),
+            Estimate::Blur | Estimate::Raw | Estimate::Nlm | Estimate::Image(_) => Ok(()),
         }
     }
 }
@@ -132,7 +136,7 @@ impl LearnedSpec {
             train: None,
             breadth: 8.0,
             trim: 1e-3,
-            estimate: Estimate::Blur,
+            estimate: Estimate::Nlm,
             combine: Combine::Variance,
             cache: CacheConfig::default(),
         }
@@ -146,7 +150,7 @@ impl LearnedSpec {
 }
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
-optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N ,breadth=B ,trim=F ,estimate=blur|raw|FILE.exr \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
 ,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
@@ -199,6 +203,7 @@ impl FromStr for LearnedSpec {
                     t.estimate = match v {
                         "blur" => Estimate::Blur,
                         "raw" => Estimate::Raw,
+                        "nlm" => Estimate::Nlm,
                         _ if v.to_ascii_lowercase().ends_with(".exr") => {
                             let (width, height, pixels) = crate::image::read_exr(std::path::Path::new(v))
                                 .map_err(|e| err(format!("estimate={v}: {e:#}")))?;
@@ -207,7 +212,7 @@ impl FromStr for LearnedSpec {
                             }
                             Estimate::Image(Arc::new(OracleImage { path: v.to_string(), width, height, pixels }))
                         }
-                        _ => return Err(err(format!("estimate='{v}': blur, raw or an image FILE.exr"))),
+                        _ => return Err(err(format!("estimate='{v}': blur, nlm, raw or an image FILE.exr"))),
                     }
                 }
                 "combine" => {
@@ -291,7 +296,8 @@ impl fmt::Display for LearnedSpec {
             write!(f, ",trim={}", self.trim)?;
         }
         match &self.estimate {
-            Estimate::Blur => {}
+            Estimate::Nlm => {}
+            Estimate::Blur => f.write_str(",estimate=blur")?,
             Estimate::Raw => f.write_str(",estimate=raw")?,
             Estimate::Image(img) => write!(f, ",estimate={}", img.path)?,
         }
@@ -447,6 +453,7 @@ mod tests {
             "adrrs:rr",
             "ears,min=0.1,max=8,eps=0.05,pretrain=1,train=6,breadth=16,trim=0,estimate=raw,combine=spp",
             "adrrs,s=3,memory=4,split-at=500,valid-at=1000",
+            "ears:rr,estimate=blur",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -505,7 +512,7 @@ mod oracle_tests {
         let e = spec.check_size(4, 2).unwrap_err();
         assert!(e.contains("3×2") && e.contains("4×2"), "{e}");
         // The estimate is the image (negative values clamped at 0), whatever the film holds.
-        let est = pixel_estimate(&[Color::splat(9.0); 6], 3, 2, &spec.estimate);
+        let est = pixel_estimate(&[Color::splat(9.0); 6], None, 3, 2, &spec.estimate);
         assert_eq!(est[0], Color::ZERO);
         assert_eq!(est[5], Color::splat(2.0));
         std::fs::remove_dir_all(&dir).ok();

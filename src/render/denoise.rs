@@ -196,8 +196,15 @@ fn band(m: &Planes, v: &Planes, w: usize, h: usize, y0: usize, y1: usize) -> Vec
             }
         }
     }
-    // The centre offset always has D² ≤ 0 (weight 1), so every weight sum is at least 1.
-    (0..n).map(|p| (Color::new(sum[0][p], sum[1][p], sum[2][p]) / weight[p]).max(Color::ZERO)).collect()
+    // The centre offset has D² ≤ 0 (weight 1), so a weight sum is at least 1, unless a
+    // variance overflowed to infinity (D² is then NaN): such a pixel keeps its own value.
+    (0..n)
+        .map(|p| {
+            let f = Color::new(sum[0][p], sum[1][p], sum[2][p]) / weight[p];
+            let own = m.0.each_ref().map(|c| c[y0 * w + p]);
+            if weight[p] >= 1.0 && f.is_finite() { f } else { Color::from(own) }.max(Color::ZERO)
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -272,6 +279,17 @@ mod tests {
         let img: Vec<Color> = (0..w * h).map(|i| Color::splat((i % 5) as f32)).collect();
         let out = nl_means(&img, &vec![Color::ZERO; w * h], w as u32, h as u32);
         assert_eq!(out, img);
+    }
+
+    #[test]
+    fn an_infinite_variance_keeps_the_pixel_finite() {
+        // A variance that overflowed (a firefly of 1e30 squared) must not make a NaN estimate.
+        let (w, h) = (5, 4);
+        let img: Vec<Color> = (0..w * h).map(|i| Color::splat(1.0 + (i % 3) as f32)).collect();
+        let mut var = vec![Color::splat(0.1); w * h];
+        var[7] = Color::splat(f32::INFINITY);
+        let out = nl_means(&img, &var, w as u32, h as u32);
+        assert!(out.iter().all(|c| c.is_finite()), "{out:?}");
     }
 
     #[test]

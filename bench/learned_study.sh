@@ -12,11 +12,12 @@ cd "$(dirname "$0")/.."
 # shellcheck source=bench/learned_lib.sh
 . bench/learned_lib.sh
 t=${1:-20}; runs=${2:-2}
-# SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only.
+# SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only;
+# LIST='a;b;…' replaces the strategies, OUT=DIR the output folder (default target/learned-studies).
 cargo build --release --quiet
 r=target/release/roulette
-list='rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=blur'
-out=target/learned-studies
+list=${LIST:-'rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=blur'}
+out=${OUT:-target/learned-studies}
 mkdir -p "$out"
 for room in $([ -n "${SKIP_ROOMS:-}" ] || echo white-room dark-room glass); do
     "$r" study "builtin:$room" -D res=96 --strategies "$list" --time "$t" --runs "$runs" --reference-spp 4096 \

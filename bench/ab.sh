@@ -1,9 +1,11 @@
 #!/bin/bash
 # A/B render time of two roulette binaries, interleaved on the same machine in one run.
-# usage: bench/ab.sh OLD NEW [REPS]   (prints per-scene min and median seconds and NEW/OLD)
+# usage: [SCENES='…;…'] bench/ab.sh OLD NEW [REPS]   (prints per-scene min and median seconds and NEW/OLD)
 set -euo pipefail
 OLD=$1; NEW=$2; REPS=${3:-6}
+# SCENES='a;b' replaces the scenes (each a scene with its options).
 scenes=("builtin:cornell-box -D res=256 --spp 64" "builtin:white-room -D res=256 --spp 16" "builtin:glass -D res=256 --spp 16")
+if [ -n "${SCENES:-}" ]; then IFS=';' read -r -a scenes <<<"$SCENES"; fi
 for sc in "${scenes[@]}"; do
     a=(); b=()
     for ((i = 0; i < REPS; i++)); do

@@ -10,7 +10,9 @@
 //! inside/outside with the same predicate ([`sphere_sees_cone`]): a disagreement there is what
 //! biases Mitsuba 3.9's sphere furnace.
 //! Rectangles are sampled uniformly in the solid angle they subtend (spherical rectangles,
-//! [`sphquad`]); other triangle meshes by area (triangle chosen ∝ area, then uniformly on it).
+//! [`sphquad`]) with `--rect-solid-angle`, else uniformly by area, as a parallelogram ([`Quad`],
+//! as is any two-triangle mesh that is one); other triangle meshes by area (triangle chosen
+//! ∝ area, then uniformly on it).
 
 // A new variant must be handled everywhere: no catch-all arms over enums here.
 #![deny(clippy::wildcard_enum_match_arm)]
@@ -28,6 +30,9 @@ pub enum Light {
         radiance: Color,
         triangles: Option<Distribution1D>,
         area: f32,
+        /// For a mesh that is one parallelogram (a `rectangle`, or a quad of an OBJ file):
+        /// sampled directly, uniformly on it, instead of a triangle and a point on it.
+        quad: Option<Quad>,
     },
     Constant {
         radiance: Color,
@@ -126,6 +131,45 @@ pub struct LightCtx {
 impl LightCtx {
     pub fn at(p: Vec3) -> LightCtx {
         LightCtx { p }
+    }
+}
+
+/// A two-triangle mesh that is a parallelogram: `c + u·ex + v·ey` for (u, v) ∈ [0,1]², with
+/// its triangles' (unflipped) face normal, and `slack`, how far its fourth corner lies from
+/// the mesh's (added to the error bound of the points sampled on it).
+#[derive(Clone, Copy, Debug)]
+pub struct Quad {
+    pub c: Vec3,
+    pub ex: Vec3,
+    pub ey: Vec3,
+    pub n: Vec3,
+    pub slack: f32,
+}
+
+impl Quad {
+    /// The parallelogram a mesh of two triangles without shading normals is, if it is one:
+    /// the triangles share an edge, the other two vertices bisect it with that edge as the
+    /// other diagonal (to 1e-5 of the quad's size), and both face the same way. Sampling it
+    /// uniformly is the density of sampling a triangle by area and then a point on it.
+    pub fn of_mesh(m: &crate::geometry::mesh::TriangleMesh) -> Option<Quad> {
+        if m.indices.len() != 2 || !m.normals.is_empty() {
+            return None;
+        }
+        let (t0, t1) = (m.indices[0], m.indices[1]);
+        let shared: Vec<u32> = t0.iter().copied().filter(|i| t1.contains(i)).collect();
+        if shared.len() != 2 {
+            return None;
+        }
+        let o0 = *t0.iter().find(|i| !shared.contains(i))?;
+        let o1 = *t1.iter().find(|i| !shared.contains(i))?;
+        let pos = |i: u32| m.positions.get(i as usize).copied();
+        let (a, b, s0, s1) = (pos(o0)?, pos(o1)?, pos(shared[0])?, pos(shared[1])?);
+        let (ex, ey) = (s0 - a, s1 - a);
+        let size = ex.length() + ey.length();
+        let slack = (a + ex + ey - b).abs().max_element();
+        let (n0, n1) = (m.face_normal(0), m.face_normal(1));
+        let ok = size > 0.0 && size.is_finite() && slack <= 1e-5 * size && n0.is_finite() && n0.dot(n1) > 0.9999;
+        ok.then_some(Quad { c: a, ex, ey, n: n0, slack })
     }
 }
 
@@ -274,7 +318,7 @@ impl Light {
                 n: Vec3::ZERO,
                 infinite: true,
             }),
-            Light::Area { shape, radiance, triangles, area } => {
+            Light::Area { shape, radiance, triangles, area, quad } => {
                 let shape = &shapes[*shape as usize];
                 match &shape.geom {
                     ShapeGeom::Sphere(s) if sphere_sees_cone(s, p_ref) => {
@@ -288,15 +332,18 @@ impl Light {
                     }
                     ShapeGeom::Mesh(m) if shape.rect.is_some() => {
                         let Some(q) = rect_quad(shape, p_ref) else {
-                            return sample_mesh_area(
-                                m,
-                                shape.flip_normals,
-                                triangles.as_ref()?,
-                                *radiance,
-                                *area,
-                                p_ref,
-                                u,
-                            );
+                            return match quad {
+                                Some(q) => sample_quad(q, shape.flip_normals, *radiance, *area, p_ref, u),
+                                None => sample_mesh_area(
+                                    m,
+                                    shape.flip_normals,
+                                    triangles.as_ref()?,
+                                    *radiance,
+                                    *area,
+                                    p_ref,
+                                    u,
+                                ),
+                            };
                         };
                         let p = q.sample(u.x as f64, u.y as f64).as_vec3();
                         let mut ng = m.face_normal(0);
@@ -322,9 +369,12 @@ impl Light {
                             infinite: false,
                         })
                     }
-                    ShapeGeom::Mesh(m) => {
-                        sample_mesh_area(m, shape.flip_normals, triangles.as_ref()?, *radiance, *area, p_ref, u)
-                    }
+                    ShapeGeom::Mesh(m) => match quad {
+                        Some(q) => sample_quad(q, shape.flip_normals, *radiance, *area, p_ref, u),
+                        None => {
+                            sample_mesh_area(m, shape.flip_normals, triangles.as_ref()?, *radiance, *area, p_ref, u)
+                        }
+                    },
                     // The scene refuses an emitting SDF grid or instance, as Mitsuba does.
                     ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
                 }
@@ -376,6 +426,14 @@ fn sample_mesh_area(
     let (b1, b2) = square_to_triangle(Vec2::new(ur, u.y));
     let (p, err, ng, ns) = m.surface_normals(tri, Vec2::new(b1, b2), flip);
     finish_area_sample(p, err, ng, ns, radiance, 1.0 / area, p_ref)
+}
+
+fn sample_quad(q: &Quad, flip: bool, radiance: Color, area: f32, p_ref: Vec3, u: Vec2) -> Option<LightSample> {
+    let (du, dv) = (q.ex * u.x, q.ey * u.y);
+    let p = q.c + du + dv;
+    let err = (q.c.abs() + du.abs() + dv.abs()) * crate::math::gamma(5) + Vec3::splat(q.slack);
+    let ng = if flip { -q.n } else { q.n };
+    finish_area_sample(p, err, ng, ng, radiance, 1.0 / area, p_ref)
 }
 
 /// The spherical rectangle of a `rectangle` light seen from `p_ref` (None: sample by area).

@@ -59,7 +59,25 @@ fn area_light(shape: &Shape) -> Light {
         }
         ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
     };
-    Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area() }
+    let quad = match &shape.geom {
+        ShapeGeom::Mesh(m) => Quad::of_mesh(m),
+        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
+    };
+    Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area(), quad }
+}
+
+/// The light without its parallelogram: sampled by triangle.
+fn by_triangles(mut l: Light) -> Light {
+    if let Light::Area { quad, .. } = &mut l {
+        *quad = None;
+    }
+    l
+}
+
+fn mesh_shape(positions: Vec<Vec3>, indices: Vec<[u32; 3]>) -> Shape {
+    let mut s = rect_shape();
+    s.geom = ShapeGeom::Mesh(TriangleMesh { positions, indices, ..Default::default() });
+    s
 }
 
 /// The light point a direction from p reaches first (for pdf evaluation in the χ² test).
@@ -82,8 +100,12 @@ fn first_hit(shape: &Shape, p: Vec3, d: Vec3) -> Option<(Vec3, Vec3)> {
 }
 
 fn check(shape: Shape, p: Vec3, label: &str) {
+    let light = area_light(&shape);
+    check_light(shape, light, p, label)
+}
+
+fn check_light(shape: Shape, light: Light, p: Vec3, label: &str) {
     let shapes = vec![shape];
-    let light = area_light(&shapes[0]);
     let mut s = Sampler::new(21, 0, 0);
     // Light pdfs are discontinuous at the light's outline, where a midpoint rule misjudges a
     // cell's integral by ~1/sub of it; many small cells with few samples each keep that bias
@@ -160,8 +182,71 @@ fn sphere_from_its_surface_is_consistent() {
 
 #[test]
 fn rectangle_by_area() {
+    // As a parallelogram, and by triangle.
+    assert!(matches!(area_light(&rect_shape()), Light::Area { quad: Some(_), .. }));
     check(rect_shape(), Vec3::new(0.1, 0.3, 0.0), "rectangle");
     check(rect_shape(), Vec3::new(2.5, -0.3, 0.7), "rectangle grazing");
+    let by_tri = |p, label| check_light(rect_shape(), by_triangles(area_light(&rect_shape())), p, label);
+    by_tri(Vec3::new(0.1, 0.3, 0.0), "rectangle by triangle");
+    by_tri(Vec3::new(2.5, -0.3, 0.7), "rectangle by triangle, grazing");
+}
+
+#[test]
+fn two_triangle_meshes_are_parallelograms_only_when_they_are() {
+    let quad = |positions: Vec<Vec3>, indices: Vec<[u32; 3]>| {
+        Quad::of_mesh(&TriangleMesh { positions, indices, ..Default::default() })
+    };
+    let v = |x, y, z| Vec3::new(x, y, z);
+    // A sheared parallelogram, its diagonal either way, in any vertex order.
+    let sheared = vec![v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(3.0, 1.0, 0.0), v(1.0, 1.0, 0.0)];
+    for idx in [vec![[0, 1, 2], [0, 2, 3]], vec![[1, 2, 3], [1, 3, 0]], vec![[2, 3, 0], [0, 1, 2]]] {
+        let q = quad(sheared.clone(), idx.clone()).unwrap_or_else(|| panic!("{idx:?}"));
+        // The corners are the mesh's: c, c + ex, c + ey, c + ex + ey.
+        for p in [q.c, q.c + q.ex, q.c + q.ey, q.c + q.ex + q.ey] {
+            assert!(sheared.iter().any(|s| (*s - p).length() < 1e-6), "{idx:?}: {p}");
+        }
+        assert!((q.ex.cross(q.ey).length() - 2.0).abs() < 1e-6 && q.n.z.abs() > 0.999);
+    }
+    // A kite (the diagonals do not bisect each other), a fold (not planar), opposite facing,
+    // disjoint triangles, three triangles, and shading normals: not parallelograms.
+    let kite = vec![v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(2.5, 2.5, 0.0), v(0.0, 2.0, 0.0)];
+    assert!(quad(kite, vec![[0, 1, 2], [0, 2, 3]]).is_none());
+    let fold = vec![v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(1.0, 1.0, 0.5), v(0.0, 1.0, 0.0)];
+    assert!(quad(fold, vec![[0, 1, 3], [1, 2, 3]]).is_none());
+    assert!(quad(sheared.clone(), vec![[0, 1, 2], [0, 3, 2]]).is_none());
+    let six = vec![
+        v(0.0, 0.0, 0.0),
+        v(1.0, 0.0, 0.0),
+        v(0.0, 1.0, 0.0),
+        v(5.0, 0.0, 0.0),
+        v(6.0, 0.0, 0.0),
+        v(5.0, 1.0, 0.0),
+    ];
+    assert!(quad(six, vec![[0, 1, 2], [3, 4, 5]]).is_none());
+    assert!(quad(sheared.clone(), vec![[0, 1, 2], [0, 2, 3], [0, 1, 3]]).is_none());
+    let mut with_normals =
+        TriangleMesh { positions: sheared, indices: vec![[0, 1, 2], [0, 2, 3]], ..Default::default() };
+    with_normals.normals = vec![Vec3::Z; 4];
+    assert!(Quad::of_mesh(&with_normals).is_none());
+}
+
+#[test]
+fn quads_and_other_two_triangle_meshes_by_area() {
+    let v = |x, y, z| Vec3::new(x, y, z);
+    // A sheared parallelogram facing −z, in z = 1, sampled as one.
+    let sheared = mesh_shape(
+        vec![v(-1.0, -1.0, 1.0), v(0.0, 1.0, 1.0), v(2.0, 1.0, 1.0), v(1.0, -1.0, 1.0)],
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    assert!(matches!(area_light(&sheared), Light::Area { quad: Some(_), .. }));
+    check(sheared, Vec3::new(0.2, 0.1, 0.0), "sheared parallelogram");
+    // A kite stays on triangles.
+    let kite = mesh_shape(
+        vec![v(-1.0, -1.0, 1.0), v(-1.0, 1.0, 1.0), v(2.0, 2.0, 1.0), v(1.0, -1.0, 1.0)],
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    assert!(matches!(area_light(&kite), Light::Area { quad: None, .. }));
+    check(kite, Vec3::new(0.2, 0.1, 0.0), "kite");
 }
 
 #[test]

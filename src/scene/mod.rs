@@ -162,8 +162,12 @@ impl Scene {
                     }
                     ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
                 };
+                let quad = match &s.geom {
+                    ShapeGeom::Mesh(m) => crate::lights::Quad::of_mesh(m),
+                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
+                };
                 s.light = Some(lights.len() as u32);
-                lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area() });
+                lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area(), quad });
             }
         }
         if let Some(radiance) = environment {

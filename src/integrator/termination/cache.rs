@@ -233,39 +233,21 @@ pub fn bin(d: Vec3) -> usize {
     let iu = (d.z >= -0.5) as usize + (d.z >= 0.0) as usize + (d.z >= 0.5) as usize;
     // φ ∈ [0, π/2): x > 0, y ≥ 0 (and the +x axis); [π/2, π): x ≤ 0, y > 0; [π, 3π/2):
     // x < 0, y ≤ 0; [3π/2, 2π): x ≥ 0, y < 0. (0, 0) has φ = 0, as atan2 gives.
-    let iv = if d.y > 0.0 {
-        if d.x > 0.0 {
-            0
-        } else {
-            1
-        }
-    } else if d.y < 0.0 {
-        if d.x < 0.0 {
-            2
-        } else {
-            3
-        }
-    } else if d.x < 0.0 {
-        2
-    } else {
-        0
-    };
+    // Without branches (directions are random): y > 0 gives 0 or 1 (x ≤ 0), y < 0 gives 2 or
+    // 3 (x ≥ 0), y = 0 gives 2 for x < 0, else 0.
+    let (yp, yn, xp, xn) = (d.y > 0.0, d.y < 0.0, d.x > 0.0, d.x < 0.0);
+    let iv = (yp & !xp) as usize + 2 * ((yn | xn) & !yp) as usize + (yn & !xn) as usize;
     iu * 4 + iv
 }
 
 /// Steps from a cell into the child that holds unit-cube point `u`, rescaling `u` into it.
 #[inline]
 fn octant(u: &mut Vec3) -> u32 {
-    let mut k = 0;
-    for a in 0..3 {
-        if u[a] >= 0.5 {
-            k |= 1 << a;
-            u[a] = u[a] * 2.0 - 1.0;
-        } else {
-            u[a] *= 2.0;
-        }
-    }
-    k
+    // Without branches (the halves a path's vertices fall in are random, so branches on them
+    // mispredict): u·2 − 1 in the upper half, u·2 − 0 = u·2 in the lower, exactly.
+    let upper = u.cmpge(Vec3::splat(0.5));
+    *u = *u * 2.0 - Vec3::select(upper, Vec3::ONE, Vec3::ZERO);
+    upper.bitmask()
 }
 
 /// Checks a decoded tree: every cell's children come after it and inside it.

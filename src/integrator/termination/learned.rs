@@ -369,13 +369,15 @@ impl LearnedPolicy {
             Method::Ears => {
                 let t2 = t * t;
                 let qr = channel_mean(t2 * view.second_per_cost).max(0.0).sqrt() * l.image_factor;
-                let qs = channel_mean(t2 * view.variance_per_cost).max(0.0).sqrt() * l.image_factor;
                 if qr <= 1.0 {
                     qr
-                } else if qs >= 1.0 {
-                    qs
                 } else {
-                    1.0
+                    let qs = channel_mean(t2 * view.variance_per_cost).max(0.0).sqrt() * l.image_factor;
+                    if qs >= 1.0 {
+                        qs
+                    } else {
+                        1.0
+                    }
                 }
             }
             Method::Adrrs => {

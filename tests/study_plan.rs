@@ -93,3 +93,52 @@ fn jobs_in_any_order_collect_into_the_local_study() {
     fails(&d, &["study", "--job", "plan", "first"], "'first': a job is 'reference' or a run's number");
     fails(&d, &["study", "--collect", "nowhere"], "plan.json: cannot read");
 }
+
+#[test]
+fn a_changed_oracle_or_reference_image_stops_the_jobs() {
+    let d = tmpdir("inputs");
+    let render = |seed: &str, out: &str| {
+        ok(&d, &["render", "builtin:furnace", "-D", "res=16", "--spp", "4", "--seed", seed, "-o", out, "--quiet"])
+    };
+    render("1", "oracle.exr");
+    render("2", "given.exr");
+    // Copies to put back (a render writes its time into the file: the bytes would differ).
+    let keep = |f: &str| std::fs::copy(d.join(f), d.join(format!("{f}.kept"))).unwrap();
+    let restore = |f: &str| std::fs::copy(d.join(format!("{f}.kept")), d.join(f)).unwrap();
+    keep("oracle.exr");
+    keep("given.exr");
+    let study = [
+        "study",
+        "builtin:furnace",
+        "-D",
+        "res=16",
+        "--strategies",
+        "rr:albedo;ears,estimate=oracle.exr",
+        "--spp",
+        "4",
+        "--runs",
+        "1",
+        "--reference",
+        "given.exr",
+        "--no-cache",
+    ];
+    ok(&d, &[&study[..], &["--plan", "plan"]].concat());
+    let plan = json(&d.join("plan/plan.json"));
+    let hashes = plan["input_hashes"].as_object().unwrap();
+    assert_eq!(hashes.len(), 2, "{hashes:?}");
+    assert!(hashes.keys().all(|k| Path::new(k).is_absolute()), "{hashes:?}");
+    // The given reference changed before the reference job copies it: refused.
+    render("4", "given.exr");
+    fails(&d, &["study", "--job", "plan", "reference"], "given.exr: the file changed since the plan was written");
+    restore("given.exr");
+    ok(&d, &["study", "--job", "plan", "reference", "--quiet"]);
+    ok(&d, &["study", "--job", "plan", "0", "--quiet"]);
+    // The oracle rewritten (another seed): the next job and the collection refuse.
+    render("3", "oracle.exr");
+    fails(&d, &["study", "--job", "plan", "1"], "oracle.exr: the file changed since the plan was written");
+    fails(&d, &["study", "--collect", "plan"], "oracle.exr: the file changed since the plan was written");
+    // Put back, the plan goes on.
+    restore("oracle.exr");
+    ok(&d, &["study", "--job", "plan", "1", "--quiet"]);
+    ok(&d, &["study", "--collect", "plan"]);
+}

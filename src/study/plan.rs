@@ -55,6 +55,34 @@ pub struct StudyPlan {
     pub command: String,
     /// strategies × runs.
     pub jobs: usize,
+    /// The files the plan reads by path besides the scene (a given reference, the images of
+    /// `estimate=FILE` strategies): absolute path → FNV-1a hash of the file's bytes. The
+    /// reference job checks the reference's, the runs and the collection the images' (an
+    /// oracle changed between jobs would mix two studies).
+    #[serde(default)]
+    pub input_hashes: BTreeMap<String, String>,
+}
+
+/// The FNV-1a hash of a file's bytes, as `plan.json` keeps it.
+fn file_hash(path: &str) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| input(format!("{path}: cannot read ({e})")))?;
+    let mut h = crate::hash::Fnv64::new();
+    h.write(&bytes);
+    Ok(format!("{:016x}", h.finish()))
+}
+
+/// Checks that the plan's input files are those it was written with: for the reference job
+/// the given reference (which it copies into the plan's folder), for the others the rest.
+fn check_inputs(plan: &StudyPlan, reference_job: bool) -> Result<()> {
+    for (path, hash) in &plan.input_hashes {
+        if (plan.reference_file.as_ref() == Some(path)) != reference_job {
+            continue;
+        }
+        if file_hash(path)? != *hash {
+            return Err(input(format!("{path}: the file changed since the plan was written")));
+        }
+    }
+    Ok(())
 }
 
 /// `jobs/J.json`: what one run did besides its images.
@@ -132,6 +160,15 @@ pub fn write_plan(
             _ => s.name.clone(),
         })
         .collect();
+    let mut input_hashes = BTreeMap::new();
+    let oracles = strategies.iter().filter_map(|s| match s.learned.as_ref().map(|l| &l.estimate) {
+        Some(Estimate::Image(img)) => Some(abs(Path::new(&img.path))),
+        _ => None,
+    });
+    for path in opts.reference.as_deref().map(abs).into_iter().chain(oracles) {
+        let hash = file_hash(&path)?;
+        input_hashes.insert(path, hash);
+    }
     let plan = StudyPlan {
         format: FORMAT,
         renderer: env!("CARGO_PKG_VERSION").to_string(),
@@ -158,6 +195,7 @@ pub fn write_plan(
         reference_termination: opts.reference_termination.clone(),
         command: opts.command.clone(),
         jobs: strategies.len() * opts.runs as usize,
+        input_hashes,
     };
     std::fs::create_dir_all(dir.join("jobs")).with_context(|| format!("creating {}", dir.display()))?;
     let dir = std::fs::canonicalize(dir)?;
@@ -298,6 +336,7 @@ pub fn run_plan_job(dir: &Path, job: Job, threads: Option<usize>, cancel: &Atomi
     if format!("{:016x}", loaded.scene.content_hash) != plan.scene_hash {
         return Err(input(format!("{}: the scene changed since the plan was written", plan.scene)));
     }
+    check_inputs(&plan, job == Job::Reference)?;
     let settings = overrides(&plan).apply(&loaded.settings)?;
     let cfg = config(&plan)?;
     let scene = &loaded.scene;
@@ -445,6 +484,7 @@ pub fn collect(dir: &Path, out: &Path) -> Result<StudyResult> {
     if format!("{:016x}", desc.content_hash) != plan.scene_hash {
         return Err(input(format!("{}: the scene changed since the plan was written", plan.scene)));
     }
+    check_inputs(&plan, false)?;
     let settings = overrides(&plan).apply(&file_settings)?;
     let (w, h) = (desc.camera.width, desc.camera.height);
     let (_, reference) = read_reference(dir, w, h)?;

@@ -134,7 +134,7 @@ impl LightCtx {
     }
 }
 
-/// A two-triangle mesh that is a parallelogram: `c + u·ex + v·ey` for (u, v) ∈ [0,1]², with
+/// A two-triangle mesh that is a parallelogram: `c + u·ex + v·ey` for (u, v) ∈ \[0, 1\]², with
 /// its triangles' (unflipped) face normal, and `slack`, how far its fourth corner lies from
 /// the mesh's (added to the error bound of the points sampled on it).
 #[derive(Clone, Copy, Debug)]

@@ -173,6 +173,21 @@ impl Quad {
     }
 }
 
+impl Light {
+    /// The area light of shape `index` (`shape`), emitting `radiance`: a mesh gets its triangle
+    /// table, and its parallelogram if it is one.
+    pub fn area(index: u32, shape: &Shape, radiance: Color) -> Light {
+        let (triangles, quad) = match &shape.geom {
+            ShapeGeom::Mesh(m) => (
+                Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>()),
+                Quad::of_mesh(m),
+            ),
+            ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => (None, None),
+        };
+        Light::Area { shape: index, radiance, triangles, area: shape.area(), quad }
+    }
+}
+
 /// A sampled light direction as seen from a reference point.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {
@@ -330,7 +345,9 @@ impl Light {
                         let ns = if shape.flip_normals { -n } else { n };
                         finish_area_sample(p, err, n, ns, *radiance, 1.0 / area, p_ref)
                     }
-                    ShapeGeom::Mesh(m) if shape.rect.is_some() => {
+                    ShapeGeom::Mesh(m) => {
+                        // By solid angle where the rectangle is known as one (and seen), else
+                        // by area: the parallelogram directly, or a triangle and a point on it.
                         let Some(q) = rect_quad(shape, p_ref) else {
                             return match quad {
                                 Some(q) => sample_quad(q, shape.flip_normals, *radiance, *area, p_ref, u),
@@ -369,12 +386,6 @@ impl Light {
                             infinite: false,
                         })
                     }
-                    ShapeGeom::Mesh(m) => match quad {
-                        Some(q) => sample_quad(q, shape.flip_normals, *radiance, *area, p_ref, u),
-                        None => {
-                            sample_mesh_area(m, shape.flip_normals, triangles.as_ref()?, *radiance, *area, p_ref, u)
-                        }
-                    },
                     // The scene refuses an emitting SDF grid or instance, as Mitsuba does.
                     ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
                 }

@@ -53,17 +53,7 @@ fn rect_shape_solid_angle() -> Shape {
 }
 
 fn area_light(shape: &Shape) -> Light {
-    let triangles = match &shape.geom {
-        ShapeGeom::Mesh(m) => {
-            Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
-        }
-        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
-    };
-    let quad = match &shape.geom {
-        ShapeGeom::Mesh(m) => Quad::of_mesh(m),
-        ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
-    };
-    Light::Area { shape: 0, radiance: Color::ONE, triangles, area: shape.area(), quad }
+    Light::area(0, shape, Color::ONE)
 }
 
 /// The light without its parallelogram: sampled by triangle.

@@ -13,7 +13,7 @@ use crate::accel::{self, Accel, AccelKind};
 use crate::bsdf::{Bsdf, Material};
 use crate::camera::Camera;
 use crate::film::Filter;
-use crate::geometry::shape::{Shape, ShapeGeom};
+use crate::geometry::shape::Shape;
 use crate::geometry::{Hit, Ray, SurfaceInteraction};
 use crate::lights::Light;
 use crate::math::{Color, Distribution1D, Vec3};
@@ -156,18 +156,8 @@ impl Scene {
         for (si, radiance) in area_radiance.iter().enumerate() {
             if let Some(radiance) = radiance {
                 let s = &mut shapes[si];
-                let triangles = match &s.geom {
-                    ShapeGeom::Mesh(m) => {
-                        Distribution1D::new(&(0..m.indices.len()).map(|i| m.triangle_area(i)).collect::<Vec<_>>())
-                    }
-                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
-                };
-                let quad = match &s.geom {
-                    ShapeGeom::Mesh(m) => crate::lights::Quad::of_mesh(m),
-                    ShapeGeom::Sphere(_) | ShapeGeom::SdfGrid(_) | ShapeGeom::Instanced(..) => None,
-                };
                 s.light = Some(lights.len() as u32);
-                lights.push(Light::Area { shape: si as u32, radiance: *radiance, triangles, area: s.area(), quad });
+                lights.push(Light::area(si as u32, s, *radiance));
             }
         }
         if let Some(radiance) = environment {

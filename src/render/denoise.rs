@@ -28,6 +28,22 @@ const EPS: f32 = 1e-10;
 /// Beyond this D² a neighbour's weight is taken as 0 (exp(−16) ≈ 10⁻⁷ of the pixel's own).
 const CUTOFF: f32 = 16.0;
 
+/// e^(−x) for x in [0, 16], within 1.5·10⁻⁶ relative (1 at 0 exactly), in operations that
+/// vectorise (libm's `expf` is a call per value, and was a fifth of the filter's time):
+/// e^(−x) = 2^t with t = −x·log₂e split into the nearest integer n and f in [−½, ½]; 2^f by
+/// its Taylor series to degree 6 (error below (½ ln 2)⁷/7! ≈ 1.2·10⁻⁷), 2^n by the exponent bits.
+#[inline(always)]
+fn exp_neg(x: f32) -> f32 {
+    // Adding and subtracting 1.5·2²³ rounds to the nearest integer (|t| < 2²²).
+    const ROUND: f32 = 12_582_912.0;
+    let t = -x * std::f32::consts::LOG2_E;
+    let n = (t + ROUND) - ROUND;
+    let f = (t - n) * std::f32::consts::LN_2;
+    let p = 1.0 + f * (1.0 + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0))))));
+    // n ≥ −24: 2^n is a normal number.
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
 /// A box filter of radius `r`, shrunk at the image edges (separable: rows, then columns).
 pub fn box_filter(img: &[Color], width: usize, height: usize, r: usize) -> Vec<Color> {
     let mut rows = vec![Color::ZERO; width * height];
@@ -58,9 +74,11 @@ pub fn nl_means(mean: &[Color], variance: &[Color], width: u32, height: u32) -> 
     assert!(mean.len() == w * h && variance.len() == w * h, "nl_means: {}×{} image of {} pixels", w, h, mean.len());
     let var = box_filter(&variance.iter().map(|v| v.max(Color::ZERO)).collect::<Vec<_>>(), w, h, 2);
     let (m, v) = (Planes::of(mean), Planes::of(&var));
-    const BAND: usize = 4;
+    // Bands of at least 4 rows, about four per worker: a band computes its distances on
+    // 2·PATCH rows beyond its own, so fewer, taller bands do less (the result is the same).
+    let k = h.div_ceil(4 * rayon::current_num_threads()).max(4);
     let bands: Vec<Vec<Color>> =
-        (0..h.div_ceil(BAND)).into_par_iter().map(|b| band(&m, &v, w, h, b * BAND, ((b + 1) * BAND).min(h))).collect();
+        (0..h.div_ceil(k)).into_par_iter().map(|b| band(&m, &v, w, h, b * k, ((b + 1) * k).min(h))).collect();
     bands.concat()
 }
 
@@ -171,16 +189,11 @@ fn band(m: &Planes, v: &Planes, w: usize, h: usize, y0: usize, y1: usize) -> Vec
                     }
                     _ => wt.copy_from_slice(row(a)),
                 }
-                // exp(−D²): 1 within the noise and 0 beyond D² = CUTOFF.
+                // exp(−D²): 1 within the noise and 0 beyond D² = CUTOFF (NaN: 0).
                 for o in wt.iter_mut() {
                     let patch = *o;
-                    *o = if patch <= 0.0 {
-                        1.0
-                    } else if patch < CUTOFF {
-                        (-patch).exp()
-                    } else {
-                        0.0
-                    };
+                    let e = exp_neg(patch.clamp(0.0, CUTOFF));
+                    *o = if patch < CUTOFF { e } else { 0.0 };
                 }
                 let wt = &*wt;
                 let (p0, q0) = ((y - y0) * w, (qy as usize * w) as isize + dx);
@@ -294,7 +307,7 @@ mod tests {
 
     #[test]
     fn bands_give_the_whole_image_s_filter() {
-        // The filter runs in bands of 4 rows: each band's rows must be exactly those of the
+        // The filter runs in bands of rows: each band's rows must be exactly those of the
         // whole image filtered at once (the patch rows beyond a band's edge are its
         // neighbours', not clamped), whatever the height's remainder.
         let (w, h) = (13, 11);
@@ -303,5 +316,28 @@ mod tests {
         let whole = band(&Planes::of(&img), &Planes::of(&smoothed), w, h, 0, h);
         assert_eq!(nl_means(&img, &var, w as u32, h as u32), whole);
         assert_ne!(whole, img);
+        // Bands of any height give the same rows (the band height follows the thread count).
+        let (m, v) = (Planes::of(&img), Planes::of(&smoothed));
+        for k in [1, 3, 4, 7] {
+            let rows: Vec<Color> =
+                (0..h.div_ceil(k)).flat_map(|b| band(&m, &v, w, h, b * k, ((b + 1) * k).min(h))).collect();
+            assert_eq!(rows, whole, "bands of {k} rows");
+        }
+    }
+
+    #[test]
+    fn exp_neg_is_exp_within_its_bound() {
+        // Every 1/4096 of [0, 16]: relative error below 1.5·10⁻⁶ (the Taylor remainder's
+        // 1.2·10⁻⁷, and t = −x·log₂e rounded to f32: half an ulp of t is up to 9.5·10⁻⁷ near
+        // t = −23, i.e. 6.6·10⁻⁷ relative in 2^t, plus the product's own rounding; measured
+        // worst 1.04·10⁻⁶).
+        assert_eq!(exp_neg(0.0), 1.0);
+        let mut worst = 0f64;
+        for i in 0..=16 * 4096 {
+            let x = i as f32 / 4096.0;
+            let (got, want) = (exp_neg(x) as f64, (-(x as f64)).exp());
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 1.5e-6, "relative error {worst:e}");
     }
 }

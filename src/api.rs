@@ -457,7 +457,7 @@ fn run(
     let integrator = match &plan.learned {
         Some(spec) => {
             let classic = Classic::new(settings.termination.clone(), settings.rr_depth, settings.dielectric);
-            let policy = LearnedPolicy { spec: spec.clone(), classic, learned: None, record: true };
+            let policy = LearnedPolicy { spec: spec.clone(), classic, learned: None, record: true, keys: None };
             PathIntegrator::with_policy(settings.clone(), Arc::new(policy))
         }
         None => PathIntegrator::new(settings.clone()),

@@ -12,7 +12,7 @@
 
 use super::settings::{PathSettings, Sampling};
 use super::stats::{End, PathStats, PATH_STATS};
-use super::termination::{branch_count, Classic, Policy, Scatter, Termination, Vertex, VertexRecord};
+use super::termination::{branch_count, Classic, Policy, Scatter, Termination, Vertex, VertexRecord, NO_KEY};
 use super::{Integrator, SampleCtx};
 use crate::bsdf::{Bsdf, BsdfFlags};
 use crate::geometry::{spawn_ray_to, Ray, SurfaceInteraction};
@@ -152,7 +152,11 @@ impl PathIntegrator {
             breadth: b.breadth,
             from,
         };
-        let q = self.termination.factor(&v);
+        let (q, key) = if cx.records.is_some() {
+            self.termination.factor_keyed(&v)
+        } else {
+            (self.termination.factor(&v), NO_KEY)
+        };
         if b.depth >= 1 {
             cx.stats.decisions += 1;
             cx.stats.decision_q_sum += q as f64;
@@ -161,7 +165,7 @@ impl PathIntegrator {
         if n == 0 {
             cx.stats.end(End::Roulette, b.depth);
             if cx.records.is_some() {
-                self.open_record(b, &v, q, 0, cx);
+                self.open_record(b, &v, q, 0, key, cx);
             }
             return None;
         }
@@ -180,7 +184,7 @@ impl PathIntegrator {
             return None;
         }
         if cx.records.is_some() {
-            self.open_record(b, &v, q, n, cx);
+            self.open_record(b, &v, q, n, key, cx);
         }
         if n > 1 {
             return Some(self.split(scene, b, n, cx));
@@ -191,7 +195,7 @@ impl PathIntegrator {
     /// Opens the record of `b`'s continuation (the first of the decision's n), which its
     /// subtree will fill.
     #[cold]
-    fn open_record(&self, b: &mut Branch, v: &Vertex, q: f32, n: u32, cx: &mut SampleCtx) {
+    fn open_record(&self, b: &mut Branch, v: &Vertex, q: f32, n: u32, key: u32, cx: &mut SampleCtx) {
         let (position, normal) = match &v.from {
             Some(f) => (f.si.p, f.si.frame.n),
             None => (b.ray.o, Vec3::ZERO),
@@ -208,6 +212,7 @@ impl PathIntegrator {
             branch: 0,
             radiance: Color::ZERO,
             rays: 0,
+            key,
         };
         cx.scratch.records.push(OpenRecord { rec, parent: b.record, gathered: Color::ZERO });
         b.record = (cx.scratch.records.len() - 1) as u32;

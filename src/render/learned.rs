@@ -27,7 +27,7 @@ use crate::bytes::{Put, Reader};
 use crate::film::Film;
 use crate::integrator::termination::cache::{BlockViews, Blocks, KeyMap, Moments, Trainer, Views};
 use crate::integrator::termination::learned::{Combine, Estimate, Learned, LearnedPolicy, LearnedSpec};
-use crate::integrator::termination::{Classic, VertexRecord};
+use crate::integrator::termination::{Classic, VertexRecord, NO_KEY};
 use crate::integrator::{PathIntegrator, PathSettings, PathStats};
 use crate::math::Color;
 use crate::partial::PartStats;
@@ -357,7 +357,10 @@ impl TileDigest {
                     d.blocks.entry(b).or_default().add(r.radiance * inv[r.pixel as usize], r.rays as f64);
                 }
             } else {
-                let key = trainer.key(r.position, r.direction);
+                // The key the policy named at the decision (its views' tree is the
+                // trainer's), else the trainer's own.
+                let key = if r.key != NO_KEY { r.key } else { trainer.key(r.position, r.direction) };
+                debug_assert_eq!(key, trainer.key(r.position, r.direction));
                 d.cells.entry(key).or_default().add(r.radiance, r.rays as f64);
             }
         }
@@ -680,6 +683,7 @@ fn run(
             classic: classic.clone(),
             learned: if use_learned { st.learned.clone() } else { None },
             record: training,
+            keys: if training { st.learned.clone() } else { None },
         });
         let integrator = PathIntegrator::with_policy(settings.clone(), policy);
         loop {

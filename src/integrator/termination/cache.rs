@@ -477,12 +477,19 @@ impl Views {
     /// The view for a ray leaving `p` in direction `d` (see the module documentation).
     #[inline]
     pub fn lookup(&self, p: Vec3, d: Vec3) -> Option<&View> {
+        self.find(p, d).1
+    }
+
+    /// [`Views::key`] and [`Views::lookup`] from one descent of the tree.
+    #[inline]
+    pub fn find(&self, p: Vec3, d: Vec3) -> (u32, Option<&View>) {
         let mut u = self.frame.unit(p);
         let mut c = 0usize;
         while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
             c = (first + octant(&mut u)) as usize;
         }
-        self.views.get(c).map(|v| &v[bin(d)]).filter(|v| v.weight > 0.0)
+        let b = bin(d);
+        ((c * BINS + b) as u32, self.views.get(c).map(|v| &v[b]).filter(|v| v.weight > 0.0))
     }
 
     pub fn cells(&self) -> usize {
@@ -510,12 +517,7 @@ impl Views {
     /// built from (until its next build).
     #[inline]
     pub fn key(&self, p: Vec3, d: Vec3) -> u32 {
-        let mut u = self.frame.unit(p);
-        let mut c = 0usize;
-        while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
-            c = (first + octant(&mut u)) as usize;
-        }
-        (c * BINS + bin(d)) as u32
+        self.find(p, d).0
     }
 }
 

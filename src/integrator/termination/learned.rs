@@ -29,7 +29,7 @@
 //! unbiased). Every factor is > 0, so every mode is unbiased.
 
 use super::cache::{BlockViews, CacheConfig, Views};
-use super::{Classic, Policy, Scatter, Vertex};
+use super::{Classic, Policy, Scatter, Vertex, NO_KEY};
 use crate::math::{channel_mean, max_comp, Color};
 use std::fmt;
 use std::str::FromStr;
@@ -336,12 +336,17 @@ pub struct LearnedPolicy {
     pub learned: Option<Arc<Learned>>,
     /// Whether the iteration trains (its decisions are recorded); false once frozen.
     pub record: bool,
+    /// The state whose views name the records' cache keys ([`Policy::factor_keyed`]): the
+    /// latest build, whose tree is the trainer's until its next build (pretraining included;
+    /// None: the records name none, and the trainer finds them).
+    pub keys: Option<Arc<Learned>>,
 }
 
 impl LearnedPolicy {
     /// The factor from the learned state (see the module documentation).
+    /// `key` is set to the cache key of the lookup, if one was made.
     #[inline]
-    fn learned_factor(&self, l: &Learned, v: &Vertex) -> f32 {
+    fn learned_factor(&self, l: &Learned, v: &Vertex, key: &mut u32) -> f32 {
         let spec = &self.spec;
         let inv = l.inv_norm.get(v.pixel as usize).copied().unwrap_or(Color::ONE);
         let (view, t) = match &v.from {
@@ -359,7 +364,9 @@ impl LearnedPolicy {
                 if !from.flags.has_smooth() {
                     return 1.0;
                 }
-                match l.views.lookup(from.si.p, v.direction) {
+                let (k, view) = l.views.find(from.si.p, v.direction);
+                *key = k;
+                match view {
                     Some(view) => (view, v.throughput * inv),
                     None => return 1.0,
                 }
@@ -419,8 +426,30 @@ impl Policy for LearnedPolicy {
         }
         match &self.learned {
             None => self.classic.factor(v),
-            Some(l) => self.learned_factor(l, v),
+            Some(l) => self.learned_factor(l, v, &mut 0),
         }
+    }
+
+    #[inline]
+    fn factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+        if v.throughput.is_nan() {
+            return (0.0, NO_KEY);
+        }
+        let mut key = NO_KEY;
+        let q = match &self.learned {
+            None => self.classic.factor(v),
+            Some(l) => self.learned_factor(l, v, &mut key),
+        };
+        // The factor's lookup names the key when its views are the keys' (the same build);
+        // otherwise (pretraining, or no lookup made) a descent of the keys' tree.
+        let same = matches!((&self.learned, &self.keys), (Some(a), Some(b)) if Arc::ptr_eq(a, b));
+        if !same || key == NO_KEY {
+            key = match (&self.keys, &v.from) {
+                (Some(k), Some(from)) => k.views.key(from.si.p, v.direction),
+                _ => NO_KEY,
+            };
+        }
+        (q, key)
     }
 
     fn lobe_counts(&self, at: &Scatter, _depth: u32, lobe_splits: u32) -> Option<[f32; 2]> {
@@ -550,7 +579,7 @@ mod factor_tests {
     fn q(spec: &str, factor: f32, throughput: f32, breadth: f32) -> f32 {
         let spec: LearnedSpec = spec.parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))), record: true };
+        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))), record: true, keys: None };
         let si = si_at(Vec3::splat(0.01));
         let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
         let from = diffuse_scatter(&si, &bsdf);
@@ -609,7 +638,7 @@ mod factor_tests {
         // Pretraining (no learned state) uses the classic rule: rr:mitsuba from depth 5.
         let spec: LearnedSpec = "ears".parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: None, record: true };
+        let policy = LearnedPolicy { spec, classic, learned: None, record: true, keys: None };
         let v = Vertex {
             depth: 0,
             throughput: Color::ONE,
@@ -625,5 +654,65 @@ mod factor_tests {
         // The camera ray with no valid block: 1.
         let l = LearnedPolicy { learned: Some(Arc::new(state(1.0))), ..policy };
         assert_eq!(l.factor(&v), 1.0);
+    }
+
+    #[test]
+    fn records_are_keyed_where_the_trainer_puts_them_and_the_factor_is_unchanged() {
+        // A trainer whose tree has split (a leaf splits at 10 samples in a bin): the key a policy names
+        // for a decision, from its factor's lookup or a descent of its own, must be the
+        // trainer's key until the next build, with every combination of factor and key states.
+        let mut rng = crate::sampler::Sampler::new(11, 0, 0);
+        let mut point = || Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 - Vec3::ONE;
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20 };
+        let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
+        let build = |t: &mut Trainer, point: &mut dyn FnMut() -> Vec3, n: u32| {
+            for i in 0..n {
+                let (p, d) = (point(), point().normalize());
+                t.add(p, d, Color::splat((i % 7) as f32), 3.0);
+            }
+            Arc::new(Learned {
+                views: t.build(),
+                blocks: Blocks::new(1, 1).build(),
+                inv_norm: vec![Color::ONE],
+                image_factor: 1.0,
+            })
+        };
+        let old = build(&mut t, &mut point, 1000);
+        let new = build(&mut t, &mut point, 20000);
+        assert!(
+            t.cells() > old.views.cells() && old.views.cells() > 8,
+            "the tree did not grow: {} then {} cells",
+            old.views.cells(),
+            t.cells()
+        );
+        let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
+        for (learned, keys) in
+            [(None, Some(&new)), (Some(&new), Some(&new)), (Some(&old), Some(&new)), (Some(&new), None)]
+        {
+            let policy = LearnedPolicy {
+                spec: "ears".parse().unwrap(),
+                classic: Classic::new(Default::default(), 0, DielectricMode::Select),
+                learned: learned.cloned(),
+                record: true,
+                keys: keys.cloned(),
+            };
+            for _ in 0..2000 {
+                let si = si_at(point());
+                let d = point().normalize();
+                let from = diffuse_scatter(&si, &bsdf);
+                let v = Vertex {
+                    depth: 3,
+                    throughput: Color::splat(0.3),
+                    eta2: 1.0,
+                    pixel: 0,
+                    direction: d,
+                    breadth: 1.0,
+                    from: Some(from),
+                };
+                let (q, key) = policy.factor_keyed(&v);
+                assert_eq!(q.to_bits(), policy.factor(&v).to_bits());
+                assert_eq!(key, if keys.is_some() { t.key(si.p, d) } else { NO_KEY });
+            }
+        }
     }
 }

@@ -89,6 +89,13 @@ pub struct Vertex<'a> {
 pub trait Policy: Send + Sync {
     /// The factor q ≥ 0 for the ray about to be traced (see the module documentation).
     fn factor(&self, v: &Vertex) -> f32;
+    /// The factor, and a key for the decision's [`VertexRecord`] (a learner's cache cell, or
+    /// [`NO_KEY`]): called instead of [`Policy::factor`] when records are collected, so that
+    /// a policy that looks the vertex up anyway names where it looked. Must give the factor
+    /// [`Policy::factor`] gives.
+    fn factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+        (self.factor(v), NO_KEY)
+    }
     /// At a vertex whose lobes are all deltas: an expected count for each of
     /// [`Scatter::delta_lobes`], or None to let the BSDF choose one lobe by its own
     /// probabilities. `lobe_splits` counts the earlier vertices of the path where lobe counts
@@ -143,7 +150,12 @@ pub struct VertexRecord {
     /// Rays (camera, BSDF and shadow) traced in this continuation's subtree (the ray itself
     /// included; copies made by splitting share one traced ray, counted by the first).
     pub rays: u32,
+    /// What [`Policy::factor_keyed`] named for the decision ([`NO_KEY`]: nothing).
+    pub key: u32,
 }
+
+/// A [`VertexRecord::key`] that names nothing.
+pub const NO_KEY: u32 = u32::MAX;
 
 /// The classic rules of [`spec`], with the dielectric mode; statically dispatched.
 #[derive(Clone, Debug)]
@@ -215,6 +227,14 @@ impl Termination {
         match self {
             Termination::Classic(c) => c.factor(v),
             Termination::Custom(p) => p.factor(v),
+        }
+    }
+
+    #[inline]
+    pub fn factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+        match self {
+            Termination::Classic(c) => (c.factor(v), NO_KEY),
+            Termination::Custom(p) => p.factor_keyed(v),
         }
     }
 

@@ -117,8 +117,26 @@ fn box3(d: &[f32], out: &mut [f32]) {
     }
 }
 
-/// Rows `y0..y1` of [`nl_means`].
+/// Rows `y0..y1` of [`nl_means`], with 8-wide vectors where the CPU has AVX2. Every value is
+/// the same either way: the loops vectorise across pixels, each pixel's operations are the
+/// same IEEE operations in the same order, and nothing is fused (no FMA).
 fn band(m: &Planes, v: &Planes, w: usize, h: usize, y0: usize, y1: usize) -> Vec<Color> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked above).
+        return unsafe { band_avx2(m, v, w, h, y0, y1) };
+    }
+    band_body(m, v, w, h, y0, y1)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn band_avx2(m: &Planes, v: &Planes, w: usize, h: usize, y0: usize, y1: usize) -> Vec<Color> {
+    band_body(m, v, w, h, y0, y1)
+}
+
+#[inline(always)]
+fn band_body(m: &Planes, v: &Planes, w: usize, h: usize, y0: usize, y1: usize) -> Vec<Color> {
     // The distances are needed on the band's rows and PATCH rows either side.
     let (ya, yb) = (y0.saturating_sub(PATCH), (y1 + PATCH).min(h));
     let n = (y1 - y0) * w;
@@ -323,6 +341,32 @@ mod tests {
                 (0..h.div_ceil(k)).flat_map(|b| band(&m, &v, w, h, b * k, ((b + 1) * k).min(h))).collect();
             assert_eq!(rows, whole, "bands of {k} rows");
         }
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_and_sse2_give_the_same_bits() {
+        // Images must not depend on the machine: the AVX2 build of a band is the SSE2 one's,
+        // bit for bit, on an image with edges, zero and tiny variances (every branch of the
+        // weight), and odd sizes (the vector loops' remainders).
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: nothing to compare");
+            return;
+        }
+        let (w, h) = (37, 23);
+        let (img, mut var) =
+            noisy(w, h, |x, y| if (x + y) % 11 < 5 { 0.1 } else { 3.0 + x as f32 }, |x, _| 0.02 * x as f32);
+        var[40] = Color::ZERO;
+        var[41] = Color::splat(1e-30);
+        let smoothed = box_filter(&var, w, h, 2);
+        let (m, v) = (Planes::of(&img), Planes::of(&smoothed));
+        let sse2 = band_body(&m, &v, w, h, 0, h);
+        // SAFETY: AVX2 checked above.
+        let avx2 = unsafe { band_avx2(&m, &v, w, h, 0, h) };
+        let bits =
+            |c: &[Color]| c.iter().flat_map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect::<Vec<_>>();
+        assert_eq!(bits(&sse2), bits(&avx2));
+        assert_ne!(sse2, img);
     }
 
     #[test]

@@ -716,6 +716,43 @@ mod tests {
     }
 
     #[test]
+    fn the_views_key_is_the_trainers_everywhere() {
+        // A tree grown deep around one spot (a leaf splits one level per build): the views'
+        // key (which the records of the next iteration carry) must be the trainer's for random
+        // points, points near the deep spot, points on the cells' boundaries (multiples of
+        // 2⁻⁷ of the bounds), the corners, points outside and NaN.
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20 };
+        let b = Aabb { min: Vec3::new(-2.0, 0.5, -1.0), max: Vec3::new(3.0, 1.5, 7.0) };
+        let mut t = Trainer::new(b, cfg);
+        let mut s = crate::sampler::Sampler::new(5, 0, 0);
+        let mut unit = move || Vec3::new(s.next_1d(), s.next_1d(), s.next_1d());
+        let at = |u: Vec3| b.min + u * (b.max - b.min);
+        let spot = Vec3::new(0.3, 0.61, 0.2);
+        let mut views = t.build();
+        for _ in 0..9 {
+            for _ in 0..3000 {
+                let near = at(spot + (unit() - Vec3::splat(0.5)) * 0.01);
+                t.add(near, Vec3::Z, Color::ONE, 1.0);
+                t.add(at(unit()), -Vec3::Z, Color::ONE, 1.0);
+            }
+            views = t.build();
+        }
+        assert!(t.moments_at(at(spot), 9).is_some(), "the tree did not grow deep: {} cells", t.cells());
+        let mut points: Vec<Vec3> = (0..20000).map(|_| at(unit())).collect();
+        points.extend((0..20000).map(|_| at(spot + (unit() - Vec3::splat(0.5)) * 0.02)));
+        points.extend((0..5000).map(|_| {
+            let k = unit() * 128.0;
+            at(Vec3::new(k.x.floor(), k.y.floor(), k.z.floor()) / 128.0)
+        }));
+        points.extend([b.min, b.max, at(Vec3::splat(0.5)), b.max + Vec3::ONE, b.min - Vec3::splat(1e9)]);
+        points.push(Vec3::new(f32::NAN, 1.0, 2.0));
+        for (i, &p) in points.iter().enumerate() {
+            let d = if i % 2 == 0 { Vec3::Z } else { Vec3::new(0.6, -0.8, 0.0) };
+            assert_eq!(views.key(p, d), t.key(p, d), "point {p}");
+        }
+    }
+
+    #[test]
     fn moments_give_mean_second_moment_and_variance_per_cost() {
         let mut m = Moments::default();
         for (l, c) in [(1.0, 2.0), (3.0, 4.0)] {

@@ -118,7 +118,7 @@ pub fn iteration_seconds(i: u32, b: f64) -> f64 {
 
 /// V of an iteration's film against `estimate` (see the module documentation).
 pub fn relative_variance(film: &Film, estimate: &[Color], eps: f32, trim: f64) -> f64 {
-    relative_variance_of(film, estimate, eps, trim, None)
+    mean_error(&pixel_errors(film, estimate, eps), trim, |_| true)
 }
 
 /// The checkerboard square of pixel `i`: (x + y) mod 2.
@@ -127,13 +127,15 @@ fn parity(i: usize, width: u32) -> usize {
     (i % width as usize + i / width as usize) % 2
 }
 
-/// [`relative_variance`] over the pixels of one checkerboard square (or all).
-fn relative_variance_of(film: &Film, estimate: &[Color], eps: f32, trim: f64, square: Option<usize>) -> f64 {
+/// Per pixel with samples: its mean squared relative error per sample against `estimate`,
+/// its sample count and its index (what [`relative_variance`] averages; found once per
+/// iteration for its four averages).
+fn pixel_errors(film: &Film, estimate: &[Color], eps: f32) -> Vec<(f64, u32, usize)> {
     let n = (film.width * film.height) as usize;
     let mut per_pixel: Vec<(f64, u32, usize)> = Vec::with_capacity(n);
     for (i, est) in estimate.iter().enumerate().take(n) {
         let (s1, s2, count) = film.sums(i);
-        if count == 0 || square.is_some_and(|q| parity(i, film.width) != q) {
+        if count == 0 {
             continue;
         }
         let k = count as f64;
@@ -146,6 +148,13 @@ fn relative_variance_of(film: &Film, estimate: &[Color], eps: f32, trim: f64, sq
         }
         per_pixel.push((e2 / 3.0 / k, count, i));
     }
+    per_pixel
+}
+
+/// The sample-weighted mean of the [`pixel_errors`] of the pixels `keep` takes, leaving out
+/// the `trim` fraction with the largest errors.
+fn mean_error(errors: &[(f64, u32, usize)], trim: f64, keep: impl Fn(usize) -> bool) -> f64 {
+    let mut per_pixel: Vec<(f64, u32, usize)> = errors.iter().copied().filter(|e| keep(e.2)).collect();
     if per_pixel.is_empty() {
         return 0.0;
     }
@@ -784,15 +793,16 @@ fn run(
         // F from V with the outliers left out (the paper's reason: a few fireflies would make
         // F small and roulette too eager); the weights from V with every pixel, so that an
         // iteration is not weighted up for having missed its rare bright samples.
-        let v = relative_variance(film, against, spec.eps, spec.trim);
-        let v_all = relative_variance(film, against, spec.eps, 0.0);
+        let errors = pixel_errors(film, against, spec.eps);
+        let v = mean_error(&errors, spec.trim, |_| true);
+        let v_all = mean_error(&errors, 0.0, |_| true);
         let c = st.it_stats.rays as f64 / st.it_stats.samples.max(1) as f64;
         let spp = st.at.spp;
         // Each checkerboard square is weighted by the other's V: a pixel's weight is then
         // independent of its own samples (a firefly cannot lower its own weight).
         let weights = match spec.combine {
             Combine::Variance => {
-                let v_sq = |q| relative_variance_of(film, against, spec.eps, 0.0, Some(q)).max(V_FLOOR);
+                let v_sq = |q| mean_error(&errors, 0.0, |i| parity(i, w) == q).max(V_FLOOR);
                 [spp as f64 / v_sq(1), spp as f64 / v_sq(0)]
             }
             Combine::Spp => [spp as f64; 2],

@@ -4,12 +4,16 @@
 # one, so the records, their reduction per tile, the cache builds, image statistics and
 # estimates all run, but every factor is the classic rule's), alternating A, B, A, B, …;
 # prints the median seconds of each and their ratio. Usage: bench/learned_overhead.sh [REPS]
+# (ROULETTE=BINARY times that binary instead of building this tree's; SCENES='a;b' replaces
+# the scenes, each a scene with its options.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 reps=${1:-5}
-cargo build --release --quiet
-r=target/release/roulette
-for sc in "builtin:cornell-box -D res=128 --spp 128" "builtin:white-room -D res=128 --spp 32"; do
+if [ -z "${ROULETTE:-}" ]; then cargo build --release --quiet; fi
+r=${ROULETTE:-target/release/roulette}
+scenes=("builtin:cornell-box -D res=128 --spp 128" "builtin:white-room -D res=128 --spp 32")
+if [ -n "${SCENES:-}" ]; then IFS=';' read -r -a scenes <<<"$SCENES"; fi
+for sc in "${scenes[@]}"; do
     a=(); b=()
     for ((i = 0; i < reps; i++)); do
         # shellcheck disable=SC2086

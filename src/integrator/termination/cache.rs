@@ -480,14 +480,21 @@ impl Views {
         self.find(p, d).1
     }
 
-    /// [`Views::key`] and [`Views::lookup`] from one descent of the tree.
-    #[inline]
-    pub fn find(&self, p: Vec3, d: Vec3) -> (u32, Option<&View>) {
+    /// The leaf that holds `p`.
+    #[inline(always)]
+    fn leaf(&self, p: Vec3) -> usize {
         let mut u = self.frame.unit(p);
         let mut c = 0usize;
         while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
             c = (first + octant(&mut u)) as usize;
         }
+        c
+    }
+
+    /// [`Views::key`] and [`Views::lookup`] from one descent of the tree.
+    #[inline]
+    pub fn find(&self, p: Vec3, d: Vec3) -> (u32, Option<&View>) {
+        let c = self.leaf(p);
         let b = bin(d);
         ((c * BINS + b) as u32, self.views.get(c).map(|v| &v[b]).filter(|v| v.weight > 0.0))
     }
@@ -515,9 +522,10 @@ impl Views {
 
     /// The key [`Trainer::key`] gives while the trainer's tree is the one these views were
     /// built from (until its next build).
+    /// (Without reading the view: a key alone costs no cache miss on the views.)
     #[inline]
     pub fn key(&self, p: Vec3, d: Vec3) -> u32 {
-        self.find(p, d).0
+        (self.leaf(p) * BINS + bin(d)) as u32
     }
 }
 

@@ -152,10 +152,11 @@ impl PathIntegrator {
             breadth: b.breadth,
             from,
         };
-        let (q, key) = if cx.records.is_some() {
-            self.termination.factor_keyed(&v)
-        } else {
-            (self.termination.factor(&v), NO_KEY)
+        // (The classic rules' factor inlined once, as before records carried keys.)
+        let (q, key) = match &self.termination {
+            Termination::Classic(c) => (c.factor(&v), NO_KEY),
+            Termination::Custom(p) if cx.records.is_some() => p.factor_keyed(&v),
+            Termination::Custom(p) => (p.factor(&v), NO_KEY),
         };
         if b.depth >= 1 {
             cx.stats.decisions += 1;

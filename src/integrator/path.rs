@@ -12,7 +12,7 @@
 
 use super::settings::{PathSettings, Sampling};
 use super::stats::{End, PathStats, PATH_STATS};
-use super::termination::{branch_count, Classic, Policy, Scatter, Termination, Vertex, VertexRecord, NO_KEY};
+use super::termination::{branch_count, Classic, Policy, Scatter, Termination, Vertex, VertexRecord};
 use super::{Integrator, SampleCtx};
 use crate::bsdf::{Bsdf, BsdfFlags};
 use crate::geometry::{spawn_ray_to, Ray, SurfaceInteraction};
@@ -152,12 +152,7 @@ impl PathIntegrator {
             breadth: b.breadth,
             from,
         };
-        // (The classic rules' factor inlined once, as before records carried keys.)
-        let (q, key) = match &self.termination {
-            Termination::Classic(c) => (c.factor(&v), NO_KEY),
-            Termination::Custom(p) if cx.records.is_some() => p.factor_keyed(&v),
-            Termination::Custom(p) => (p.factor(&v), NO_KEY),
-        };
+        let (q, key) = self.termination.factor_keyed(&v, cx.records.is_some());
         if b.depth >= 1 {
             cx.stats.decisions += 1;
             cx.stats.decision_q_sum += q as f64;

@@ -658,9 +658,10 @@ mod factor_tests {
 
     #[test]
     fn records_are_keyed_where_the_trainer_puts_them_and_the_factor_is_unchanged() {
-        // A trainer whose tree has split (a leaf splits at 10 samples in a bin): the key a policy names
-        // for a decision, from its factor's lookup or a descent of its own, must be the
-        // trainer's key until the next build, with every combination of factor and key states.
+        // A trainer whose tree has split (a leaf splits at 10 samples in a bin): the key a
+        // policy names for a decision, from its factor's lookup or a descent of its own, must
+        // be the trainer's key until the next build, with every combination of factor and key
+        // states.
         let mut rng = crate::sampler::Sampler::new(11, 0, 0);
         let mut point = || Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 - Vec3::ONE;
         let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20 };

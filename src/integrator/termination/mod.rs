@@ -230,11 +230,14 @@ impl Termination {
         }
     }
 
+    /// The factor and, with `keyed` (records are collected), the key the policy names for
+    /// the decision's record ([`Policy::factor_keyed`]; classic rules name none).
     #[inline]
-    pub fn factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+    pub fn factor_keyed(&self, v: &Vertex, keyed: bool) -> (f32, u32) {
         match self {
             Termination::Classic(c) => (c.factor(v), NO_KEY),
-            Termination::Custom(p) => p.factor_keyed(v),
+            Termination::Custom(p) if keyed => p.factor_keyed(v),
+            Termination::Custom(p) => (p.factor(v), NO_KEY),
         }
     }
 

@@ -669,19 +669,21 @@ pub fn run(
     }
     check_sizes(strategies, (scene.camera.width, scene.camera.height))?;
     let reference = make_reference(scene, settings, cfg, cancel)?;
-    let mut done = Vec::new();
+    // Rounds: run k of every strategy, then run k + 1, so that a machine whose speed drifts
+    // over minutes (another process, the clock, the cache) weighs on every strategy alike
+    // instead of on the ones that happened to run last.
+    let mut done: Vec<Vec<JobOutput>> = strategies.iter().map(|_| Vec::new()).collect();
     let mut interrupted = false;
-    'strategies: for st in strategies {
-        if cancel.load(Ordering::Relaxed) {
-            interrupted = true;
-            break;
-        }
-        let mut runs = Vec::new();
-        for k in 0..cfg.runs {
+    'rounds: for k in 0..cfg.runs {
+        for (st, runs) in strategies.iter().zip(done.iter_mut()) {
+            if cancel.load(Ordering::Relaxed) {
+                interrupted = true;
+                break 'rounds;
+            }
             let seed = cfg.seed.wrapping_add(k as u64);
             let Some(out) = run_job(scene, settings, st, seed, cfg.budget, &reference.image, cancel) else {
                 interrupted = true;
-                break 'strategies;
+                break 'rounds;
             };
             log(
                 cfg,
@@ -689,7 +691,9 @@ pub fn run(
             );
             runs.push(out);
         }
-        done.push(runs);
+    }
+    if interrupted {
+        keep_complete_rounds(&mut done);
     }
     if interrupted && done.is_empty() {
         bail!("study interrupted before its first strategy was done; nothing written");
@@ -789,11 +793,19 @@ pub fn assemble(
         images.push(runs);
     }
     if interrupted {
-        notes.push(format!(
-            "interrupted: {} of {} strategies measured (the one in progress was left out)",
-            results.len(),
-            strategies.len()
-        ));
+        let rounds = results.first().map_or(0, |r| r.spp_per_run.len());
+        notes.push(if results.len() == strategies.len() {
+            format!(
+                "interrupted: {rounds} of {} runs of every strategy measured (the round in progress was left out)",
+                cfg.runs
+            )
+        } else {
+            format!(
+                "interrupted: {} of {} strategies measured, 1 run each (the one in progress was left out)",
+                results.len(),
+                strategies.len()
+            )
+        });
     }
     let best = results.iter().map(|r| r.efficiency).fold(0.0, f64::max);
     let best_own = results.iter().map(|r| r.own_efficiency).fold(0.0, f64::max);
@@ -842,6 +854,21 @@ pub fn assemble(
         interrupted,
     };
     (study, StudyImages { reference, reference_var, runs: images })
+}
+
+/// After an interruption, what a study can report fairly: every strategy with the rounds all
+/// of them finished; if the first round was not finished, the strategies that finished it
+/// (the one in progress and those after it are left out).
+fn keep_complete_rounds<T>(done: &mut Vec<Vec<T>>) {
+    let rounds = done.iter().map(Vec::len).min().unwrap_or(0);
+    if rounds > 0 {
+        for runs in done.iter_mut() {
+            runs.truncate(rounds);
+        }
+    } else {
+        let finished = done.iter().take_while(|runs| !runs.is_empty()).count();
+        done.truncate(finished);
+    }
 }
 
 fn film_spp(curve: &[CurvePoint]) -> u32 {
@@ -1019,6 +1046,22 @@ pub fn csv(study: &StudyResult) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_interrupted_study_keeps_the_rounds_every_strategy_finished() {
+        // Interrupted in round 3 (index 2) at the second strategy: two rounds for all.
+        let mut d = vec![vec![1, 2, 3], vec![1, 2], vec![1, 2]];
+        keep_complete_rounds(&mut d);
+        assert_eq!(d, vec![vec![1, 2], vec![1, 2], vec![1, 2]]);
+        // Interrupted in the first round at the third strategy: the two that finished it.
+        let mut d = vec![vec![1], vec![1], vec![], vec![]];
+        keep_complete_rounds(&mut d);
+        assert_eq!(d, vec![vec![1], vec![1]]);
+        // Interrupted before any run: nothing.
+        let mut d: Vec<Vec<u32>> = vec![vec![], vec![]];
+        keep_complete_rounds(&mut d);
+        assert!(d.is_empty());
+    }
 
     #[test]
     fn strategies_parse_with_dielectric_modes() {

@@ -17,14 +17,17 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
 /// cap). Iterations are combined by spp here (exactly unbiased: these tests check the
 /// factors); the paper's variance weights, the default, are checked on their own below.
+/// Every iteration trains (`train=100%`) so that the cache splits in every case, but for the
+/// last two: the first 12 iterations, and the default share (40% of the spp).
 const MODES: &[&str] = &[
-    "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
-    "ears:rr,split-at=40,valid-at=80,combine=spp",
-    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8,combine=spp",
-    "adrrs,split-at=40,valid-at=80,breadth=8,combine=spp",
-    "adrrs:rr,split-at=40,valid-at=80,combine=spp",
-    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp",
+    "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%",
+    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "adrrs,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "adrrs:rr,split-at=40,valid-at=80,combine=spp,train=100%",
+    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%",
     "ears,split-at=40,valid-at=80,breadth=8,train=12,combine=spp",
+    "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
@@ -389,4 +392,28 @@ fn a_frozen_state_records_nothing_and_keeps_its_cache() {
     // The path-tree map counts the recorded samples only: about as large as a fully
     // trained render's (every pixel's tree ≥ 1 ray, the camera's).
     assert!(r.tree.iter().all(|&t| t >= 1.0 && t.is_finite()), "{:?}", &r.tree[..4]);
+}
+
+#[test]
+fn a_share_of_the_budget_trains_the_iterations_that_start_within_it() {
+    // train=25% of 128 spp: the iterations that start before 32 spp are done train. The
+    // schedule's starts are 0, 1, …, 7 (1 spp each), 8, 10, …, 22 (2 each), 24, 28, 32, …:
+    // the first 18 train, whatever the thread count.
+    let rho = 0.8;
+    let (desc, s) = furnace(rho, AREA, "", 128);
+    let scene = Scene::new(desc);
+    let r = learned(&scene, &s, "ears,train=25%,split-at=40,valid-at=80,breadth=8", 128, None);
+    let its = &r.iterations;
+    let mut start = 0;
+    for (i, it) in its.iter().enumerate() {
+        assert_eq!(it.trained, start < 32, "iteration {i} starting at {start} spp");
+        assert_eq!(it.trained, i < 18, "iteration {i}");
+        if !it.trained {
+            assert_eq!(it.cells, its[17].cells, "iteration {i}: the cache changed");
+        }
+        start += it.spp;
+    }
+    let (m, se) = image_mean(&r.output, 0);
+    let exact = 0.5 / (1.0 - rho);
+    assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
 }

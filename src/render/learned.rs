@@ -16,6 +16,11 @@
 //!    the result as it is with `estimate=raw`; `estimate=FILE.exr` keeps the given image);
 //! 4. the cache is rebuilt (splits, views) and F = √(C_i / V_i) set for the next iteration.
 //!
+//! Steps 1's records and 3's estimate and 4 run only while the policy trains: by default, in
+//! the iterations that start before 40% of the budget is spent (`train=`); the later ones
+//! render with the state the last training iteration left (cache, Ĩ and F), which makes
+//! their rays cheaper.
+//!
 //! Schedules: with `--spp N`, iteration i has 2^⌊i/8⌋ spp (1 × 8, 2 × 8, 4 × 8, …), and the
 //! last one takes the remainder once another full one would not fit: a pure function of N,
 //! so the image is bit-identical for any thread count. With a time budget B, iteration i
@@ -66,7 +71,7 @@ pub struct Iteration {
     pub image_factor: f64,
     /// Mean factor q of the decisions after the first hit (every decision, ended or not).
     pub mean_factor: f64,
-    /// Whether it trained (false: the state was frozen, `train=N`).
+    /// Whether it trained (false: the state was frozen, `train=`).
     #[serde(default = "yes")]
     pub trained: bool,
     /// Paths per camera sample (1 + splits per sample): the path tree's size.
@@ -686,7 +691,13 @@ fn run(
             }
         };
         let use_learned = i >= spec.pretrain;
-        let training = spec.train.is_none_or(|n| i < n);
+        // The budget spent before this iteration by the plan (not the clock: which iterations
+        // train is a function of the budget alone).
+        let (spent, total) = match budget {
+            LearnedBudget::Spp(n) => (schedule[..i as usize].iter().map(|&k| k as f64).sum(), n as f64),
+            LearnedBudget::Seconds(b) => ((0..i).map(|j| iteration_seconds(j, b)).sum(), b),
+        };
+        let training = spec.train.trains(i, spent, total);
         let policy = Arc::new(LearnedPolicy {
             spec: spec.clone(),
             classic: classic.clone(),

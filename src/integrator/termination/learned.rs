@@ -22,8 +22,9 @@
 //! camera rays of the pixel's 8×8 block, relative to each pixel's estimate. As in the paper,
 //! q = 1 where the vertex left has no smooth lobe, ADRRS starts after the first hit, and the
 //! first `pretrain` iterations use the scene's classic rule (statistics are still gathered);
-//! with `train=N` only the first N iterations record and train, the rest render with the
-//! state they left.
+//! only the iterations that start before 40% of the budget is spent record and train
+//! (`train=P%`; `train=N`: the first N; `train=100%`: all, the paper's), the rest render with
+//! the state they left.
 //! Splitting stops where the expected branch count of the path tree (the product of the
 //! factors so far) would pass `breadth` (a cap the paper does not have; any q > 0 stays
 //! unbiased). Every factor is > 0, so every mode is unbiased.
@@ -55,6 +56,31 @@ pub enum Estimate {
     /// A given image, read from an EXR when the strategy is parsed (a converged reference: an
     /// oracle that measures what a perfect denoiser would give; its size must be the film's).
     Image(Arc<OracleImage>),
+}
+
+/// The default share of the budget in which a learned render trains (`train=40%`): the
+/// later iterations render with the state it left, without the records' cost (measured in
+/// BENCHMARKS.md: 4–10% more efficient than training to the end on three interiors).
+pub const DEFAULT_TRAIN_SHARE: f64 = 40.0;
+
+/// Which iterations of a learned render train (`train=`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Train {
+    /// The first N iterations (`train=N`).
+    Iterations(u32),
+    /// The iterations that start before this share of the budget (spp or seconds) is spent by
+    /// the schedule (`train=P%`, P in (0, 100]; 100%: every iteration, the paper's).
+    Share(f64),
+}
+
+impl Train {
+    /// Whether iteration `i`, starting when `spent` of `budget` (spp or seconds) is spent, trains.
+    pub fn trains(self, i: u32, spent: f64, budget: f64) -> bool {
+        match self {
+            Train::Iterations(n) => i < n,
+            Train::Share(p) => spent < p / 100.0 * budget,
+        }
+    }
 }
 
 /// The image of [`Estimate::Image`], with the path it was read from.
@@ -109,10 +135,9 @@ pub struct LearnedSpec {
     pub window: f32,
     /// Iterations rendered with the classic rule before the learned factors are used.
     pub pretrain: u32,
-    /// Iterations that train (record their decisions into the cache); the later ones render
-    /// with the state the last of them left, frozen, and record nothing. None: every
-    /// iteration trains (the paper).
-    pub train: Option<u32>,
+    /// Which iterations train (record their decisions into the cache); the later ones render
+    /// with the state the last of them left, frozen, and record nothing.
+    pub train: Train,
     /// Expected branches per camera sample past which no factor above 1 is given.
     pub breadth: f32,
     /// Fraction of pixels with the largest error left out of V_img (outlier rejection).
@@ -133,7 +158,7 @@ impl LearnedSpec {
             eps: 0.01,
             window: 5.0,
             pretrain: 3,
-            train: None,
+            train: Train::Share(DEFAULT_TRAIN_SHARE),
             breadth: 8.0,
             trim: 1e-3,
             estimate: Estimate::Nlm,
@@ -150,7 +175,7 @@ impl LearnedSpec {
 }
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
-optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
 ,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
@@ -191,11 +216,21 @@ impl FromStr for LearnedSpec {
                 "s" if method == Method::Adrrs => t.window = num(k, v)? as f32,
                 "pretrain" => t.pretrain = v.parse().map_err(|_| err(format!("pretrain='{v}' is not a count")))?,
                 "train" => {
-                    let n: u32 = v.parse().map_err(|_| err(format!("train='{v}' is not a count")))?;
-                    if n == 0 {
-                        return Err(err("train=0 would learn nothing: give at least 1".into()));
-                    }
-                    t.train = Some(n);
+                    t.train = if let Some(p) = v.strip_suffix('%') {
+                        let p = num(k, p)?;
+                        if !(p > 0.0 && p <= 100.0) {
+                            return Err(err(format!("train={v}: the share must be in (0, 100]%")));
+                        }
+                        Train::Share(p)
+                    } else {
+                        let n: u32 = v
+                            .parse()
+                            .map_err(|_| err(format!("train='{v}' is neither a count nor a share like 25%")))?;
+                        if n == 0 {
+                            return Err(err("train=0 would learn nothing: give at least 1".into()));
+                        }
+                        Train::Iterations(n)
+                    };
                 }
                 "breadth" => t.breadth = num(k, v)? as f32,
                 "trim" => t.trim = num(k, v)?,
@@ -286,8 +321,11 @@ impl fmt::Display for LearnedSpec {
         if self.pretrain != d.pretrain {
             write!(f, ",pretrain={}", self.pretrain)?;
         }
-        if let Some(n) = self.train {
-            write!(f, ",train={n}")?;
+        if self.train != d.train {
+            match self.train {
+                Train::Iterations(n) => write!(f, ",train={n}")?,
+                Train::Share(p) => write!(f, ",train={p}%")?,
+            }
         }
         if self.breadth != d.breadth {
             write!(f, ",breadth={}", self.breadth)?;
@@ -485,6 +523,8 @@ mod tests {
             "ears,min=0.1,max=8,eps=0.05,pretrain=1,train=6,breadth=16,trim=0,estimate=raw,combine=spp",
             "adrrs,s=3,memory=4,split-at=500,valid-at=1000",
             "ears:rr,estimate=blur",
+            "ears,train=30%",
+            "adrrs:rr,train=12.5%",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -507,6 +547,10 @@ mod tests {
             "ears,estimate=oidn",
             "ears,pretrain=-1",
             "ears,train=0",
+            "ears,train=0%",
+            "ears,train=150%",
+            "ears,train=x%",
+            "ears,train=-1",
             "ears,memory=0.1",
             "ears,max=nan",
         ] {

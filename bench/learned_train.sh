@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# How long a learned render should train (BENCHMARKS.md, "Learned termination: training for
+# 40% of the budget"). Needs the references of `bench/learned_study.sh 60 4` with
+# OUT=target/learned-studies-60x4 (REFS=DIR names another folder holding them).
+# Usage: bench/learned_train.sh [explore|protocol|all]
+#   explore:  ears trained for 12 and 16 iterations against every iteration (the paper's),
+#             60 s × 2 runs per interior (≈ 8 min each; run before 40% became the default,
+#             when plain `ears` trained every iteration: now write `ears,train=100%` for it)
+#   protocol: the best classic rule of each interior, adrrs, ears (the default, 40%) and
+#             ears,train=100%, 60 s × 4 runs (≈ 16 min each)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# shellcheck source=bench/learned_lib.sh
+. bench/learned_lib.sh
+cargo build --release --quiet
+r=target/release/roulette
+refs=${REFS:-target/learned-studies-60x4}
+what=${1:-all}
+aj=$(prep bitterli-veach-ajar/scene.xml 160)
+lv=$(prep bitterli-living-room/scene.xml 128)
+st=$(prep bitterli-staircase2/scene.xml 128)
+study() { # NAME SCENE FLAG BEST STRATEGIES RUNS OUT
+    "$r" study "$2" $3 --strategies "$4;$5" --time 60 --runs "$6" \
+        --reference "$refs/$1/reference.exr" --out "$7/$1" --quiet
+}
+if [ "$what" = explore ] || [ "$what" = all ]; then
+    s='ears,train=100%;ears,train=12;ears,train=16'
+    study staircase "$st" "-D integrator=volpath" rr:mitsuba "$s" 2 target/learned-train
+    study veach-ajar "$aj" "-D integrator=path" rr:albedo "$s" 2 target/learned-train
+    study living-room "$lv" "-D method=path" rr:throughput "$s" 2 target/learned-train
+fi
+if [ "$what" = protocol ] || [ "$what" = all ]; then
+    s='adrrs;ears;ears,train=100%'
+    study staircase "$st" "-D integrator=volpath" rr:mitsuba "$s" 4 target/learned-train-60x4
+    study veach-ajar "$aj" "-D integrator=path" rr:albedo "$s" 4 target/learned-train-60x4
+    study living-room "$lv" "-D method=path" rr:throughput "$s" 4 target/learned-train-60x4
+fi
+for d in target/learned-train/* target/learned-train-60x4/*; do
+    [ -f "$d/metrics.json" ] && summary "$d"
+done

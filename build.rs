@@ -55,10 +55,15 @@ fn main() {
     let multiarch = format!("{}-linux-gnu", std::env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_default());
     for (prefix, custom) in prefixes {
         let header = prefix.join("include/embree3/rtcore.h");
+        // Rerun when Embree appears or goes: watch the header, or the nearest folder above it
+        // that exists (a missing path would rerun the script, and rebuild the crate, every
+        // time; a folder is scanned, so installing libembree-dev later is noticed).
+        if let Some(watch) = header.ancestors().take(3).find(|p| p.exists()) {
+            println!("cargo::rerun-if-changed={}", watch.display());
+        }
         let libs = [prefix.join("lib").join(&multiarch), prefix.join("lib"), prefix.join("lib64")];
         let lib = libs.iter().find(|d| d.join("libembree3.so").exists() || d.join("libembree3.dylib").exists());
         if let (true, Some(dir)) = (header.exists(), lib) {
-            println!("cargo::rerun-if-changed={}", header.display());
             if let Some(why) = mismatch(&prefix.join("include")) {
                 println!("cargo::warning=Embree not used: {why}");
                 continue;

@@ -192,11 +192,15 @@ pub struct CacheConfig {
     pub valid_at: f64,
     /// Bytes the trainer and the views may hold together (the paper: 24 MiB).
     pub memory: usize,
+    /// What every moment is multiplied by after each build (the paper: 1, statistics kept
+    /// for the whole render; the guide's "moving-average cache" halves them, 0.5), so that
+    /// the cache follows the policy it is learning rather than the early iterations'.
+    pub decay: f64,
 }
 
 impl Default for CacheConfig {
     fn default() -> Self {
-        CacheConfig { split_at: 20_000.0, valid_at: 40_000.0, memory: 24 << 20 }
+        CacheConfig { split_at: 20_000.0, valid_at: 40_000.0, memory: 24 << 20, decay: 1.0 }
     }
 }
 
@@ -446,6 +450,14 @@ impl Trainer {
                 }
             }
         }
+        if self.config.decay < 1.0 {
+            // Scaling every moment keeps each bin's mean, variance and cost per sample: only
+            // the weight of the past against the next iteration's samples changes.
+            let k = self.config.decay;
+            for bins in &mut self.moments {
+                *bins = bins.map(|m| m.scaled(k));
+            }
+        }
         Views { frame: self.frame, children: self.children.clone(), views: resolved }
     }
 
@@ -689,7 +701,7 @@ mod tests {
 
     #[test]
     fn busy_leaves_split_and_interior_cells_sum_their_children() {
-        let cfg = CacheConfig { split_at: 100.0, valid_at: 50.0, memory: 24 << 20 };
+        let cfg = CacheConfig { split_at: 100.0, valid_at: 50.0, memory: 24 << 20, decay: 1.0 };
         let mut t = Trainer::new(unit_box(), cfg);
         let p = Vec3::new(0.01, 0.01, 0.01);
         let d = Vec3::Z;
@@ -724,12 +736,37 @@ mod tests {
     }
 
     #[test]
+    fn a_decay_scales_the_past_after_each_build_and_keeps_its_means() {
+        // decay=0.5: after a build, the 100 samples of one bin count as 50, with the same
+        // mean; the view of that build still saw all 100; 100 new samples then weigh twice
+        // the old ones (the mean moves to (50·2 + 100·5)/150 = 4).
+        let cfg = CacheConfig { split_at: 1e9, valid_at: 60.0, memory: 24 << 20, decay: 0.5 };
+        let mut t = Trainer::new(unit_box(), cfg);
+        let (p, d) = (Vec3::new(0.3, 0.4, 0.5), Vec3::Z);
+        for _ in 0..100 {
+            t.add(p, d, Color::splat(2.0), 1.0);
+        }
+        let v = t.build();
+        assert_eq!((v.lookup(p, d).unwrap().weight, v.lookup(p, d).unwrap().valid), (100.0, true));
+        let m = t.moments_at(p, 3).unwrap()[bin(d)];
+        assert_eq!((m.weight, m.sum, m.cost), (50.0, [100.0; 3], 50.0));
+        for _ in 0..100 {
+            t.add(p, d, Color::splat(5.0), 1.0);
+        }
+        let v = *t.build().lookup(p, d).unwrap();
+        assert_eq!((v.weight, v.mean), (150.0, Color::splat(4.0)));
+        // Without new samples a bin falls below valid-at: 75 ≥ 60, then 37.5 < 60.
+        assert!(t.build().lookup(p, d).unwrap().valid);
+        assert!(!t.build().lookup(p, d).unwrap().valid);
+    }
+
+    #[test]
     fn the_views_key_is_the_trainers_everywhere() {
         // A tree grown deep around one spot (a leaf splits one level per build): the views'
         // key (which the records of the next iteration carry) must be the trainer's for random
         // points, points near the deep spot, points on the cells' boundaries (multiples of
         // 2⁻⁷ of the bounds), the corners, points outside and NaN.
-        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20 };
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
         let b = Aabb { min: Vec3::new(-2.0, 0.5, -1.0), max: Vec3::new(3.0, 1.5, 7.0) };
         let mut t = Trainer::new(b, cfg);
         let mut s = crate::sampler::Sampler::new(5, 0, 0);

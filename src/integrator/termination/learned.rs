@@ -78,7 +78,8 @@ impl Train {
     pub fn trains(self, i: u32, spent: f64, budget: f64) -> bool {
         match self {
             Train::Iterations(n) => i < n,
-            Train::Share(p) => spent < p / 100.0 * budget,
+            // Multiplied out, so that whole budgets and shares compare exactly at the boundary.
+            Train::Share(p) => 100.0 * spent < p * budget,
         }
     }
 }
@@ -176,7 +177,7 @@ impl LearnedSpec {
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
 optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
-,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N (adrrs also ,s=S)";
+,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D (adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
     type Err = String;
@@ -260,6 +261,7 @@ impl FromStr for LearnedSpec {
                 "memory" => t.cache.memory = (num(k, v)? * (1 << 20) as f64) as usize,
                 "split-at" => t.cache.split_at = num(k, v)?,
                 "valid-at" => t.cache.valid_at = num(k, v)?,
+                "decay" => t.cache.decay = num(k, v)?,
                 _ => return Err(err(format!("unknown modifier '{k}'"))),
             }
         }
@@ -286,6 +288,12 @@ impl FromStr for LearnedSpec {
         }
         if !(t.cache.split_at >= 1.0 && t.cache.valid_at >= 1.0) {
             return Err(err("split-at and valid-at must be ≥ 1".into()));
+        }
+        if !(t.cache.decay > 0.0 && t.cache.decay <= 1.0) {
+            return Err(err(format!(
+                "decay={} must be in (0, 1] (the share of the statistics kept at each build)",
+                t.cache.decay
+            )));
         }
         Ok(t)
     }
@@ -353,6 +361,9 @@ impl fmt::Display for LearnedSpec {
         }
         if self.cache.valid_at != d.cache.valid_at {
             write!(f, ",valid-at={}", self.cache.valid_at)?;
+        }
+        if self.cache.decay != d.cache.decay {
+            write!(f, ",decay={}", self.cache.decay)?;
         }
         Ok(())
     }
@@ -525,6 +536,7 @@ mod tests {
             "ears:rr,estimate=blur",
             "ears,train=30%",
             "adrrs:rr,train=12.5%",
+            "ears,decay=0.5",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -553,6 +565,8 @@ mod tests {
             "ears,train=-1",
             "ears,memory=0.1",
             "ears,max=nan",
+            "ears,decay=0",
+            "ears,decay=1.5",
         ] {
             let msg = bad.parse::<LearnedSpec>().unwrap_err();
             assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");
@@ -607,7 +621,7 @@ mod factor_tests {
     /// A learned state whose one trained bin (around the origin, direction +z) has radiance
     /// samples 1 and 3 (mean 2, E\[L²\] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
     fn state(factor: f32) -> Learned {
-        let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, memory: 24 << 20 };
+        let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
         let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
         for l in [1.0, 3.0] {
             t.add(Vec3::splat(0.01), Vec3::Z, Color::splat(l), 2.0);
@@ -708,7 +722,7 @@ mod factor_tests {
         // states.
         let mut rng = crate::sampler::Sampler::new(11, 0, 0);
         let mut point = || Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 - Vec3::ONE;
-        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20 };
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
         let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
         let build = |t: &mut Trainer, point: &mut dyn FnMut() -> Vec3, n: u32| {
             for i in 0..n {

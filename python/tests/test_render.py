@@ -160,6 +160,18 @@ def interrupt_after(seconds):
     return timer
 
 
+@pytest.fixture
+def sigint_raises():
+    # A process started in the background by a shell without job control inherits SIGINT
+    # ignored, and Python then leaves it ignored: the SIGINT below would be lost and the
+    # render run its 100000 spp. These tests are about what a KeyboardInterrupt does, so
+    # they install Python's own handler for their duration.
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+@pytest.mark.usefixtures("sigint_raises")
 def test_ctrl_c_stops_the_render_and_raises():
     scene = roulette.load("builtin:cornell-box", defines={"res": 128})
     t0 = time.perf_counter()
@@ -170,6 +182,7 @@ def test_ctrl_c_stops_the_render_and_raises():
     assert time.perf_counter() - t0 < 10
 
 
+@pytest.mark.usefixtures("sigint_raises")
 def test_ctrl_c_can_return_the_samples_so_far():
     scene = roulette.load("builtin:cornell-box", defines={"res": 64})
     interrupt_after(0.5)

@@ -8,15 +8,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # shellcheck source=bench/learned_lib.sh
 . bench/learned_lib.sh
-cargo build --release --quiet
-r=target/release/roulette
-refs=${REFS:-target/learned-studies-60x4}
+interiors
 what=${1:-all}
 fine='ears,split-at=5000,valid-at=10000'
 coarse='ears,split-at=80000,valid-at=160000'
-aj=$(prep bitterli-veach-ajar/scene.xml 160)
-lv=$(prep bitterli-living-room/scene.xml 128)
-st=$(prep bitterli-staircase2/scene.xml 128)
 if [ "$what" = why ] || [ "$what" = all ]; then
     "$r" study "$aj" -D integrator=path --strategies "rr:albedo;ears;$fine;$coarse" --time 30 --runs 2 \
         --reference "$refs/veach-ajar/reference.exr" --out target/learned-why2/ajar-cache --quiet

@@ -3,6 +3,17 @@
 prep() {
     python3 -c "import sys; sys.path.insert(0, 'reference'); import compare_real_scenes as c; print(c.prepare('$1', $2, always_copy=True)[0])"
 }
+# interiors: builds the release binary and sets r (its path), refs (the 60 s × 4 studies'
+# references, or REFS) and aj, lv, st (shrunk copies of Veach's door at 160 wide, the living
+# room and the staircase at 128), as the interior scripts use them.
+interiors() {
+    cargo build --release --quiet
+    r=target/release/roulette
+    refs=${REFS:-target/learned-studies-60x4}
+    aj=$(prep bitterli-veach-ajar/scene.xml 160)
+    lv=$(prep bitterli-living-room/scene.xml 128)
+    st=$(prep bitterli-staircase2/scene.xml 128)
+}
 # summary DIR: a study's strategies against the best classic rule, by relMSE and by own error.
 summary() {
     python3 - "$1" <<'PY'

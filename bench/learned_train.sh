@@ -17,13 +17,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # shellcheck source=bench/learned_lib.sh
 . bench/learned_lib.sh
-cargo build --release --quiet
-r=target/release/roulette
-refs=${REFS:-target/learned-studies-60x4}
+interiors
 what=${1:-all}
-aj=$(prep bitterli-veach-ajar/scene.xml 160)
-lv=$(prep bitterli-living-room/scene.xml 128)
-st=$(prep bitterli-staircase2/scene.xml 128)
 study() { # NAME SCENE FLAG BEST STRATEGIES RUNS OUT REFERENCE_SPP
     local ref=(--reference-spp "$8")
     [ -f "$refs/$1/reference.exr" ] && ref=(--reference "$refs/$1/reference.exr")

@@ -367,6 +367,26 @@ fn ears_reaches_the_efficiency_optimum_of_an_analytic_scene() {
 }
 
 #[test]
+fn f_scale_multiplies_the_image_factor_and_stays_unbiased() {
+    // The three pretraining iterations render the same paths with or without f-scale, so
+    // their F differ by exactly the scale (a product by 2 in f64); from the fourth on the
+    // scaled F is in force (other factors), and the image stays unbiased (furnace A, 4 SE).
+    let rho = 0.8;
+    let (desc, s) = furnace(rho, AREA, "", 64);
+    let scene = Scene::new(desc);
+    let spec = "ears,split-at=40,valid-at=80,breadth=8,combine=spp";
+    let a = learned(&scene, &s, spec, 64, None);
+    let b = learned(&scene, &s, &format!("{spec},f-scale=2"), 64, None);
+    for i in 0..3 {
+        assert_eq!(b.iterations[i].image_factor, 2.0 * a.iterations[i].image_factor, "iteration {i}");
+    }
+    assert_ne!(a.iterations[3].mean_factor, b.iterations[3].mean_factor);
+    let (m, se) = image_mean(&b.output, 0);
+    let exact = 0.5 / (1.0 - rho);
+    assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
+}
+
+#[test]
 fn a_frozen_state_records_nothing_and_keeps_its_cache() {
     // train=10 on the 128-spp schedule (33 iterations): the first 10 record and build the
     // cache; the 23 after render with the state the 10th left (same cells, same F) and make

@@ -826,7 +826,7 @@ fn run(
             (Some(l), false) => l.image_factor as f64,
             _ => {
                 let views = st.trainer.build();
-                let image_factor = (c / v.max(V_FLOOR)).sqrt();
+                let image_factor = (c / v.max(V_FLOOR)).sqrt() * spec.f_scale;
                 // The spread of the iterations' means gives each pixel's variance from the
                 // second iteration on.
                 let var = (!st.iterations.is_empty()).then(|| st.combiner.variance());

@@ -143,6 +143,9 @@ pub struct LearnedSpec {
     pub breadth: f32,
     /// Fraction of pixels with the largest error left out of V_img (outlier rejection).
     pub trim: f64,
+    /// Multiplies EARS's image factor F = √(C/V) (1: the paper's; a probe of how far F is
+    /// from the efficiency's optimum).
+    pub f_scale: f64,
     pub estimate: Estimate,
     pub combine: Combine,
     pub cache: CacheConfig,
@@ -162,6 +165,7 @@ impl LearnedSpec {
             train: Train::Share(DEFAULT_TRAIN_SHARE),
             breadth: 8.0,
             trim: 1e-3,
+            f_scale: 1.0,
             estimate: Estimate::Nlm,
             combine: Combine::Variance,
             cache: CacheConfig::default(),
@@ -177,7 +181,7 @@ impl LearnedSpec {
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
 optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
-,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D (adrrs also ,s=S)";
+,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D (ears also ,f-scale=S; adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
     type Err = String;
@@ -235,6 +239,8 @@ impl FromStr for LearnedSpec {
                 }
                 "breadth" => t.breadth = num(k, v)? as f32,
                 "trim" => t.trim = num(k, v)?,
+                "f-scale" if t.method == Method::Ears => t.f_scale = num(k, v)?,
+                "f-scale" => return Err(err("f-scale is EARS's (ADRRS has no image factor)".into())),
                 "estimate" => {
                     t.estimate = match v {
                         "blur" => Estimate::Blur,
@@ -282,6 +288,9 @@ impl FromStr for LearnedSpec {
         }
         if !(0.0..0.5).contains(&t.trim) {
             return Err(err(format!("trim={} must be in [0, 0.5)", t.trim)));
+        }
+        if !(t.f_scale > 0.0 && t.f_scale <= 100.0) {
+            return Err(err(format!("f-scale={} must be in (0, 100]", t.f_scale)));
         }
         if t.cache.memory < 1 << 20 {
             return Err(err("memory must be at least 1 MiB".into()));
@@ -364,6 +373,9 @@ impl fmt::Display for LearnedSpec {
         }
         if self.cache.decay != d.cache.decay {
             write!(f, ",decay={}", self.cache.decay)?;
+        }
+        if self.f_scale != d.f_scale {
+            write!(f, ",f-scale={}", self.f_scale)?;
         }
         Ok(())
     }
@@ -537,6 +549,7 @@ mod tests {
             "ears,train=30%",
             "adrrs:rr,train=12.5%",
             "ears,decay=0.5",
+            "ears:rr,f-scale=1.5",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -567,6 +580,9 @@ mod tests {
             "ears,max=nan",
             "ears,decay=0",
             "ears,decay=1.5",
+            "ears,f-scale=0",
+            "ears,f-scale=-1",
+            "adrrs,f-scale=2",
         ] {
             let msg = bad.parse::<LearnedSpec>().unwrap_err();
             assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");

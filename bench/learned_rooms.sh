@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Learned termination on the built-in rooms (BENCHMARKS.md, "Learned termination on the
 # built-in rooms with training for 40%, and EARS's image factor probed").
-# Usage: bench/learned_rooms.sh [rooms|fscale|all]
+# Usage: bench/learned_rooms.sh [rooms|fscale|primary|all]
 #   rooms:  the white room, the dark room and glass at 96×96, 30 s × 2 runs in rounds: the
 #           best classic rule of each, rr:mitsuba, adrrs, ears (trains 40%, the default) and
 #           ears,train=100% (the paper's schedule); references of 4096 spp (≈ 16 min in all)
 #   fscale: EARS with its image factor F = √(C/V) scaled by 0.67 and 1.5 against the
 #           default, with rr:throughput, in one study on the dark room (≈ 4 min)
+#   primary: ears against ears:nosplit-primary (no splitting of camera rays) and ears:rr on
+#           the three rooms, with each one's best classic rule (≈ 12 min)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # shellcheck source=bench/learned_lib.sh
@@ -26,6 +28,12 @@ fi
 if [ "$what" = fscale ] || [ "$what" = all ]; then
     room dark-room 'rr:throughput;ears;ears,f-scale=0.67;ears,f-scale=1.5' target/learned-fscale
 fi
-for d in target/rooms40/* target/learned-fscale/*; do
+if [ "$what" = primary ] || [ "$what" = all ]; then
+    v='ears;ears:nosplit-primary;ears:rr'
+    room dark-room "rr:throughput;$v" target/learned-primary
+    room glass "rr:albedo;$v" target/learned-primary
+    room white-room "rr:albedo;$v" target/learned-primary
+fi
+for d in target/rooms40/* target/learned-fscale/* target/learned-primary/*; do
     [ -f "$d/metrics.json" ] && summary "$d"
 done

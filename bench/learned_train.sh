@@ -2,7 +2,7 @@
 # How long a learned render should train (BENCHMARKS.md, "Learned termination: training for
 # 40% of the budget"). Needs the references of `bench/learned_study.sh 60 4` with
 # OUT=target/learned-studies-60x4 (REFS=DIR names another folder holding them).
-# Usage: bench/learned_train.sh [explore|protocol|decay|decay-ab|all]
+# Usage: bench/learned_train.sh [explore|protocol|decay|decay-ab|primary|all]
 #   explore:  ears trained for 12 and 16 iterations against every iteration (the paper's),
 #             60 s × 2 runs per interior (≈ 8 min each; run before 40% became the default,
 #             when plain `ears` trained every iteration: now write `ears,train=100%` for it)
@@ -11,6 +11,8 @@
 #   decay:    the cache forgetting half its statistics at each build (decay=0.5), with the
 #             default share and with every iteration training, 60 s × 2 runs (≈ 6 min each)
 #   decay-ab: ears against ears,decay=0.5 in one study on Veach's door, 60 s × 2 runs
+#   primary:  ears against ears:nosplit-primary (no splitting of camera rays), 60 s × 2 runs
+#             (≈ 6 min each)
 #   (BENCHMARKS ran decay and decay-ab with REFS=target/learned-train-60x4, the protocol's
 #   references)
 set -euo pipefail
@@ -46,6 +48,12 @@ fi
 if [ "$what" = decay-ab ] || [ "$what" = all ]; then
     study veach-ajar "$aj" "-D integrator=path" rr:albedo 'ears;ears,decay=0.5' 2 target/learned-decay-ab 4096
 fi
-for d in target/learned-train/* target/learned-train-60x4/* target/learned-decay/* target/learned-decay-ab/*; do
+if [ "$what" = primary ] || [ "$what" = all ]; then
+    s='ears;ears:nosplit-primary'
+    study staircase "$st" "-D integrator=volpath" rr:mitsuba "$s" 2 target/learned-primary 2048
+    study veach-ajar "$aj" "-D integrator=path" rr:albedo "$s" 2 target/learned-primary 4096
+    study living-room "$lv" "-D method=path" rr:throughput "$s" 2 target/learned-primary 2048
+fi
+for d in target/learned-train/* target/learned-train-60x4/* target/learned-decay/* target/learned-decay-ab/* target/learned-primary/*; do
     [ -f "$d/metrics.json" ] && summary "$d"
 done

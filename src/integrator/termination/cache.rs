@@ -701,7 +701,7 @@ mod tests {
 
     #[test]
     fn busy_leaves_split_and_interior_cells_sum_their_children() {
-        let cfg = CacheConfig { split_at: 100.0, valid_at: 50.0, memory: 24 << 20, decay: 1.0 };
+        let cfg = CacheConfig { split_at: 100.0, valid_at: 50.0, ..CacheConfig::default() };
         let mut t = Trainer::new(unit_box(), cfg);
         let p = Vec3::new(0.01, 0.01, 0.01);
         let d = Vec3::Z;
@@ -740,7 +740,7 @@ mod tests {
         // decay=0.5: after a build, the 100 samples of one bin count as 50, with the same
         // mean; the view of that build still saw all 100; 100 new samples then weigh twice
         // the old ones (the mean moves to (50·2 + 100·5)/150 = 4).
-        let cfg = CacheConfig { split_at: 1e9, valid_at: 60.0, memory: 24 << 20, decay: 0.5 };
+        let cfg = CacheConfig { split_at: 1e9, valid_at: 60.0, decay: 0.5, ..CacheConfig::default() };
         let mut t = Trainer::new(unit_box(), cfg);
         let (p, d) = (Vec3::new(0.3, 0.4, 0.5), Vec3::Z);
         for _ in 0..100 {
@@ -766,7 +766,7 @@ mod tests {
         // key (which the records of the next iteration carry) must be the trainer's for random
         // points, points near the deep spot, points on the cells' boundaries (multiples of
         // 2⁻⁷ of the bounds), the corners, points outside and NaN.
-        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, ..CacheConfig::default() };
         let b = Aabb { min: Vec3::new(-2.0, 0.5, -1.0), max: Vec3::new(3.0, 1.5, 7.0) };
         let mut t = Trainer::new(b, cfg);
         let mut s = crate::sampler::Sampler::new(5, 0, 0);

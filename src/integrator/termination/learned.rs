@@ -637,7 +637,7 @@ mod factor_tests {
     /// A learned state whose one trained bin (around the origin, direction +z) has radiance
     /// samples 1 and 3 (mean 2, E\[L²\] = 5, Var = 1) at cost 2 each; pixel estimate Ĩ = 1 − ε.
     fn state(factor: f32) -> Learned {
-        let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
+        let cfg = CacheConfig { split_at: 1e9, valid_at: 1.0, ..CacheConfig::default() };
         let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
         for l in [1.0, 3.0] {
             t.add(Vec3::splat(0.01), Vec3::Z, Color::splat(l), 2.0);
@@ -738,7 +738,7 @@ mod factor_tests {
         // states.
         let mut rng = crate::sampler::Sampler::new(11, 0, 0);
         let mut point = || Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 - Vec3::ONE;
-        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, memory: 24 << 20, decay: 1.0 };
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, ..CacheConfig::default() };
         let mut t = Trainer::new(Aabb { min: Vec3::splat(-1.0), max: Vec3::splat(1.0) }, cfg);
         let build = |t: &mut Trainer, point: &mut dyn FnMut() -> Vec3, n: u32| {
             for i in 0..n {

@@ -2,7 +2,7 @@
 # How long a learned render should train (BENCHMARKS.md, "Learned termination: training for
 # 40% of the budget"). Needs the references of `bench/learned_study.sh 60 4` with
 # OUT=target/learned-studies-60x4 (REFS=DIR names another folder holding them).
-# Usage: bench/learned_train.sh [explore|protocol|decay|decay-ab|primary|all]
+# Usage: bench/learned_train.sh [explore|protocol|decay|decay-ab|primary|spread|all]
 #   explore:  ears trained for 12 and 16 iterations against every iteration (the paper's),
 #             60 s × 2 runs per interior (≈ 8 min each; run before 40% became the default,
 #             when plain `ears` trained every iteration: now write `ears,train=100%` for it)
@@ -13,6 +13,9 @@
 #   decay-ab: ears against ears,decay=0.5 in one study on Veach's door, 60 s × 2 runs
 #   primary:  ears against ears:nosplit-primary (no splitting of camera rays), 60 s × 2 runs
 #             (≈ 6 min each)
+#   spread:   ears against ears,var=copies (the copies' spread in the splitting form) and
+#             ears,at=hit,var=copies (decisions at hits, as the paper), 60 s × 2 runs
+#             (≈ 8 min each)
 #   (BENCHMARKS ran decay and decay-ab with REFS=target/learned-train-60x4, the protocol's
 #   references)
 set -euo pipefail
@@ -54,6 +57,12 @@ if [ "$what" = primary ] || [ "$what" = all ]; then
     study veach-ajar "$aj" "-D integrator=path" rr:albedo "$s" 2 target/learned-primary 4096
     study living-room "$lv" "-D method=path" rr:throughput "$s" 2 target/learned-primary 2048
 fi
-for d in target/learned-train/* target/learned-train-60x4/* target/learned-decay/* target/learned-decay-ab/* target/learned-primary/*; do
+if [ "$what" = spread ] || [ "$what" = all ]; then
+    s='ears;ears,var=copies;ears,at=hit,var=copies'
+    study staircase "$st" "-D integrator=volpath" rr:mitsuba "$s" 2 target/learned-spread 2048
+    study veach-ajar "$aj" "-D integrator=path" rr:albedo "$s" 2 target/learned-spread 4096
+    study living-room "$lv" "-D method=path" rr:throughput "$s" 2 target/learned-spread 2048
+fi
+for d in target/learned-train/* target/learned-train-60x4/* target/learned-decay/* target/learned-decay-ab/* target/learned-primary/* target/learned-spread/*; do
     [ -f "$d/metrics.json" ] && summary "$d"
 done

@@ -47,3 +47,35 @@ fn blends_with_delta_lobes_are_linear_in_the_weight() {
         assert!((m0[c].0 - m1[c].0).abs() > 10.0 * se, "channel {c}: the halves look alike");
     }
 }
+
+#[test]
+fn decisions_at_hits_keep_a_blends_choice_for_every_copy() {
+    // With `at=hit` EARS decides at the floor after the blend has chosen its half (only the
+    // plastic half has a smooth lobe, so only it is decided at). Every copy of a split must go
+    // on with that half: were a copy to choose again, a split at the plastic half would send
+    // (n − 1)/n of its weight through the mixture, and the image would lean toward the
+    // conductor half (which differs by more than 10 SE, as the test above checks). The
+    // learned render (f-scale=4 so that it splits often) must match the classic one within 4
+    // standard errors of their difference.
+    use roulette::integrator::termination::learned::LearnedSpec;
+    use roulette::integrator::PathIntegrator;
+    use roulette::render::learned::{render_learned, LearnedBudget};
+    use roulette::scene::Scene;
+    use std::sync::atomic::AtomicBool;
+    let desc = desc_from_xml(SCENE, &[("w", "0.5".to_string())]);
+    let s = settings_of(&desc);
+    let scene = Scene::new(desc);
+    let classic = render_scene(&scene, &PathIntegrator::new(s.clone()), 1024, 3, None);
+    let spec: LearnedSpec = "ears,at=hit,f-scale=4,split-at=200,valid-at=400,combine=spp".parse().unwrap();
+    let r = render_learned(&scene, &s, &spec, LearnedBudget::Spp(1024), 7, None, &AtomicBool::new(false), &|_| {});
+    assert_eq!(r.output.stats.nonfinite, 0);
+    if roulette::integrator::PATH_STATS {
+        assert!(r.output.stats.splits > 10_000, "too few splits to test: {}", r.output.stats.splits);
+    }
+    for c in 0..3 {
+        let (a, sa) = image_mean(&classic, c);
+        let (b, sb) = image_mean(&r.output, c);
+        let se = (sa * sa + sb * sb).sqrt();
+        assert!((a - b).abs() < 4.0 * se, "channel {c}: learned {b} vs classic {a} ± {se}");
+    }
+}

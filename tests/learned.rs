@@ -18,7 +18,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// cap). Iterations are combined by spp here (exactly unbiased: these tests check the
 /// factors); the paper's variance weights, the default, are checked on their own below.
 /// Every iteration trains (`train=100%`) so that the cache splits in every case, but for the
-/// last two: the first 12 iterations, and the default share (40% of the spp).
+/// two after the first six: the first 12 iterations, and the default share (40% of the spp).
+/// Then decisions at hits (`at=hit`), and the copies' spread in the splitting form (`var=copies`).
 const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%",
@@ -28,6 +29,11 @@ const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%",
     "ears,split-at=40,valid-at=80,breadth=8,train=12,combine=spp",
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
+    "ears,at=hit,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
+    "adrrs,at=hit,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
@@ -128,7 +134,12 @@ fn images_are_bit_identical_for_any_thread_count() {
         let desc = build::load(&format!("builtin:{name}"), &params).unwrap();
         let s = settings_of(&desc);
         let scene = Scene::new(desc);
-        for mode in ["ears,split-at=200,valid-at=400", "adrrs,split-at=200,valid-at=400", "ears,train=10"] {
+        for mode in [
+            "ears,split-at=200,valid-at=400",
+            "adrrs,split-at=200,valid-at=400",
+            "ears,train=10",
+            "ears,at=hit,split-at=200,valid-at=400",
+        ] {
             let bits = |threads| -> Vec<u32> {
                 let r = learned(&scene, &s, mode, 20, Some(threads));
                 let mut v: Vec<u32> = r

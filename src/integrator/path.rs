@@ -37,12 +37,23 @@ enum Arrival {
     Pending,
     Hit(SurfaceInteraction),
     Miss,
+    /// A copy made by a decision at the hit (a policy that decides at hits): the vertex's
+    /// emission is gathered and its decision made; the copy shades it again (`si` as the ray
+    /// found it, and the number that chose a blend's half, so that every copy sees the BSDF
+    /// the decision saw) and goes on with its own light sample and bounce.
+    Decided {
+        si: SurfaceInteraction,
+        u: f32,
+    },
 }
 
 const NO_RECORD: u32 = u32::MAX;
 
 /// Stream indices of lobe branches (continuation copies use 1, 2, …).
 const LOBE_BRANCH: u32 = 1 << 31;
+
+/// Stream indices of the copies made by a decision at a hit.
+const HIT_BRANCH: u32 = 1 << 30;
 
 /// One path (or one branch of a split path) in flight.
 #[derive(Clone)]
@@ -95,6 +106,8 @@ pub struct PathIntegrator {
     /// Vertex index at which paths stop (Mitsuba's max_depth, combined with any cutoff).
     max_depth: u32,
     termination: Termination,
+    /// The policy also decides at the vertices rays reach ([`Termination::at_hit`]).
+    at_hit: bool,
 }
 
 impl PathIntegrator {
@@ -113,7 +126,8 @@ impl PathIntegrator {
         let mitsuba = settings.max_depth.unwrap_or(u32::MAX);
         // N scattering events allowed = vertices 0..N reachable = Mitsuba max_depth N + 1.
         let cut = termination.max_bounces().map_or(u32::MAX, |n| n.saturating_add(1));
-        PathIntegrator { settings, max_depth: mitsuba.min(cut), termination }
+        let at_hit = termination.at_hit();
+        PathIntegrator { settings, max_depth: mitsuba.min(cut), termination, at_hit }
     }
 
     pub fn termination(&self) -> &Termination {
@@ -153,14 +167,17 @@ impl PathIntegrator {
             from,
         };
         let (q, key) = self.termination.factor_keyed(&v, cx.records.is_some());
-        if b.depth >= 1 {
+        // With decisions at hits, the counters count those.
+        if b.depth >= 1 && !self.at_hit {
             cx.stats.decisions += 1;
             cx.stats.decision_q_sum += q as f64;
         }
         let n = branch_count(q, &mut b.sampler);
+        // A policy that decides at hits records there.
+        let record = cx.records.is_some() && !self.at_hit;
         if n == 0 {
             cx.stats.end(End::Roulette, b.depth);
-            if cx.records.is_some() {
+            if record {
                 self.open_record(b, &v, q, 0, key, cx);
             }
             return None;
@@ -179,13 +196,74 @@ impl PathIntegrator {
             cx.stats.end(End::Absorb, b.depth);
             return None;
         }
-        if cx.records.is_some() {
+        if record {
             self.open_record(b, &v, q, n, key, cx);
         }
         if n > 1 {
             return Some(self.split(scene, b, n, cx));
         }
         Some(Arrival::Pending)
+    }
+
+    /// A decision at the vertex `at` describes, which `b`'s ray reached (a policy that decides
+    /// at hits): false, the path ends there; otherwise `b` carries the 1/q and n − 1 copies
+    /// that shade `found` again (with the blend number `u`) are on the stack.
+    #[inline(never)]
+    fn decide_at_hit(
+        &self,
+        b: &mut Branch,
+        at: Scatter,
+        found: &SurfaceInteraction,
+        u: f32,
+        cx: &mut SampleCtx,
+    ) -> bool {
+        let v = Vertex {
+            depth: b.depth,
+            throughput: b.throughput,
+            eta2: b.eta2,
+            pixel: cx.pixel,
+            direction: b.ray.d,
+            breadth: b.breadth,
+            from: Some(at),
+        };
+        let (q, key) = self.termination.hit_factor_keyed(&v);
+        cx.stats.decisions += 1;
+        cx.stats.decision_q_sum += q as f64;
+        let n = branch_count(q, &mut b.sampler);
+        let record = cx.records.is_some();
+        let (position, normal) = (at.si.p, at.si.frame.n);
+        if n == 0 {
+            cx.stats.end(End::Roulette, b.depth);
+            if record {
+                self.open_record_at(b, &v, position, normal, q, 0, key, cx);
+            }
+            return false;
+        }
+        b.breadth *= q;
+        if q != 1.0 {
+            b.throughput /= q;
+            if PATH_STATS && q < 1.0 {
+                let w = 1.0 / q as f64;
+                cx.stats.roulette_survivals += 1;
+                cx.stats.roulette_weight_sum += w;
+                cx.stats.roulette_weight_max = cx.stats.roulette_weight_max.max(w);
+            }
+        }
+        if max_comp(b.throughput) <= 0.0 {
+            cx.stats.end(End::Absorb, b.depth);
+            return false;
+        }
+        if record {
+            self.open_record_at(b, &v, position, normal, q, n, key, cx);
+        }
+        for j in 1..n {
+            let copy = self.copy(b, j, b.sampler.branch(b.depth, HIT_BRANCH + j), cx);
+            cx.scratch.stack.push((copy, Arrival::Decided { si: *found, u }));
+        }
+        if PATH_STATS {
+            cx.stats.splits += (n - 1) as u64;
+        }
+        true
     }
 
     /// Opens the record of `b`'s continuation (the first of the decision's n), which its
@@ -196,6 +274,23 @@ impl PathIntegrator {
             Some(f) => (f.si.p, f.si.frame.n),
             None => (b.ray.o, Vec3::ZERO),
         };
+        self.open_record_at(b, v, position, normal, q, n, key, cx);
+    }
+
+    /// [`Self::open_record`] at a given position and normal.
+    #[allow(clippy::too_many_arguments)]
+    #[cold]
+    fn open_record_at(
+        &self,
+        b: &mut Branch,
+        v: &Vertex,
+        position: Vec3,
+        normal: Vec3,
+        q: f32,
+        n: u32,
+        key: u32,
+        cx: &mut SampleCtx,
+    ) {
         let rec = VertexRecord {
             pixel: cx.pixel,
             depth: b.depth,
@@ -224,23 +319,29 @@ impl PathIntegrator {
             None => Arrival::Miss,
         };
         for j in 1..n {
-            let sampler = b.sampler.branch(b.depth, j);
-            let mut copy = Branch { sampler, ..b.clone() };
-            if b.record != NO_RECORD {
-                // Each copy fills a record of its own (what it brings back, what it costs).
-                let mut r = cx.scratch.records[b.record as usize];
-                r.rec.branch = j;
-                r.rec.rays = 0;
-                r.gathered = Color::ZERO;
-                cx.scratch.records.push(r);
-                copy.record = (cx.scratch.records.len() - 1) as u32;
-            }
+            let copy = self.copy(b, j, b.sampler.branch(b.depth, j), cx);
             cx.scratch.stack.push((copy, arrival));
         }
         if PATH_STATS {
             cx.stats.splits += (n - 1) as u64;
         }
         arrival
+    }
+
+    /// The `j`-th copy of `b` made by a decision, drawing from `sampler`. Each copy fills a
+    /// record of its own (what it brings back, what it costs), right after the decision's
+    /// first (the trainer reads a decision's copies together).
+    fn copy(&self, b: &Branch, j: u32, sampler: Sampler, cx: &mut SampleCtx) -> Branch {
+        let mut copy = Branch { sampler, ..b.clone() };
+        if b.record != NO_RECORD {
+            let mut r = cx.scratch.records[b.record as usize];
+            r.rec.branch = j;
+            r.rec.rays = 0;
+            r.gathered = Color::ZERO;
+            cx.scratch.records.push(r);
+            copy.record = (cx.scratch.records.len() - 1) as u32;
+        }
+        copy
     }
 
     #[inline]
@@ -263,36 +364,50 @@ impl PathIntegrator {
     fn trace(&self, scene: &Scene, mut b: Branch, mut arrival: Arrival, cx: &mut SampleCtx) -> Color {
         let mut result = Color::ZERO;
         loop {
-            let hit = match arrival {
-                Arrival::Pending => {
-                    self.count_ray(&b, cx);
-                    scene.intersect(&b.ray, b.tmax)
+            // A copy of a decision at this hit has the hit's emission, and its blend number.
+            let (si, decided) = match arrival {
+                Arrival::Decided { si, u } => (si, Some(u)),
+                Arrival::Pending | Arrival::Hit(_) | Arrival::Miss => {
+                    let hit = match arrival {
+                        Arrival::Pending => {
+                            self.count_ray(&b, cx);
+                            scene.intersect(&b.ray, b.tmax)
+                        }
+                        // Every way through the loop below sets `arrival` again or returns.
+                        Arrival::Hit(si) => Some(si),
+                        Arrival::Miss | Arrival::Decided { .. } => None,
+                    };
+                    if b.sigma_t != Color::ZERO {
+                        b.throughput *= transmittance(b.sigma_t, hit.as_ref().map_or(f32::INFINITY, |si| si.t));
+                    }
+                    let Some(si) = hit else {
+                        let c = b.throughput * self.environment(scene, &b);
+                        self.gather(&mut result, c, &b, cx);
+                        cx.stats.end(End::Escape, b.depth);
+                        return result;
+                    };
+                    let c = b.throughput * self.emission(scene, &b, &si, -b.ray.d);
+                    self.gather(&mut result, c, &b, cx);
+                    if b.depth + 1 >= self.max_depth {
+                        cx.stats.end(End::Cutoff, b.depth);
+                        return result;
+                    }
+                    (si, None)
                 }
-                // Every way through the loop below sets `arrival` again or returns.
-                Arrival::Hit(si) => Some(si),
-                Arrival::Miss => None,
-            };
-            if b.sigma_t != Color::ZERO {
-                b.throughput *= transmittance(b.sigma_t, hit.as_ref().map_or(f32::INFINITY, |si| si.t));
-            }
-            let Some(si) = hit else {
-                let c = b.throughput * self.environment(scene, &b);
-                self.gather(&mut result, c, &b, cx);
-                cx.stats.end(End::Escape, b.depth);
-                return result;
             };
             let wo = -b.ray.d;
-            let c = b.throughput * self.emission(scene, &b, &si, wo);
-            self.gather(&mut result, c, &b, cx);
-            if b.depth + 1 >= self.max_depth {
-                cx.stats.end(End::Cutoff, b.depth);
-                return result;
-            }
-
+            // The hit as found, for the copies of a decision at it (shading changes `si`).
+            let found = if self.at_hit && decided.is_none() { Some(si) } else { None };
             let mut si = si;
             let material = scene.material(&si);
             // A blend shows one of its halves, chosen here (a random number only for blends).
-            let material = if material.needs_choice() { material.choose(&si, b.sampler.next_1d()) } else { material };
+            let mut u_blend = 0.0;
+            let material = if material.needs_choice() {
+                u_blend = decided.unwrap_or_else(|| b.sampler.next_1d());
+                material.choose(&si, u_blend)
+            } else {
+                material
+            };
             let shape = &scene.shapes[si.shape as usize];
             // A constant material's BSDF is used where it lies; others are evaluated here.
             let shaded;
@@ -304,6 +419,14 @@ impl PathIntegrator {
             };
             let flags = bsdf.flags();
             let wo_local = si.frame.to_local(wo);
+            if let Some(found) = &found {
+                if flags.has_smooth() {
+                    let at = Scatter { si: &si, wo, flags, sampled: BsdfFlags::NONE, bsdf, wo_local };
+                    if !self.decide_at_hit(&mut b, at, found, u_blend, cx) {
+                        return result;
+                    }
+                }
+            }
             if flags.has_smooth() && self.settings.sampling != Sampling::Bsdf {
                 let rays = cx.stats.rays;
                 let c = b.throughput * self.direct(scene, &si, bsdf, wo_local, b.sigma_t, &mut b.sampler, cx.stats);

@@ -346,10 +346,14 @@ impl TileDigest {
         blocks: &Blocks,
         inv_norm: Option<&[Color]>,
         learned: bool,
+        at_hit: bool,
     ) {
         let d = self;
-        for r in records.iter() {
-            if r.depth == 1 && r.branch == 0 && learned {
+        // The map of factors is of the first decision after the first hit: the ray leaving
+        // it, or with decisions at hits, the first hit's.
+        let first = if at_hit { 0 } else { 1 };
+        for (i, r) in records.iter().enumerate() {
+            if r.depth == first && r.branch == 0 && learned {
                 match d.split.last_mut() {
                     Some(last) if last.0 == r.pixel as u32 => {
                         last.1 += r.q as f64;
@@ -365,9 +369,11 @@ impl TileDigest {
                 Some(last) if last.0 == r.pixel as u32 => last.1 += 1,
                 _ => d.tree.push((r.pixel as u32, 1)),
             }
-            if r.depth == 0 {
+            if r.depth == 0 && !at_hit {
                 if let Some(inv) = inv_norm {
                     let b = blocks.index(r.pixel) as u32;
+                    // (The camera decision reads the block's whole variance: the copies' spread
+                    // is gathered for the cells only.)
                     d.blocks.entry(b).or_default().add(r.radiance * inv[r.pixel as usize], r.rays as f64);
                 }
             } else {
@@ -375,7 +381,14 @@ impl TileDigest {
                 // trainer's), else the trainer's own.
                 let key = if r.key != NO_KEY { r.key } else { trainer.key(r.position, r.direction) };
                 debug_assert_eq!(key, trainer.key(r.position, r.direction));
-                d.cells.entry(key).or_default().add(r.radiance, r.rays as f64);
+                let m = d.cells.entry(key).or_default();
+                m.add(r.radiance, r.rays as f64);
+                // A decision's copies follow its first continuation's record.
+                if r.branch == 0 && r.n >= 2 {
+                    let copies = records.get(i..i + r.n as usize).unwrap_or(&[]);
+                    debug_assert!(copies.iter().enumerate().all(|(j, c)| c.branch == j as u32 && c.pixel == r.pixel));
+                    m.add_copies(copies.iter().map(|c| c.radiance));
+                }
             }
         }
         records.clear();
@@ -744,8 +757,9 @@ fn run(
             // 1/(Ĩ + ε) in force: that of the last build (none before the first iteration).
             let inv_norm: Option<&[Color]> = st.learned.as_ref().map(|l| l.inv_norm.as_slice());
             let (trainer, blocks) = (&st.trainer, &st.blocks);
-            let fold =
-                |d: &mut TileDigest, r: &mut Vec<VertexRecord>| d.fold(r, trainer, blocks, inv_norm, use_learned);
+            let fold = |d: &mut TileDigest, r: &mut Vec<VertexRecord>| {
+                d.fold(r, trainer, blocks, inv_norm, use_learned, spec.at_hit)
+            };
             let (out, tiles) = render_digested(scene, &integrator, &job, &mut st.film, &TileDigest::default, &fold);
             retrace = None;
             st.at.it_render += t0.elapsed().as_secs_f64();

@@ -51,6 +51,10 @@ impl std::hash::Hasher for KeyHasher {
     }
 }
 
+/// Degrees of freedom of the copies' spread past which [`View::spread_per_cost`] is that
+/// spread rather than the variance.
+pub const WITHIN_DOF: f64 = 256.0;
+
 /// Direction bins per cell.
 pub const BINS: usize = 16;
 
@@ -61,6 +65,11 @@ pub struct Moments {
     pub sum: [f64; 3],
     pub sum_sq: [f64; 3],
     pub cost: f64,
+    /// Σ (L_i − L̄)² over the copies of each decision that split (n ≥ 2), per channel, and
+    /// Σ (n − 1): the spread between copies of one decision, which is the part of the
+    /// variance that splitting reduces (the copies share what was decided before them).
+    pub within: [f64; 3],
+    pub dof: f64,
 }
 
 impl Moments {
@@ -75,17 +84,35 @@ impl Moments {
         self.cost += cost;
     }
 
+    /// Adds the spread of the n ≥ 2 copies `ls` of one decision.
+    pub fn add_copies(&mut self, ls: impl Iterator<Item = Color> + Clone) {
+        let n = ls.clone().count();
+        if n < 2 {
+            return;
+        }
+        let mean = ls.clone().fold(Color::ZERO, |a, l| a + l) / n as f32;
+        for l in ls {
+            for c in 0..3 {
+                let d = (l[c] - mean[c]) as f64;
+                self.within[c] += d * d;
+            }
+        }
+        self.dof += (n - 1) as f64;
+    }
+
     pub fn add_all(&mut self, o: &Moments) {
         self.weight += o.weight;
         for c in 0..3 {
             self.sum[c] += o.sum[c];
             self.sum_sq[c] += o.sum_sq[c];
+            self.within[c] += o.within[c];
         }
         self.cost += o.cost;
+        self.dof += o.dof;
     }
 
     /// Bytes [`Moments::encode`] writes.
-    pub const BYTES: usize = 8 * 8;
+    pub const BYTES: usize = 12 * 8;
 
     pub fn encode(&self, b: &mut Vec<u8>) {
         b.put_f64(self.weight);
@@ -93,6 +120,10 @@ impl Moments {
             b.put_f64(*v);
         }
         b.put_f64(self.cost);
+        for v in &self.within {
+            b.put_f64(*v);
+        }
+        b.put_f64(self.dof);
     }
 
     pub fn decode(r: &mut Reader) -> Result<Moments> {
@@ -101,7 +132,10 @@ impl Moments {
         for x in &mut v {
             *x = r.f64()?;
         }
-        Ok(Moments { weight, sum: [v[0], v[1], v[2]], sum_sq: [v[3], v[4], v[5]], cost: r.f64()? })
+        let cost = r.f64()?;
+        let within = [r.f64()?, r.f64()?, r.f64()?];
+        let dof = r.f64()?;
+        Ok(Moments { weight, sum: [v[0], v[1], v[2]], sum_sq: [v[3], v[4], v[5]], cost, within, dof })
     }
 
     fn scaled(&self, k: f64) -> Moments {
@@ -110,33 +144,41 @@ impl Moments {
             sum: self.sum.map(|v| v * k),
             sum_sq: self.sum_sq.map(|v| v * k),
             cost: self.cost * k,
+            within: self.within.map(|v| v * k),
+            dof: self.dof * k,
         }
     }
 
-    /// What a policy reads: the mean, E\[L²\]/cost and Var\[L\]/cost per channel.
+    /// What a policy reads: the mean, E\[L²\]/cost, Var\[L\]/cost and the copies' spread
+    /// per cost, per channel.
     pub fn view(&self, valid_at: f64) -> View {
         if self.weight <= 0.0 {
             return View::default();
         }
         let w = self.weight;
         let cost = self.cost / w;
-        let (mut mean, mut second, mut var) = ([0f32; 3], [0f32; 3], [0f32; 3]);
+        let (mut mean, mut second, mut var, mut spread) = ([0f32; 3], [0f32; 3], [0f32; 3], [0f32; 3]);
         for c in 0..3 {
             let m = self.sum[c] / w;
             let m2 = self.sum_sq[c] / w;
             // Rounding of the f32 records leaves ~1e-7·m2 where the variance is zero.
             let v = m2 - m * m;
             let v = if v > 1e-6 * m2 { v } else { 0.0 };
+            // Where enough splits were seen, the copies' spread (never above the variance: it
+            // is a part of it); elsewhere the variance, an upper bound.
+            let sp = if self.dof >= WITHIN_DOF { v.min(self.within[c] / self.dof) } else { v };
             mean[c] = m as f32;
             if cost > 0.0 {
                 second[c] = (m2 / cost) as f32;
                 var[c] = (v / cost) as f32;
+                spread[c] = (sp / cost) as f32;
             }
         }
         View {
             mean: Color::from(mean),
             second_per_cost: Color::from(second),
             variance_per_cost: Color::from(var),
+            spread_per_cost: Color::from(spread),
             weight: w as f32,
             valid: w >= valid_at,
         }
@@ -149,17 +191,21 @@ pub struct View {
     pub mean: Color,
     /// E\[L²\] / E\[cost\], per channel (the roulette form of the EARS factor).
     pub second_per_cost: Color,
-    /// Var\[L\] / E\[cost\], per channel (the splitting form).
+    /// Var\[L\] / E\[cost\], per channel (the paper's splitting form).
     pub variance_per_cost: Color,
+    /// The part of Var\[L\] that splitting reduces, per E\[cost\]: the spread between the
+    /// copies of one decision (E\[Var\[L | what the copies share\]\]), where at least
+    /// [`WITHIN_DOF`] degrees of freedom of it were seen; elsewhere Var\[L\].
+    pub spread_per_cost: Color,
     pub weight: f32,
     pub valid: bool,
 }
 
 impl View {
-    const BYTES: usize = 10 * 4 + 1;
+    const BYTES: usize = 13 * 4 + 1;
 
     fn encode(&self, b: &mut Vec<u8>) {
-        for c in [self.mean, self.second_per_cost, self.variance_per_cost] {
+        for c in [self.mean, self.second_per_cost, self.variance_per_cost, self.spread_per_cost] {
             for k in 0..3 {
                 b.put_f32(c[k]);
             }
@@ -169,7 +215,7 @@ impl View {
     }
 
     fn decode(r: &mut Reader) -> Result<View> {
-        let mut c = [Color::ZERO; 3];
+        let mut c = [Color::ZERO; 4];
         for x in &mut c {
             *x = Color::new(r.f32()?, r.f32()?, r.f32()?);
         }
@@ -179,7 +225,7 @@ impl View {
             1 => true,
             v => bail!("a cache view's flag is {v}"),
         };
-        Ok(View { mean: c[0], second_per_cost: c[1], variance_per_cost: c[2], weight, valid })
+        Ok(View { mean: c[0], second_per_cost: c[1], variance_per_cost: c[2], spread_per_cost: c[3], weight, valid })
     }
 }
 
@@ -811,6 +857,54 @@ mod tests {
         assert_eq!(v.variance_per_cost, Color::new(1.0 / 3.0, 0.0, 4.0 / 3.0));
         assert!(!m.view(3.0).valid);
         assert_eq!(Moments::default().view(0.0), View::default());
+        // No copies seen: the spread is the variance.
+        assert_eq!(v.spread_per_cost, v.variance_per_cost);
+    }
+
+    #[test]
+    fn the_copies_spread_is_the_variance_splitting_reduces() {
+        // Exact sums: copies (1, 3) and (2, 2, 5) spread by Σ(L − L̄)² = 2 + 6 over 1 + 2
+        // degrees of freedom.
+        let mut m = Moments::default();
+        m.add_copies([1.0, 3.0].into_iter().map(Color::splat));
+        m.add_copies([2.0, 2.0, 5.0].into_iter().map(Color::splat));
+        m.add_copies([7.0].into_iter().map(Color::splat));
+        assert_eq!((m.within, m.dof), ([8.0; 3], 3.0));
+        let mut enc = Vec::new();
+        m.encode(&mut enc);
+        assert_eq!(enc.len(), Moments::BYTES);
+        assert_eq!(Moments::decode(&mut Reader::new(&enc)).unwrap(), m);
+
+        // A bin whose decisions are at points x ~ U(0, 4) (Var x = 4/3), where each copy
+        // brings back x + e with e = ±1 (Var e = 1): the bin's variance is 7/3, the copies'
+        // spread estimates 1. Pairs of copies at 20000 points: (e₁ − e₂)²/2 is 0 or 2 with
+        // equal odds (variance 1), so the spread's standard error is √(1 / 20000) = 0.0071;
+        // 4 SE. The variance gets 0.1, about 6 SE (the pairs share x), far from the spread.
+        let mut rng = crate::sampler::Sampler::new(5, 0, 0);
+        let mut m = Moments::default();
+        for _ in 0..20000 {
+            let x = 4.0 * rng.next_1d();
+            let mut copy = || Color::splat(x + if rng.next_1d() < 0.5 { 1.0 } else { -1.0 });
+            let pair = [copy(), copy()];
+            m.add(pair[0], 2.0);
+            m.add(pair[1], 2.0);
+            m.add_copies(pair.into_iter());
+        }
+        let v = m.view(1.0);
+        assert!((v.variance_per_cost.x * 2.0 - 7.0 / 3.0).abs() < 0.1, "{v:?}");
+        assert!((v.spread_per_cost.x * 2.0 - 1.0).abs() < 4.0 * 0.0071, "{v:?}");
+        // Below WITHIN_DOF degrees of freedom the variance stands.
+        let mut few = Moments::default();
+        for k in 0..(WITHIN_DOF as usize - 1) {
+            let pair = [Color::splat(k as f32), Color::splat(k as f32)];
+            few.add(pair[0], 1.0);
+            few.add(pair[1], 1.0);
+            few.add_copies(pair.into_iter());
+        }
+        let v = few.view(1.0);
+        assert_eq!(v.spread_per_cost, v.variance_per_cost);
+        few.add_copies([Color::ZERO, Color::ZERO].into_iter());
+        assert_eq!(few.view(1.0).spread_per_cost, Color::ZERO);
     }
 
     #[test]

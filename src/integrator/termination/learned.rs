@@ -28,6 +28,18 @@
 //! Splitting stops where the expected branch count of the path tree (the product of the
 //! factors so far) would pass `breadth` (a cap the paper does not have; any q > 0 stays
 //! unbiased). Every factor is > 0, so every mode is unbiased.
+//!
+//! Copies made by a split share what was decided before them (the ray's hit), so splitting
+//! reduces only the spread between copies, E\[Var\[L | hit\]\], not the bin's whole variance
+//! (which holds the spread between the points the bin's rays reach). The cache also gathers
+//! that spread from the decisions that split; `var=copies` has EARS's q_S read it for the
+//! cells' bins where it is known (the camera decision keeps its block's variance), `var=bin`
+//! (the default, the paper's) the variance.
+//!
+//! `at=hit` decides as the paper does: at the vertex a ray reached, after its emission and
+//! before its light sample and bounce, keyed by that vertex and the arrival direction (rays
+//! then get q = 1 once the learned factors are in use, and the camera ray is never split);
+//! the statistics are those of the radiance the vertex reflects. `at=ray` is the default.
 
 use super::cache::{BlockViews, CacheConfig, Views};
 use super::{Classic, Policy, Scatter, Vertex, NO_KEY};
@@ -128,6 +140,15 @@ pub struct LearnedSpec {
     pub split: bool,
     /// Decide at the camera ray too (EARS; false: `:nosplit-primary`, and always for ADRRS).
     pub primary: bool,
+    /// Decide at the vertex a ray reaches, after its emission, keyed by that vertex and the
+    /// arrival direction (`at=hit`, the paper's design), instead of before the ray is traced,
+    /// keyed by the vertex it leaves and its direction (`at=ray`, the default).
+    pub at_hit: bool,
+    /// EARS's splitting form reads the spread between the copies of a decision where it is
+    /// known (`var=copies`, the part of the variance splitting reduces; cells only, the camera
+    /// decision keeps its block's variance) instead of the whole variance of the bin
+    /// (`var=bin`, the default and the paper's).
+    pub spread: bool,
     pub min: f32,
     pub max: f32,
     /// The absolute ε of T / (Ĩ + ε), in radiance units.
@@ -157,6 +178,8 @@ impl LearnedSpec {
             method,
             split: true,
             primary: method == Method::Ears,
+            at_hit: false,
+            spread: false,
             min: 0.05,
             max: 20.0,
             eps: 0.01,
@@ -181,7 +204,7 @@ impl LearnedSpec {
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
 optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
-,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D (ears also ,f-scale=S; adrrs also ,s=S)";
+,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D ,at=ray|hit (ears also ,f-scale=S ,var=copies|bin; adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
     type Err = String;
@@ -268,6 +291,21 @@ impl FromStr for LearnedSpec {
                 "split-at" => t.cache.split_at = num(k, v)?,
                 "valid-at" => t.cache.valid_at = num(k, v)?,
                 "decay" => t.cache.decay = num(k, v)?,
+                "var" if t.method == Method::Ears => {
+                    t.spread = match v {
+                        "copies" => true,
+                        "bin" => false,
+                        _ => return Err(err(format!("var='{v}': copies or bin"))),
+                    }
+                }
+                "var" => return Err(err("var is EARS's splitting form (ADRRS reads the mean only)".into())),
+                "at" => {
+                    t.at_hit = match v {
+                        "ray" => false,
+                        "hit" => true,
+                        _ => return Err(err(format!("at='{v}': ray or hit"))),
+                    }
+                }
                 _ => return Err(err(format!("unknown modifier '{k}'"))),
             }
         }
@@ -377,6 +415,12 @@ impl fmt::Display for LearnedSpec {
         if self.f_scale != d.f_scale {
             write!(f, ",f-scale={}", self.f_scale)?;
         }
+        if self.spread != d.spread {
+            f.write_str(if self.spread { ",var=copies" } else { ",var=bin" })?;
+        }
+        if self.at_hit != d.at_hit {
+            f.write_str(if self.at_hit { ",at=hit" } else { ",at=ray" })?;
+        }
         Ok(())
     }
 }
@@ -422,7 +466,7 @@ impl LearnedPolicy {
                 }
             }
             Some(from) => {
-                if !from.flags.has_smooth() {
+                if !from.flags.has_smooth() || (spec.at_hit && v.depth == 0 && !spec.primary) {
                     return 1.0;
                 }
                 let (k, view) = l.views.find(from.si.p, v.direction);
@@ -440,7 +484,9 @@ impl LearnedPolicy {
                 if qr <= 1.0 {
                     qr
                 } else {
-                    let qs = channel_mean(t2 * view.variance_per_cost).max(0.0).sqrt() * l.image_factor;
+                    // (Blocks gather no copies: their spread is their variance.)
+                    let m = if spec.spread { view.spread_per_cost } else { view.variance_per_cost };
+                    let qs = channel_mean(t2 * m).max(0.0).sqrt() * l.image_factor;
                     if qs >= 1.0 {
                         qs
                     } else {
@@ -479,7 +525,25 @@ impl LearnedPolicy {
     }
 }
 
+impl LearnedPolicy {
+    /// `key` as a record of the decision at `v` must name it: the factor's lookup's when its
+    /// views are the keys' (the same build); otherwise (pretraining, or no lookup made) a
+    /// descent of the keys' tree.
+    fn record_key(&self, v: &Vertex, key: u32) -> u32 {
+        let same = matches!((&self.learned, &self.keys), (Some(a), Some(b)) if Arc::ptr_eq(a, b));
+        if same && key != NO_KEY {
+            return key;
+        }
+        match (&self.keys, &v.from) {
+            (Some(k), Some(from)) => k.views.key(from.si.p, v.direction),
+            _ => NO_KEY,
+        }
+    }
+}
+
 impl Policy for LearnedPolicy {
+    /// Before a ray: the classic rule while pretraining; then the learned factor, or 1 where
+    /// the policy decides at hits.
     #[inline]
     fn factor(&self, v: &Vertex) -> f32 {
         if v.throughput.is_nan() {
@@ -487,6 +551,7 @@ impl Policy for LearnedPolicy {
         }
         match &self.learned {
             None => self.classic.factor(v),
+            Some(_) if self.spec.at_hit => 1.0,
             Some(l) => self.learned_factor(l, v, &mut 0),
         }
     }
@@ -496,20 +561,37 @@ impl Policy for LearnedPolicy {
         if v.throughput.is_nan() {
             return (0.0, NO_KEY);
         }
+        if self.spec.at_hit {
+            // Records are taken at the hits.
+            return (self.factor(v), NO_KEY);
+        }
         let mut key = NO_KEY;
         let q = match &self.learned {
             None => self.classic.factor(v),
             Some(l) => self.learned_factor(l, v, &mut key),
         };
-        // The factor's lookup names the key when its views are the keys' (the same build);
-        // otherwise (pretraining, or no lookup made) a descent of the keys' tree.
-        let same = matches!((&self.learned, &self.keys), (Some(a), Some(b)) if Arc::ptr_eq(a, b));
-        if !same || key == NO_KEY {
-            key = match (&self.keys, &v.from) {
-                (Some(k), Some(from)) => k.views.key(from.si.p, v.direction),
-                _ => NO_KEY,
-            };
+        (q, self.record_key(v, key))
+    }
+
+    fn at_hit(&self) -> bool {
+        self.spec.at_hit
+    }
+
+    #[inline]
+    fn hit_factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+        if !self.spec.at_hit {
+            return (1.0, NO_KEY);
         }
+        if v.throughput.is_nan() {
+            return (0.0, NO_KEY);
+        }
+        let mut key = NO_KEY;
+        let q = match &self.learned {
+            // Pretraining: the classic rule decided before the ray.
+            None => 1.0,
+            Some(l) => self.learned_factor(l, v, &mut key),
+        };
+        let key = if self.record { self.record_key(v, key) } else { NO_KEY };
         (q, key)
     }
 
@@ -550,6 +632,10 @@ mod tests {
             "adrrs:rr,train=12.5%",
             "ears,decay=0.5",
             "ears:rr,f-scale=1.5",
+            "ears,var=copies",
+            "ears,at=hit",
+            "adrrs:rr,at=hit",
+            "ears:nosplit-primary,var=copies,at=hit",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -583,6 +669,9 @@ mod tests {
             "ears,f-scale=0",
             "ears,f-scale=-1",
             "adrrs,f-scale=2",
+            "ears,var=all",
+            "adrrs,var=copies",
+            "ears,at=vertex",
         ] {
             let msg = bad.parse::<LearnedSpec>().unwrap_err();
             assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");
@@ -761,11 +850,14 @@ mod factor_tests {
             t.cells()
         );
         let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
-        for (learned, keys) in
+        // With at=hit, the same for the decisions at hits; the rays get the classic rule while
+        // pretraining, then 1, and name no key.
+        for (learned, keys, hit) in [false, true].into_iter().flat_map(|hit| {
             [(None, Some(&new)), (Some(&new), Some(&new)), (Some(&old), Some(&new)), (Some(&new), None)]
-        {
+                .map(|(l, k)| (l, k, hit))
+        }) {
             let policy = LearnedPolicy {
-                spec: "ears".parse().unwrap(),
+                spec: if hit { "ears,at=hit" } else { "ears" }.parse().unwrap(),
                 classic: Classic::new(Default::default(), 0, DielectricMode::Select),
                 learned: learned.cloned(),
                 record: true,
@@ -784,9 +876,19 @@ mod factor_tests {
                     breadth: 1.0,
                     from: Some(from),
                 };
-                let (q, key) = policy.factor_keyed(&v);
-                assert_eq!(q.to_bits(), policy.factor(&v).to_bits());
+                let (q, key) = if hit { policy.hit_factor_keyed(&v) } else { policy.factor_keyed(&v) };
+                let expect = match (&policy.learned, hit) {
+                    (Some(l), true) => policy.learned_factor(l, &v, &mut 0),
+                    (None, true) => 1.0,
+                    (_, false) => policy.factor(&v),
+                };
+                assert_eq!(q.to_bits(), expect.to_bits());
                 assert_eq!(key, if keys.is_some() { t.key(si.p, d) } else { NO_KEY });
+                if hit {
+                    let ray = if policy.learned.is_some() { 1.0 } else { policy.classic.factor(&v) };
+                    assert_eq!(policy.factor_keyed(&v), (ray, NO_KEY));
+                    assert_eq!(policy.factor(&v), ray);
+                }
             }
         }
     }

@@ -96,6 +96,18 @@ pub trait Policy: Send + Sync {
     fn factor_keyed(&self, v: &Vertex) -> (f32, u32) {
         (self.factor(v), NO_KEY)
     }
+    /// Whether the policy decides at the vertex a ray reaches instead (EARS's authors' design):
+    /// after the vertex's emission is gathered, before its light sample and bounce, where the
+    /// lobes have a smooth part. The factors before rays ([`Policy::factor`]) are then still
+    /// applied, and records are taken at those vertices only ([`Policy::hit_factor_keyed`]).
+    fn at_hit(&self) -> bool {
+        false
+    }
+    /// With [`Policy::at_hit`]: the factor at the vertex the ray `v.direction` reached, which
+    /// `v.from` then describes (its `sampled` is NONE), and the key for its record.
+    fn hit_factor_keyed(&self, _v: &Vertex) -> (f32, u32) {
+        (1.0, NO_KEY)
+    }
     /// At a vertex whose lobes are all deltas: an expected count for each of
     /// [`Scatter::delta_lobes`], or None to let the BSDF choose one lobe by its own
     /// probabilities. `lobe_splits` counts the earlier vertices of the path where lobe counts
@@ -134,7 +146,8 @@ pub struct VertexRecord {
     /// The vertex the ray reached (0: the camera ray).
     pub depth: u32,
     /// Where the ray left from (the camera position for the camera ray), its shading normal
-    /// (zero for the camera) and direction.
+    /// (zero for the camera) and direction. With a policy that decides at hits
+    /// ([`Policy::at_hit`]): the vertex `depth` itself, where the ray arrived along `direction`.
     pub position: Vec3,
     pub normal: Vec3,
     pub direction: Vec3,
@@ -145,7 +158,8 @@ pub struct VertexRecord {
     /// Which continuation this is (0..n; 0 for n = 0).
     pub branch: u32,
     /// The radiance this continuation brought back along the ray (its estimate of L arriving
-    /// there, before any weighting by throughput or 1/q).
+    /// there, before any weighting by throughput or 1/q; at a hit, the radiance the vertex
+    /// reflects back along the ray, its own emission excluded).
     pub radiance: Color,
     /// Rays (camera, BSDF and shadow) traced in this continuation's subtree (the ray itself
     /// included; copies made by splitting share one traced ray, counted by the first).
@@ -238,6 +252,23 @@ impl Termination {
             Termination::Classic(c) => (c.factor(v), NO_KEY),
             Termination::Custom(p) if keyed => p.factor_keyed(v),
             Termination::Custom(p) => (p.factor(v), NO_KEY),
+        }
+    }
+
+    /// Whether the policy also decides at the vertices rays reach ([`Policy::at_hit`]).
+    pub fn at_hit(&self) -> bool {
+        match self {
+            Termination::Classic(_) => false,
+            Termination::Custom(p) => p.at_hit(),
+        }
+    }
+
+    /// The factor at a vertex a ray reached, and its record's key ([`Policy::hit_factor_keyed`]).
+    #[inline]
+    pub fn hit_factor_keyed(&self, v: &Vertex) -> (f32, u32) {
+        match self {
+            Termination::Classic(_) => (1.0, NO_KEY),
+            Termination::Custom(p) => p.hit_factor_keyed(v),
         }
     }
 

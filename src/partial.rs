@@ -31,7 +31,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"RLTPART1";
-pub const FORMAT: u32 = 1;
+/// 2: a learned state's cache moments and views carry the spread between a decision's
+/// copies (a format-1 state cannot be read into them).
+pub const FORMAT: u32 = 2;
 const PIXEL_BYTES: usize = 4 + 6 * 16;
 const MAX_HEADER: usize = 1 << 20;
 

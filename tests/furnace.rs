@@ -305,7 +305,8 @@ fn furnace_b_partial_emission() {
             // The learned modes (iterations combined by spp, so that the factors are what is
             // tested; small cache thresholds so that cells split), 64 spp.
             let exact = direct + rho * le_bar / (1.0 - rho);
-            for mode in ["ears,breadth=8", "ears:rr", "adrrs,breadth=8", "adrrs:rr"] {
+            for mode in ["ears,breadth=8", "ears:rr", "adrrs,breadth=8", "adrrs:rr", "ears,at=hit,var=copies,breadth=8"]
+            {
                 let spec: LearnedSpec = format!("{mode},split-at=100,valid-at=200,combine=spp").parse().unwrap();
                 let r = render_learned(
                     &built,

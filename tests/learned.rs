@@ -19,7 +19,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// factors); the paper's variance weights, the default, are checked on their own below.
 /// Every iteration trains (`train=100%`) so that the cache splits in every case, but for the
 /// two after the first six: the first 12 iterations, and the default share (40% of the spp).
-/// Then decisions at hits (`at=hit`), and the copies' spread in the splitting form (`var=copies`).
+/// Then decisions at hits (`at=hit`): EARS with the copies' spread in its splitting form
+/// (`var=copies`), and ADRRS's roulette. (Which formula gives q does not change what keeps
+/// the estimator unbiased, the place of the decision and its copies, so these two stand for
+/// the other combinations.)
 const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%",
@@ -29,11 +32,8 @@ const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%",
     "ears,split-at=40,valid-at=80,breadth=8,train=12,combine=spp",
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
-    "ears,at=hit,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
-    "ears:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
-    "adrrs,at=hit,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
-    "ears,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "adrrs:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵

@@ -2,7 +2,9 @@
 //! sampling (power heuristic), structured like Mitsuba 3's `path` integrator so that images
 //! agree in expectation: at each vertex, emission, then (if another bounce is allowed) light
 //! sampling and BSDF sampling; before every ray leaves, the termination policy's factor q
-//! (roulette below 1, splitting above; see [`super::termination`]).
+//! (roulette below 1, splitting above; see [`super::termination`]), and for a policy that
+//! decides at hits, another after a vertex's emission, whose copies each do their own light
+//! sampling and bounce there.
 //!
 //! Depth follows Mitsuba: vertex 0 is the first surface the camera sees; `max_depth = 1`
 //! shows emitters only, `max_depth = 2` adds direct light, −1 is unbounded.

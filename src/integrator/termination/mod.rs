@@ -10,6 +10,11 @@
 //! share the ray's intersection and draw their numbers from their own streams
 //! ([`crate::sampler::Sampler::branch`]).
 //!
+//! A policy may also decide at the vertex a ray reached ([`Policy::at_hit`], EARS's authors'
+//! place): after the vertex's emission is gathered, where its BSDF has a smooth lobe; the n
+//! copies then share the vertex (and a blend's chosen half) and each does its own light
+//! sample and bounce, weighted 1/q.
+//!
 //! At a vertex whose lobes are all deltas (glass, mirrors), the policy may instead give each
 //! delta lobe an expected count c (traced ⌊c⌋ + \[ξ < frac c\] times, each weighted
 //! lobe weight / c) in place of the BSDF's own random choice of one lobe: `--dielectric split`

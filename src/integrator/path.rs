@@ -184,18 +184,7 @@ impl PathIntegrator {
             }
             return None;
         }
-        b.breadth *= q;
-        if q != 1.0 {
-            b.throughput /= q;
-            if PATH_STATS && q < 1.0 {
-                let w = 1.0 / q as f64;
-                cx.stats.roulette_survivals += 1;
-                cx.stats.roulette_weight_sum += w;
-                cx.stats.roulette_weight_max = cx.stats.roulette_weight_max.max(w);
-            }
-        }
-        if max_comp(b.throughput) <= 0.0 {
-            cx.stats.end(End::Absorb, b.depth);
+        if !self.survive(b, q, cx) {
             return None;
         }
         if record {
@@ -233,14 +222,33 @@ impl PathIntegrator {
         cx.stats.decision_q_sum += q as f64;
         let n = branch_count(q, &mut b.sampler);
         let record = cx.records.is_some();
-        let (position, normal) = (at.si.p, at.si.frame.n);
         if n == 0 {
             cx.stats.end(End::Roulette, b.depth);
             if record {
-                self.open_record_at(b, &v, position, normal, q, 0, key, cx);
+                self.open_record(b, &v, q, 0, key, cx);
             }
             return false;
         }
+        if !self.survive(b, q, cx) {
+            return false;
+        }
+        if record {
+            self.open_record(b, &v, q, n, key, cx);
+        }
+        for j in 1..n {
+            let copy = self.copy(b, j, b.sampler.branch(b.depth, HIT_BRANCH + j), cx);
+            cx.scratch.stack.push((copy, Arrival::Decided { si: *found, u }));
+        }
+        if PATH_STATS {
+            cx.stats.splits += (n - 1) as u64;
+        }
+        true
+    }
+
+    /// A surviving decision's weight: `b` carries the 1/q (false: its throughput is zero, and
+    /// the path ends, recorded in the stats).
+    #[inline(always)]
+    fn survive(&self, b: &mut Branch, q: f32, cx: &mut SampleCtx) -> bool {
         b.breadth *= q;
         if q != 1.0 {
             b.throughput /= q;
@@ -255,44 +263,18 @@ impl PathIntegrator {
             cx.stats.end(End::Absorb, b.depth);
             return false;
         }
-        if record {
-            self.open_record_at(b, &v, position, normal, q, n, key, cx);
-        }
-        for j in 1..n {
-            let copy = self.copy(b, j, b.sampler.branch(b.depth, HIT_BRANCH + j), cx);
-            cx.scratch.stack.push((copy, Arrival::Decided { si: *found, u }));
-        }
-        if PATH_STATS {
-            cx.stats.splits += (n - 1) as u64;
-        }
         true
     }
 
     /// Opens the record of `b`'s continuation (the first of the decision's n), which its
-    /// subtree will fill.
+    /// subtree will fill (at the vertex `v.from` describes: the one the ray leaves, or with
+    /// decisions at hits the one it reached).
     #[cold]
     fn open_record(&self, b: &mut Branch, v: &Vertex, q: f32, n: u32, key: u32, cx: &mut SampleCtx) {
         let (position, normal) = match &v.from {
             Some(f) => (f.si.p, f.si.frame.n),
             None => (b.ray.o, Vec3::ZERO),
         };
-        self.open_record_at(b, v, position, normal, q, n, key, cx);
-    }
-
-    /// [`Self::open_record`] at a given position and normal.
-    #[allow(clippy::too_many_arguments)]
-    #[cold]
-    fn open_record_at(
-        &self,
-        b: &mut Branch,
-        v: &Vertex,
-        position: Vec3,
-        normal: Vec3,
-        q: f32,
-        n: u32,
-        key: u32,
-        cx: &mut SampleCtx,
-    ) {
         let rec = VertexRecord {
             pixel: cx.pixel,
             depth: b.depth,

@@ -591,8 +591,7 @@ impl Policy for LearnedPolicy {
             None => 1.0,
             Some(l) => self.learned_factor(l, v, &mut key),
         };
-        let key = if self.record { self.record_key(v, key) } else { NO_KEY };
-        (q, key)
+        (q, self.record_key(v, key))
     }
 
     fn lobe_counts(&self, at: &Scatter, _depth: u32, lobe_splits: u32) -> Option<[f32; 2]> {

@@ -178,7 +178,8 @@ pub struct SceneArgs {
     /// Override the integrator's max_depth (Mitsuba's counting; -1 = unbounded).
     #[arg(long, allow_hyphen_values = true)]
     pub max_depth: Option<i64>,
-    /// Override the integrator's rr_depth (the default start of roulette rules).
+    /// Override the integrator's rr_depth (Mitsuba's count: the default rules play from the
+    /// rr_depth-th bounce, at depth rr_depth − 1).
     #[arg(long)]
     pub rr_depth: Option<u32>,
 }
@@ -798,7 +799,13 @@ fn print_summary(
         if t.rule == roulette::integrator::termination::spec::Rule::None {
             String::new()
         } else {
-            format!(", roulette from depth {}", settings.roulette_start())
+            // The vertex index, and where it came from when rr_depth (Mitsuba's count) gave it.
+            let rr = if t.start.is_none() && t.rule.starts_at_rr_depth() {
+                format!(" (rr_depth {})", settings.rr_depth)
+            } else {
+                String::new()
+            };
+            format!(", roulette from depth {}{rr}", settings.roulette_start())
         },
         settings.dielectric,
         settings.sampler,

@@ -207,8 +207,9 @@ fn termination_options() {
     let (c2, e2) = render_in(&d, &[&[uf, "-o", "default.exr", "--rr-depth", "0"][..], &common].concat());
     let (c3, e3) = render_in(&d, &[&[sf, "-o", "five.exr"][..], &common].concat());
     assert_eq!((c1, c2, c3), (0, 0, 0), "{e1}\n{e2}\n{e3}");
-    assert!(e1.contains("termination rr:mitsuba (unbiased), roulette from depth 0"), "{e1}");
-    assert!(e3.contains("roulette from depth 5"), "{e3}");
+    assert!(e1.contains("termination rr:mitsuba (unbiased), roulette from depth 0 (rr_depth 0)"), "{e1}");
+    // rr_depth counts bounces as Mitsuba does: 5 is the decision after the fifth, at vertex 4.
+    assert!(e3.contains("roulette from depth 4 (rr_depth 5)"), "{e3}");
     let read = |f: &str| roulette::image::read_exr(&d.join(f)).unwrap().2;
     assert_eq!(read("file.exr"), read("default.exr"));
     assert_ne!(read("file.exr"), read("five.exr"), "roulette from depth 0 should change the image");

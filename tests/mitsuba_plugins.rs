@@ -142,7 +142,12 @@ fn bumpmap_matches_mitsuba() {
 
 #[test]
 fn principled_matches_mitsuba() {
-    compare("principled", 128, 256);
+    // 1024 spp, not 256: the clearcoat's and the specular lobe's fireflies make block means
+    // heavy-tailed. At 256 spp a block's sample variance usually misses them, so the worst
+    // blocks fall below Mitsuba's by 4.5–7 of their apparent σ (always below: the sign of a
+    // heavy right tail), e.g. block (25, 18): 0.31–0.33 against 0.369 over four seeds; at
+    // 4096 spp no block passes |z| 4, and at 1024 the worst of five seeds is 3.5–4.4.
+    compare("principled", 128, 1024);
 }
 
 #[test]

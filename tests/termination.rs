@@ -39,10 +39,16 @@ fn furnace(
 /// growing as (ρ/q)^k, and its second moment Σ q^k (ρ/q)^(2k) diverges when ρ²/q ≥ 1: the
 /// estimator is still unbiased but its variance is infinite, so a mean ± SE test can't apply
 /// (docs/path-termination.md shows it). Those (rule, ρ) pairs are skipped here.
+///
+/// Mitsuba's rule is one of them where ρ ≥ 0.95: its q is the roulette-weighted throughput
+/// capped at 0.95, and a throughput that keeps ρ ≥ 0.95 of itself per bounce and gains 1/0.95
+/// per decision never falls below the cap again once it reaches it (at ρ = 0.99 its first
+/// decision, after the fifth bounce, sees 0.99⁵ = 0.951), so q = 0.95 for good.
 fn finite_variance(spec: &str, rho: f64) -> bool {
     let fixed_q = match spec {
         "rr:constant:0.9" => Some(0.9),
         "rr:albedo,start=0,min=0.05,max=0.9" => Some(rho.min(0.9)),
+        "rr:mitsuba" if rho >= 0.95 => Some(0.95),
         _ => None,
     };
     fixed_q.is_none_or(|q| rho * rho / q < 1.0)

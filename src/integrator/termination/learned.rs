@@ -797,7 +797,7 @@ mod factor_tests {
 
     #[test]
     fn no_data_and_no_smooth_lobe_leave_the_path_alone() {
-        // Pretraining (no learned state) uses the classic rule: rr:mitsuba from depth 5.
+        // Pretraining (no learned state) uses the classic rule: rr:mitsuba from rr_depth 5.
         let spec: LearnedSpec = "ears".parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
         let policy = LearnedPolicy { spec, classic, learned: None, record: true, keys: None };

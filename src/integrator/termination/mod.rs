@@ -384,11 +384,15 @@ mod tests {
     #[test]
     fn rules_give_the_documented_probabilities() {
         // `depth` here is the vertex just scattered at, as in the documentation's table.
+        // rr_depth 5 as Mitsuba counts it: the first decision follows the fifth bounce, at
+        // vertex 4 (Mitsuba's depth is 5 there, after its increment).
         let m = rule("rr:mitsuba", 5);
-        assert_eq!(q(&m, 4, 0.1, 0.5), 1.0);
-        assert_eq!(q(&m, 5, 0.1, 0.5), 0.1);
-        assert_eq!(q(&m, 5, 3.0, 0.5), 0.95);
-        assert_eq!(q(&rule("rr:mitsuba", 2), 2, 0.1, 0.5), 0.1);
+        assert_eq!(q(&m, 3, 0.1, 0.5), 1.0);
+        assert_eq!(q(&m, 4, 0.1, 0.5), 0.1);
+        assert_eq!(q(&m, 4, 3.0, 0.5), 0.95);
+        assert_eq!(q(&rule("rr:mitsuba", 2), 1, 0.1, 0.5), 0.1);
+        assert_eq!(q(&rule("rr:mitsuba", 2), 0, 0.1, 0.5), 1.0);
+        assert_eq!(q(&rule("rr:mitsuba,start=5", 2), 4, 0.1, 0.5), 1.0);
         let p = rule("rr:throughput", 5);
         assert_eq!(q(&p, 0, 0.3, 0.5), 1.0);
         assert_eq!(q(&p, 1, 0.3, 0.5), 0.3);
@@ -398,10 +402,11 @@ mod tests {
         let a = rule("rr:albedo,start=0,min=0.6", 5);
         assert_eq!(q(&a, 0, 1.0, 0.5), 0.6);
         assert_eq!(q(&a, 0, 1.0, 0.8), 0.8);
-        assert_eq!(q(&rule("rr:albedo", 3), 3, 1.0, 0.5), 0.5);
-        assert_eq!(q(&rule("rr:albedo", 3), 2, 1.0, 0.5), 1.0);
+        assert_eq!(q(&rule("rr:albedo", 3), 2, 1.0, 0.5), 0.5);
+        assert_eq!(q(&rule("rr:albedo", 3), 1, 1.0, 0.5), 1.0);
         let k = rule("rr:constant:0.9", 5);
-        assert_eq!(q(&k, 5, 1.0, 0.1), 0.9);
+        assert_eq!(q(&k, 4, 1.0, 0.1), 0.9);
+        assert_eq!(q(&k, 3, 1.0, 0.1), 1.0);
         assert_eq!(q(&m, 9, f32::NAN, 0.5), 0.0);
         assert_eq!(q(&rule("cutoff:3", 5), 9, 0.01, 0.5), 1.0);
     }

@@ -2,13 +2,13 @@
 //! a study's strategy): parsed into a [`Spec`], printed back by `Display` in a normal form that
 //! parses to the same `Spec` (what reaches a report, a JSON file or a cache key).
 //!
-//! | SPEC | survival probability q at depth ≥ start | default start |
+//! | SPEC | survival probability q at depth ≥ start (the vertex just scattered at) | default start |
 //! |---|---|---|
 //! | `cutoff:N` | 1 up to N scattering events, then the path stops (biased) | — |
-//! | `rr:constant:P` | P (smallpaint: 0.9 from depth 5) | `rr_depth` |
-//! | `rr:albedo[:max\|:lum]` | the albedo of the surface just scattered at, by max or luminance | `rr_depth` |
+//! | `rr:constant:P` | P (smallpaint: 0.9 from its fifth bounce) | `rr_depth` − 1 |
+//! | `rr:albedo[:max\|:lum]` | the albedo of the surface just scattered at, by max or luminance | `rr_depth` − 1 |
 //! | `rr:throughput` | max(throughput·η²) when it is below 1, else 1 (pbrt-v4) | 1 |
-//! | `rr:mitsuba` | min(max(throughput)·η², 0.95) (Mitsuba 3, the default) | `rr_depth` |
+//! | `rr:mitsuba` | min(max(throughput)·η², 0.95) (Mitsuba 3, the default) | `rr_depth` − 1 |
 //! | `rr:cycles` | min(√max(throughput), 1) (Blender Cycles) | 1 |
 //!
 //! Modifiers, comma-separated after a rule: `start=D`, `min=P`, `max=P` (clamp q), `depth=N`
@@ -16,7 +16,9 @@
 //! by K; `split:K` alone is `split:K+rr:mitsuba`.
 //!
 //! A start left unset is not filled in here: the integrator resolves it from `rr_depth` when it
-//! is built, so a scene file's `rr:mitsuba` follows a `--rr-depth` given later.
+//! is built, so a scene file's `rr:mitsuba` follows a `--rr-depth` given later. `rr_depth`
+//! counts as Mitsuba's does (bounces, from 1), `start` as roulette's depth does (vertices, from
+//! 0): `rr_depth` 5 is `start=4`, the decision after the fifth bounce ([`Rule::default_start`]).
 
 use std::fmt;
 use std::str::FromStr;
@@ -40,14 +42,28 @@ pub enum Rule {
 }
 
 impl Rule {
-    /// The first depth at which the rule plays when the spec gives no `start`: `rr_depth` for
-    /// the rules that Mitsuba-style integrators start there, the origin renderer's own start
-    /// for pbrt's and Cycles' rules.
+    /// The first depth (the vertex just scattered at) at which the rule plays when the spec
+    /// gives no `start`: for the rules Mitsuba-style integrators start at `rr_depth`, the
+    /// vertex Mitsuba's counting gives, `rr_depth − 1`; the origin renderer's own start for
+    /// pbrt's and Cycles' rules.
+    ///
+    /// Mitsuba 3 (and 0.6) count a path's depth from 1 after the bounce at its first surface
+    /// and play roulette once that count reaches `rr_depth`: with the default 5, the first
+    /// decision follows the fifth bounce, at vertex 4 (smallpaint's 0.9 from its fifth ray is
+    /// the same). `rr_depth` 0 and 1 both start at vertex 0.
     pub fn default_start(self, rr_depth: u32) -> u32 {
         match self {
             Rule::None => 0,
-            Rule::Constant(_) | Rule::Albedo(_) | Rule::Mitsuba => rr_depth,
+            Rule::Constant(_) | Rule::Albedo(_) | Rule::Mitsuba => rr_depth.saturating_sub(1),
             Rule::Throughput | Rule::Cycles => 1,
+        }
+    }
+
+    /// Whether the rule's default start comes from `rr_depth` (else it is the rule's own).
+    pub fn starts_at_rr_depth(self) -> bool {
+        match self {
+            Rule::Constant(_) | Rule::Albedo(_) | Rule::Mitsuba => true,
+            Rule::None | Rule::Throughput | Rule::Cycles => false,
         }
     }
 }
@@ -220,7 +236,11 @@ mod tests {
         assert_eq!((t.rule, t.start, t.min, t.max), (Rule::Albedo(Reduce::Max), Some(3), 0.05, 1.0));
         assert_eq!(p("cutoff:5").max_bounces, Some(5));
         assert_eq!(p("rr:mitsuba").start, None);
-        assert_eq!(p("rr:mitsuba").resolved_start(7), 7);
+        // Mitsuba's rr_depth counts bounces from 1: rr_depth 7 is vertex 6.
+        assert_eq!(p("rr:mitsuba").resolved_start(7), 6);
+        assert_eq!(p("rr:mitsuba").resolved_start(1), 0);
+        assert_eq!(p("rr:mitsuba").resolved_start(0), 0);
+        assert_eq!(p("rr:mitsuba,start=7").resolved_start(7), 7);
         assert_eq!(p("rr:throughput").resolved_start(7), 1);
         assert_eq!(p("rr:constant:0.9").rule, Rule::Constant(0.9));
         assert_eq!(p("rr:albedo:lum").rule, Rule::Albedo(Reduce::Luminance));

@@ -52,10 +52,12 @@ impl Rule {
     /// decision follows the fifth bounce, at vertex 4 (smallpaint's 0.9 from its fifth ray is
     /// the same). `rr_depth` 0 and 1 both start at vertex 0.
     pub fn default_start(self, rr_depth: u32) -> u32 {
-        match self {
-            Rule::None => 0,
-            Rule::Constant(_) | Rule::Albedo(_) | Rule::Mitsuba => rr_depth.saturating_sub(1),
-            Rule::Throughput | Rule::Cycles => 1,
+        if self.starts_at_rr_depth() {
+            rr_depth.saturating_sub(1)
+        } else if self == Rule::None {
+            0
+        } else {
+            1
         }
     }
 

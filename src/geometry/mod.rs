@@ -58,7 +58,7 @@ pub struct SurfaceInteraction {
 }
 
 /// Offsets `p` along the normal by the error bound, to the side of `w`, rounding outward.
-#[inline]
+#[inline(always)]
 pub fn offset_ray_origin(p: Vec3, p_error: Vec3, n: Vec3, w: Vec3) -> Vec3 {
     let d = n.abs().dot(p_error);
     let mut offset = n * d;

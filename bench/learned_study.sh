@@ -13,9 +13,13 @@ cd "$(dirname "$0")/.."
 . bench/learned_lib.sh
 t=${1:-20}; runs=${2:-2}
 # SKIP_ROOMS=1 runs the interiors only; ONLY_STAIRCASE=1 (with SKIP_ROOMS=1) the staircase only;
-# LIST='a;b;…' replaces the strategies, OUT=DIR the output folder (default target/learned-studies).
-cargo build --release --quiet
-r=target/release/roulette
+# SKIP_INTERIORS=1 the rooms only; LIST='a;b;…' replaces the strategies, OUT=DIR the output
+# folder (default target/learned-studies); BIN=PATH a roulette binary to use instead of building
+# target/release/roulette (so that a rebuild during the study does not change the binary).
+if [ -n "${BIN:-}" ]; then r=$BIN; else
+    cargo build --release --quiet
+    r=target/release/roulette
+fi
 list=${LIST:-'rr:mitsuba;rr:throughput;rr:albedo;adrrs;ears:rr;ears;ears,estimate=blur'}
 out=${OUT:-target/learned-studies}
 mkdir -p "$out"
@@ -24,6 +28,7 @@ for room in $([ -n "${SKIP_ROOMS:-}" ] || echo white-room dark-room glass); do
         --out "$out/$room" --quiet
     summary "$out/$room"
 done
+[ -z "${SKIP_INTERIORS:-}" ] || exit 0
 if [ -n "${ONLY_STAIRCASE:-}" ]; then ajar=""; fi
 if [ -z "${ONLY_STAIRCASE:-}" ]; then
 ajar=$(prep bitterli-veach-ajar/scene.xml 160)

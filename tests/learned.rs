@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// Then decisions at hits (`at=hit`): EARS with the copies' spread in its splitting form
 /// (`var=copies`), and ADRRS's roulette. (Which formula gives q does not change what keeps
 /// the estimator unbiased, the place of the decision and its copies, so these two stand for
-/// the other combinations.)
+/// the other combinations.) Last, EARS with its camera decision floored at 1 (`camera-min=1`).
 const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%",
@@ -34,6 +34,7 @@ const MODES: &[&str] = &[
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
     "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "adrrs:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
+    "ears,camera-min=1,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵

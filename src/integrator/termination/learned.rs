@@ -151,6 +151,12 @@ pub struct LearnedSpec {
     pub spread: bool,
     pub min: f32,
     pub max: f32,
+    /// A floor on the camera decision's factor (`camera-min=Q`; 0, the default: only `min`).
+    /// With 1 the camera ray is never ended by roulette: ray counts price a sample that ends
+    /// before its first ray at nothing, and with them the fixed point can fall to a state
+    /// where most samples trace no ray (BENCHMARKS.md, "EARS's image factor on two
+    /// interiors"); the paper decides at the first hit, after the camera ray is paid.
+    pub camera_min: f32,
     /// The absolute ε of T / (Ĩ + ε), in radiance units.
     pub eps: f32,
     /// ADRRS's weight-window ratio s.
@@ -182,6 +188,7 @@ impl LearnedSpec {
             spread: false,
             min: 0.05,
             max: 20.0,
+            camera_min: 0.0,
             eps: 0.01,
             window: 5.0,
             pretrain: 3,
@@ -204,7 +211,7 @@ impl LearnedSpec {
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
 optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
-,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D ,at=ray|hit (ears also ,f-scale=S ,var=copies|bin; adrrs also ,s=S)";
+,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D ,at=ray|hit (ears also ,f-scale=S ,var=copies|bin ,camera-min=Q; adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
     type Err = String;
@@ -240,6 +247,8 @@ impl FromStr for LearnedSpec {
             match k {
                 "min" => t.min = num(k, v)? as f32,
                 "max" => t.max = num(k, v)? as f32,
+                "camera-min" if t.method == Method::Ears => t.camera_min = num(k, v)? as f32,
+                "camera-min" => return Err(err("camera-min is EARS's (ADRRS never decides at the camera)".into())),
                 "eps" => t.eps = num(k, v)? as f32,
                 "s" if method == Method::Adrrs => t.window = num(k, v)? as f32,
                 "pretrain" => t.pretrain = v.parse().map_err(|_| err(format!("pretrain='{v}' is not a count")))?,
@@ -309,6 +318,9 @@ impl FromStr for LearnedSpec {
                 _ => return Err(err(format!("unknown modifier '{k}'"))),
             }
         }
+        if !(0.0..=1.0).contains(&t.camera_min) {
+            return Err(err(format!("camera-min={} must be in [0, 1]", t.camera_min)));
+        }
         if !(t.min > 0.0 && t.min <= 1.0) {
             return Err(err(format!("min={} must be in (0, 1] (a factor of 0 would bias)", t.min)));
         }
@@ -366,6 +378,9 @@ impl fmt::Display for LearnedSpec {
         }
         if self.max != d.max {
             write!(f, ",max={}", self.max)?;
+        }
+        if self.camera_min != d.camera_min {
+            write!(f, ",camera-min={}", self.camera_min)?;
         }
         if self.eps != d.eps {
             write!(f, ",eps={}", self.eps)?;
@@ -514,6 +529,9 @@ impl LearnedPolicy {
             return 1.0;
         }
         let mut q = q.clamp(spec.min, spec.max);
+        if v.from.is_none() {
+            q = q.max(spec.camera_min);
+        }
         if !spec.split {
             q = q.min(1.0);
         }
@@ -635,6 +653,8 @@ mod tests {
             "ears,at=hit",
             "adrrs:rr,at=hit",
             "ears:nosplit-primary,var=copies,at=hit",
+            "ears,camera-min=1",
+            "ears:rr,camera-min=0.5",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -671,6 +691,9 @@ mod tests {
             "ears,var=all",
             "adrrs,var=copies",
             "ears,at=vertex",
+            "ears,camera-min=2",
+            "ears,camera-min=-0.1",
+            "adrrs,camera-min=1",
         ] {
             let msg = bad.parse::<LearnedSpec>().unwrap_err();
             assert!(msg.contains("learned forms") && msg.contains(bad), "{bad}: {msg}");
@@ -718,7 +741,7 @@ mod factor_tests {
     use crate::accel::Aabb;
     use crate::bsdf::{Bsdf, Bxdf, Diffuse};
     use crate::integrator::settings::DielectricMode;
-    use crate::integrator::termination::cache::{Blocks, Trainer};
+    use crate::integrator::termination::cache::{Blocks, Trainer, BLOCK_VALID_AT};
     use crate::integrator::termination::tests::{diffuse_scatter, si_at};
     use crate::math::Vec3;
 
@@ -783,6 +806,46 @@ mod factor_tests {
         assert!(close(q("ears", 1.0, 1000.0, 6.0), 8.0 / 6.0));
         assert_eq!(q("ears", 1.0, 1000.0, 100.0), 1.0);
         assert!(close(q("ears", 1.0, 0.2, 100.0), 0.2 * r));
+    }
+
+    #[test]
+    fn camera_min_floors_the_camera_decision_only() {
+        // A block whose camera rays brought 1 and 3 (relative) at cost 2: q_R = √(5/2)·F,
+        // q_S = √(1/2)·F at the camera (its weight is 1).
+        let mut blocks = Blocks::new(1, 1);
+        for i in 0..(BLOCK_VALID_AT as u32 + 2) {
+            blocks.add(0, Color::splat(if i % 2 == 0 { 1.0 } else { 3.0 }), 2.0);
+        }
+        let camera = |spec: &str, factor: f32| {
+            let learned = Learned { blocks: blocks.build(), ..state(factor) };
+            let policy = LearnedPolicy {
+                spec: spec.parse().unwrap(),
+                classic: Classic::new(Default::default(), 5, DielectricMode::Select),
+                learned: Some(Arc::new(learned)),
+                record: true,
+                keys: None,
+            };
+            let v = Vertex {
+                depth: 0,
+                throughput: Color::ONE,
+                eta2: 1.0,
+                pixel: 0,
+                direction: Vec3::Z,
+                breadth: 1.0,
+                from: None,
+            };
+            policy.factor(&v)
+        };
+        let (r, s) = (2.5f32.sqrt(), 0.5f32.sqrt());
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-4 * b.max(1.0);
+        // Roulette at the camera, unless floored.
+        assert!(close(camera("ears", 0.2), 0.2 * r), "{}", camera("ears", 0.2));
+        assert_eq!(camera("ears,camera-min=1", 0.2), 1.0);
+        assert!(close(camera("ears,camera-min=0.5", 0.2), 0.5));
+        // Splitting is left as it was.
+        assert!(close(camera("ears,camera-min=1", 4.0), 4.0 * s));
+        // Decisions after the camera still play roulette.
+        assert!(close(q("ears,camera-min=1", 1.0, 0.2, 1.0), 0.2 * r));
     }
 
     #[test]

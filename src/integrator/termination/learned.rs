@@ -742,7 +742,7 @@ mod factor_tests {
     use crate::bsdf::{Bsdf, Bxdf, Diffuse};
     use crate::integrator::settings::DielectricMode;
     use crate::integrator::termination::cache::{Blocks, Trainer, BLOCK_VALID_AT};
-    use crate::integrator::termination::tests::{diffuse_scatter, si_at};
+    use crate::integrator::termination::tests::{camera_vertex, diffuse_scatter, si_at};
     use crate::math::Vec3;
 
     /// A learned state whose one trained bin (around the origin, direction +z) has radiance
@@ -825,15 +825,7 @@ mod factor_tests {
                 record: true,
                 keys: None,
             };
-            let v = Vertex {
-                depth: 0,
-                throughput: Color::ONE,
-                eta2: 1.0,
-                pixel: 0,
-                direction: Vec3::Z,
-                breadth: 1.0,
-                from: None,
-            };
+            let v = camera_vertex();
             policy.factor(&v)
         };
         let (r, s) = (2.5f32.sqrt(), 0.5f32.sqrt());
@@ -864,15 +856,7 @@ mod factor_tests {
         let spec: LearnedSpec = "ears".parse().unwrap();
         let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
         let policy = LearnedPolicy { spec, classic, learned: None, record: true, keys: None };
-        let v = Vertex {
-            depth: 0,
-            throughput: Color::ONE,
-            eta2: 1.0,
-            pixel: 0,
-            direction: Vec3::Z,
-            breadth: 1.0,
-            from: None,
-        };
+        let v = camera_vertex();
         assert_eq!(policy.factor(&v), 1.0);
         // A NaN throughput ends the path.
         assert_eq!(policy.factor(&Vertex { throughput: Color::splat(f32::NAN), ..v }), 0.0);

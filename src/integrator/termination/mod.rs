@@ -349,6 +349,11 @@ mod tests {
         }
     }
 
+    /// The camera ray of pixel 0 along +z (for the policies' tests here and in the submodules).
+    pub(super) fn camera_vertex() -> Vertex<'static> {
+        Vertex { depth: 0, throughput: Color::ONE, eta2: 1.0, pixel: 0, direction: Vec3::Z, breadth: 1.0, from: None }
+    }
+
     /// The vertex `si` seen from +z, its BSDF sampled diffusely.
     pub(super) fn diffuse_scatter<'a>(si: &'a SurfaceInteraction, bsdf: &'a Bsdf) -> Scatter<'a> {
         Scatter {
@@ -414,15 +419,7 @@ mod tests {
     #[test]
     fn camera_ray_gets_the_primary_split() {
         let t = rule("split:2.5+rr:albedo", 5);
-        let v = Vertex {
-            depth: 0,
-            throughput: Color::ONE,
-            eta2: 1.0,
-            pixel: 0,
-            direction: Vec3::Z,
-            breadth: 1.0,
-            from: None,
-        };
+        let v = camera_vertex();
         assert_eq!(t.factor(&v), 2.5);
         assert_eq!(rule("rr:albedo", 5).factor(&v), 1.0);
     }

@@ -2,7 +2,9 @@
 studies bench/learned_study.sh wrote: per scene, each strategy's efficiency relative to the
 best classic rule of that scene (± from the efficiencies' standard errors), the same by the
 strategies' own error (the study's `own_efficiency`: the reference's noise taken out), and
-their spp and rays per sample. Usage: python3 bench/learned_table.py [target/learned-studies]"""
+their spp and rays per sample; then the same own-error efficiency with rays as the cost (what
+EARS's cost model counts) and each strategy's rays per second, both relative to the best
+classic rule by own error. Usage: python3 bench/learned_table.py [target/learned-studies]"""
 import json
 import os
 import sys
@@ -40,3 +42,16 @@ print("| scene | " + " | ".join(f"`{n}`" for n in names) + " |")
 print("|---|" + "---|" * len(names))
 for scene, d in studies:
     print(f"| {scene} | " + " | ".join(f"{s['spp']:.0f}, {s['rays_per_sample']:.1f}" for s in d["strategies"]) + " |")
+print()
+print("By own error with rays as the cost (error × rays traced, the cost EARS's model counts), then")
+print("rays per second, both relative to the best classic rule by own error:")
+print()
+print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
+print("|---|---|" + "---|" * len(names))
+for scene, d in studies:
+    classic = [s for s in d["strategies"] if not s.get("learned")]
+    best = max(classic, key=lambda s: s["own_efficiency"])
+    per_ray = lambda s: s["own_efficiency"] / s["rays_per_second"]
+    cells = [f"{per_ray(s) / per_ray(best):.2f}; {s['rays_per_second'] / best['rays_per_second']:.2f}"
+             for s in d["strategies"]]
+    print(f"| {scene} | `{best['name']}` | " + " | ".join(cells) + " |")

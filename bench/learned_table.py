@@ -28,13 +28,19 @@ for scene, d in studies:
 print()
 print("By the strategies' own error (variance + bias², without the reference's noise):")
 print()
-print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
-print("|---|---|" + "---|" * len(names))
-for scene, d in studies:
-    classic = [s for s in d["strategies"] if not s.get("learned")]
-    best = max(classic, key=lambda s: s["own_efficiency"])
-    cells = [f"{s['own_efficiency'] / best['own_efficiency']:.2f}" for s in d["strategies"]]
-    print(f"| {scene} | `{best['name']}` | " + " | ".join(cells) + " |")
+
+
+def own_error_table(cell):
+    """A table of every strategy against the best classic rule by own error: cell(s, best)."""
+    print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    for scene, d in studies:
+        classic = [s for s in d["strategies"] if not s.get("learned")]
+        best = max(classic, key=lambda s: s["own_efficiency"])
+        print(f"| {scene} | `{best['name']}` | " + " | ".join(cell(s, best) for s in d["strategies"]) + " |")
+
+
+own_error_table(lambda s, best: f"{s['own_efficiency'] / best['own_efficiency']:.2f}")
 print()
 print("spp per run and rays per sample:")
 print()
@@ -46,12 +52,10 @@ print()
 print("By own error with rays as the cost (error × rays traced, the cost EARS's model counts), then")
 print("rays per second, both relative to the best classic rule by own error:")
 print()
-print("| scene | best classic | " + " | ".join(f"`{n}`" for n in names) + " |")
-print("|---|---|" + "---|" * len(names))
-for scene, d in studies:
-    classic = [s for s in d["strategies"] if not s.get("learned")]
-    best = max(classic, key=lambda s: s["own_efficiency"])
-    per_ray = lambda s: s["own_efficiency"] / s["rays_per_second"]
-    cells = [f"{per_ray(s) / per_ray(best):.2f}; {s['rays_per_second'] / best['rays_per_second']:.2f}"
-             for s in d["strategies"]]
-    print(f"| {scene} | `{best['name']}` | " + " | ".join(cells) + " |")
+
+
+def per_ray(s):
+    return s["own_efficiency"] / s["rays_per_second"]
+
+
+own_error_table(lambda s, best: f"{per_ray(s) / per_ray(best):.2f}; {s['rays_per_second'] / best['rays_per_second']:.2f}")

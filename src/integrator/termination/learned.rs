@@ -761,10 +761,19 @@ mod factor_tests {
         }
     }
 
+    /// The policy of `spec` over `learned` (None: pretraining with rr:mitsuba from rr_depth 5).
+    fn policy(spec: &str, learned: Option<Learned>) -> LearnedPolicy {
+        LearnedPolicy {
+            spec: spec.parse().unwrap(),
+            classic: Classic::new(Default::default(), 5, DielectricMode::Select),
+            learned: learned.map(Arc::new),
+            record: true,
+            keys: None,
+        }
+    }
+
     fn q(spec: &str, factor: f32, throughput: f32, breadth: f32) -> f32 {
-        let spec: LearnedSpec = spec.parse().unwrap();
-        let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: Some(Arc::new(state(factor))), record: true, keys: None };
+        let policy = policy(spec, Some(state(factor)));
         let si = si_at(Vec3::splat(0.01));
         let bsdf = Bsdf::single(Bxdf::Diffuse(Diffuse { reflectance: Color::splat(0.5) }));
         let from = diffuse_scatter(&si, &bsdf);
@@ -817,16 +826,7 @@ mod factor_tests {
             blocks.add(0, Color::splat(if i % 2 == 0 { 1.0 } else { 3.0 }), 2.0);
         }
         let camera = |spec: &str, factor: f32| {
-            let learned = Learned { blocks: blocks.build(), ..state(factor) };
-            let policy = LearnedPolicy {
-                spec: spec.parse().unwrap(),
-                classic: Classic::new(Default::default(), 5, DielectricMode::Select),
-                learned: Some(Arc::new(learned)),
-                record: true,
-                keys: None,
-            };
-            let v = camera_vertex();
-            policy.factor(&v)
+            policy(spec, Some(Learned { blocks: blocks.build(), ..state(factor) })).factor(&camera_vertex())
         };
         let (r, s) = (2.5f32.sqrt(), 0.5f32.sqrt());
         let close = |a: f32, b: f32| (a - b).abs() < 1e-4 * b.max(1.0);
@@ -853,9 +853,7 @@ mod factor_tests {
     #[test]
     fn no_data_and_no_smooth_lobe_leave_the_path_alone() {
         // Pretraining (no learned state) uses the classic rule: rr:mitsuba from rr_depth 5.
-        let spec: LearnedSpec = "ears".parse().unwrap();
-        let classic = Classic::new(Default::default(), 5, DielectricMode::Select);
-        let policy = LearnedPolicy { spec, classic, learned: None, record: true, keys: None };
+        let policy = policy("ears", None);
         let v = camera_vertex();
         assert_eq!(policy.factor(&v), 1.0);
         // A NaN throughput ends the path.

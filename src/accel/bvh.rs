@@ -1,8 +1,8 @@
 //! A binary bounding volume hierarchy: binned surface-area-heuristic build (12 bins on the
 //! centroid axis of largest extent; Wald 2007), built in parallel with rayon, flattened
 //! depth-first into 32-byte nodes, traversed front-to-back with a small stack.
-//! The slab test widens tmax by 1 + 2γ(3) so that floating-point error never culls a box
-//! the ray really enters (pbrt-v4 Bounds3::IntersectP).
+//! The slab test widens the far t of the slabs and tmax by 1 + 2γ(3) so that floating-point
+//! error never culls a box the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
 use super::{distinct_groups, group_primitives, instances, primitives, ray_to_local, Aabb, Accel, Grids, PrimGeom};
 use crate::geometry::mesh::RayShear;
@@ -135,7 +135,8 @@ impl Bvh {
         loop {
             let n = &self.wide[idx as usize];
             // Slab test of both children: (b − o)·inv, whose rounding error the 1 + 2γ(3)
-            // widening of tmax bounds (pbrt-v4 Bounds3::IntersectP).
+            // widening of the slabs' far t bounds (pbrt-v4 Bounds3::IntersectP), and the
+            // same widening of tmax.
             let mut tn = [0f32; 2];
             let mut hit = [false; 2];
             let tlim = tmax * widen;
@@ -148,7 +149,7 @@ impl Bvh {
                 let z1 = (n.hi[2][k] - o.z) * inv.z;
                 // NaN (0·∞ when the origin lies on a slab plane) must not cull: min/max skip NaN.
                 let near = x0.min(x1).max(y0.min(y1)).max(z0.min(z1)).max(0.0);
-                let far = x0.max(x1).min(y0.max(y1)).min(z0.max(z1)).min(tlim);
+                let far = (x0.max(x1).min(y0.max(y1)).min(z0.max(z1)) * widen).min(tlim);
                 tn[k] = near;
                 hit[k] = near <= far;
             }

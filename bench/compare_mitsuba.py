@@ -5,7 +5,7 @@ Run (from anywhere; relative paths are taken from the repository root):
     DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \
         python3 bench/compare_mitsuba.py [--roulette target/release/roulette]
             [--spp 64] [--res 256] [--reps 3] [--max-depth -1] [--json OUT.json]
-            [--accel bvh,embree] [--scenes cornell-box,white-room,...]
+            [--accel bvh,embree,embree-fast] [--scenes cornell-box,white-room,...]
 
 Scenes, both renderers with the same file, parameters, spp and res:
   cornell-box  scenes/cornell-box.xml (36 triangles), max_depth and rr_depth=5 as given
@@ -19,7 +19,8 @@ Scenes, both renderers with the same file, parameters, spp and res:
                wide, integrator path, the same edits for both) as
                reference/compare_real_scenes.py prepares them; their own max_depth
                and rr_depth
-Roulette runs once per backend of --accel (default: bvh, and embree where built in).
+Roulette runs once per backend of --accel (default: bvh, and embree and embree-fast where
+built in; embree-fast is Embree without its robust mode, as Mitsuba 3 sets it).
 
 Method. One Mitsuba worker subprocess per (variant, scene) calls set_variant once,
 loads the scene with mi.load_file(scene, spp=, res=, max_depth=, rr_depth=5), does one
@@ -230,7 +231,7 @@ def main():
     ap.add_argument("--max-depth", type=int, default=-1)
     ap.add_argument("--scenes", default=",".join(SCENE_NAMES))
     ap.add_argument("--accel", default=None, help="roulette backends, comma-separated (default: bvh and, "
-                    "where built in, embree)")
+                    "where built in, embree and embree-fast)")
     ap.add_argument("--json", help="also write all measurements to this JSON file")
     ap.add_argument("--worker", nargs=2, metavar=("VARIANT", "SCENE"), help=argparse.SUPPRESS)
     ap.add_argument("--params", default="{}", help=argparse.SUPPRESS)
@@ -248,7 +249,7 @@ def main():
         probe_out = os.path.join(tempfile.mkdtemp(prefix="compare_probe_"), "p.exr")
         probe = subprocess.run([exe, "--accel", "embree", "render", "builtin:cornell-box", "-D", "res=2",
                                 "--spp", "1", "--quiet", "-o", probe_out], capture_output=True, text=True)
-        args.accel = "bvh,embree" if probe.returncode == 0 else "bvh"
+        args.accel = "bvh,embree,embree-fast" if probe.returncode == 0 else "bvh"
     backends = args.accel.split(",")
     tmp = tempfile.mkdtemp(prefix="compare_mitsuba_")
     out_exr = os.path.join(tmp, "x.exr")

@@ -47,8 +47,9 @@ pub fn install_interrupt(message: &'static str) {
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Ray-tracing backend: embree (the default where this build found Embree) or bvh
-    /// (roulette's own, pure Rust). The same as ROULETTE_ACCEL in the environment.
+    /// Ray-tracing backend: embree (the default where this build found Embree: its robust
+    /// mode), embree-fast (Embree without it, as Mitsuba 3 uses it: faster, not watertight)
+    /// or bvh (roulette's own, pure Rust). The same as ROULETTE_ACCEL in the environment.
     #[arg(long, global = true, value_name = "BACKEND")]
     accel: Option<String>,
 }

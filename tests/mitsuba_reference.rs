@@ -13,23 +13,34 @@
 
 mod common;
 use common::*;
+use roulette::accel::AccelKind;
 use roulette::image::read_exr;
-use roulette::scene::build;
+use roulette::integrator::PathIntegrator;
+use roulette::scene::{build, Scene};
 use std::collections::HashMap;
 use std::path::Path;
 
 #[test]
 fn cornell_box_matches_mitsuba() {
-    compare(false);
+    compare(false, AccelKind::default_kind());
 }
 
 /// The same, with the light sampled by solid angle (spherical rectangle).
 #[test]
 fn cornell_box_matches_mitsuba_with_solid_angle_light_sampling() {
-    compare(true);
+    compare(true, AccelKind::default_kind());
 }
 
-fn compare(rect_solid_angle: bool) {
+/// The same through Embree without its robust mode (`--accel embree-fast`, Mitsuba 3's own
+/// setting), which the rest of the suite does not run with.
+#[test]
+fn cornell_box_matches_mitsuba_with_embree_fast() {
+    if AccelKind::EMBREE {
+        compare(false, AccelKind::EmbreeFast);
+    }
+}
+
+fn compare(rect_solid_angle: bool, accel: AccelKind) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference");
     let (rw, rh, ref_mean) = read_exr(&root.join("cornell-box-mitsuba-mean64.exr")).unwrap();
     let (_, _, ref_var) = read_exr(&root.join("cornell-box-mitsuba-var64.exr")).unwrap();
@@ -39,7 +50,10 @@ fn compare(rect_solid_angle: bool) {
     let mut desc = build::load("builtin:cornell-box", &params).unwrap();
     desc.seed = 12345;
     desc.rect_solid_angle = rect_solid_angle;
-    let (_, out) = run(desc, None);
+    let (settings, spp, seed) = (settings_of(&desc), desc.spp, desc.seed);
+    let scene = Scene::with_accel(desc, accel);
+    assert_eq!(scene.accel_kind, accel);
+    let out = render_scene(&scene, &PathIntegrator::new(settings), spp, seed, None);
     assert_eq!(out.stats.nonfinite, 0);
     let (w, b) = (256usize, 4usize);
     let (mut beyond3, mut z2sum, mut n, mut zmax) = (0usize, 0.0f64, 0usize, 0.0f64);

@@ -275,7 +275,7 @@ fn a_part_is_resumed_and_merged_with_the_backend_it_was_made_with() {
     }
     ok(&d, &["render", "--resume", "c.rpart", "-o", "resumed.exr", "--quiet"]);
     same_image(&d.join("full.exr"), &d.join("resumed.exr"));
-    fails(&d, &["--accel", "kd-tree", "render"], 2, &["--accel kd-tree", "bvh or embree"]);
+    fails(&d, &["--accel", "kd-tree", "render"], 2, &["--accel kd-tree", "bvh, embree or embree-fast"]);
 }
 
 #[test]

@@ -123,7 +123,7 @@ class Scene:
 
     @property
     def accel(self) -> str:
-        """The ray-tracing backend: ``"embree"`` or ``"bvh"``."""
+        """The ray-tracing backend: ``"embree"``, ``"embree-fast"`` or ``"bvh"``."""
         return self._native.accel
 
     def __repr__(self) -> str:
@@ -216,7 +216,7 @@ def load(source: Union[str, PathLike], defines: Optional[Mapping[str, Any]] = No
 
     ``defines`` sets ``<default>`` parameters as the command line's ``-D NAME=VALUE`` (values
     are converted with ``str``). ``rect_solid_angle`` samples rectangle lights by solid angle.
-    ``accel`` picks the ray-tracing backend, ``"embree"`` or ``"bvh"`` (default: Embree
+    ``accel`` picks the ray-tracing backend, ``"embree"``, ``"embree-fast"`` or ``"bvh"`` (default: Embree
     where the build found it, or ``ROULETTE_ACCEL``), as the command line's ``--accel``.
     Raises :class:`RouletteError` for a bad file, naming its file, line and column.
     """

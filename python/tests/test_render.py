@@ -69,7 +69,7 @@ def test_each_backend_is_the_command_lines(cli, tmp_path):
         assert scene.accel == accel
         img = scene.render(spp=4, seed=2)
         assert same_bits(img, roulette.rgb(roulette.read_exr(tmp_path / f"{accel}.exr")))
-    with pytest.raises(roulette.RouletteError, match="accel=kd-tree: expected bvh or embree"):
+    with pytest.raises(roulette.RouletteError, match="accel=kd-tree: expected bvh, embree or embree-fast"):
         roulette.load("builtin:cornell-box", accel="kd-tree")
 
 

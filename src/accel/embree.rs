@@ -9,9 +9,12 @@
 //!   up to [`DIRECT_SPHERES`] of them are tested after Embree's traversal, more are one user
 //!   geometry each, whose callbacks run that test. An SDF grid is one user geometry whose
 //!   primitives are its voxels, tested by roulette's voxel test.
-//! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (watertight triangle tests: no leaks
-//!   between triangles sharing an edge) at medium build quality, whose builder is
-//!   deterministic: a ray's hit does not depend on the thread count, nor on the run.
+//! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (robust traversal and watertight
+//!   triangle tests: no leaks between triangles sharing an edge), or for `--accel embree-fast`
+//!   without it (Embree's default, as Mitsuba 3 commits its scenes: 10–25% faster, and a ray
+//!   aimed at a shared edge can pass between its two triangles: BENCHMARKS.md, "Embree's
+//!   robust mode"), at medium build quality, whose builder is deterministic: a ray's hit does
+//!   not depend on the thread count, nor on the run.
 //! - Queries are `rtcIntersect1` and `rtcOccluded1` with t in \[0, tmax\]; roulette offsets
 //!   spawned rays' origins by the hit point's error bound (see [`crate::geometry`]), computed
 //!   from the barycentrics as with the other backends.
@@ -42,6 +45,7 @@ const RTC_BUFFER_TYPE_INDEX: c_uint = 0;
 const RTC_BUFFER_TYPE_VERTEX: c_uint = 1;
 const RTC_FORMAT_UINT3: c_uint = 0x5003;
 const RTC_FORMAT_FLOAT3: c_uint = 0x9003;
+const RTC_SCENE_FLAG_NONE: c_uint = 0;
 const RTC_SCENE_FLAG_ROBUST: c_uint = 1 << 2;
 const RTC_BUILD_QUALITY_MEDIUM: c_uint = 1;
 const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
@@ -305,10 +309,11 @@ pub struct Embree {
     bytes: usize,
 }
 
-/// A scene with roulette's flags: robust (watertight) triangle tests, medium build quality.
-unsafe fn new_scene(device: RTCDevice) -> RTCScene {
+/// A scene with roulette's flags: robust traversal and (watertight) triangle tests unless
+/// `robust` is false, medium build quality.
+unsafe fn new_scene(device: RTCDevice, robust: bool) -> RTCScene {
     let scene = rtcNewScene(device);
-    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneFlags(scene, if robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE });
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
     scene
 }
@@ -326,7 +331,8 @@ unsafe impl Send for Embree {}
 unsafe impl Sync for Embree {}
 
 impl Embree {
-    pub fn build(shapes: &[Shape]) -> Result<Embree> {
+    /// Embree over the shapes, in robust mode (`--accel embree`) or not (`embree-fast`).
+    pub fn build(shapes: &[Shape], robust: bool) -> Result<Embree> {
         // SAFETY: plain Embree API use; every pointer handed over is valid for the call, the
         // buffers Embree allocates are written within their sizes, and geometries are
         // released once attached (the scene keeps its own references). The spheres and
@@ -338,7 +344,7 @@ impl Embree {
             }
             let memory = Box::new(AtomicIsize::new(0));
             rtcSetDeviceMemoryMonitorFunction(device, count_memory, &*memory as *const AtomicIsize as *mut c_void);
-            let scene = new_scene(device);
+            let scene = new_scene(device, robust);
             let n_spheres = shapes.iter().filter(|s| matches!(s.geom, ShapeGeom::Sphere(_))).count();
             let direct: Vec<(u32, Sphere)> = if n_spheres <= DIRECT_SPHERES {
                 shapes
@@ -381,7 +387,7 @@ impl Embree {
             let (groups, which) = super::distinct_groups(&inst);
             let mut group_scenes = Vec::with_capacity(groups.len());
             for g in &groups {
-                let gs = new_scene(device);
+                let gs = new_scene(device, robust);
                 e.groups.push(gs);
                 for (k, m) in g.members.iter().enumerate() {
                     if let Some(geom) = e.geometry(m, "a shapegroup member")? {

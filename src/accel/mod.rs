@@ -183,8 +183,12 @@ pub trait Accel: Send + Sync {
 pub enum AccelKind {
     /// roulette's binned-SAH BVH (pure Rust; the default without Embree).
     Bvh,
-    /// Embree 3 (the default where it was found at build time: see `build.rs`).
+    /// Embree 3 in its robust mode (the default where it was found at build time: see
+    /// `build.rs`).
     Embree,
+    /// Embree 3 without its robust mode (Embree's default, as Mitsuba 3 uses it): faster,
+    /// not watertight (see [`embree`]).
+    EmbreeFast,
     /// Tests every primitive: the reference the others are checked against.
     BruteForce,
 }
@@ -210,6 +214,7 @@ impl AccelKind {
         match self {
             AccelKind::Bvh => "bvh",
             AccelKind::Embree => "embree",
+            AccelKind::EmbreeFast => "embree-fast",
             AccelKind::BruteForce => "brute-force",
         }
     }
@@ -221,11 +226,12 @@ impl std::str::FromStr for AccelKind {
         match s {
             "bvh" => Ok(AccelKind::Bvh),
             "embree" if Self::EMBREE => Ok(AccelKind::Embree),
-            "embree" => Err("embree: this roulette was built without Embree (install libembree-dev and rebuild; \
-                             see the README's Set-up)"
-                .into()),
+            "embree-fast" if Self::EMBREE => Ok(AccelKind::EmbreeFast),
+            "embree" | "embree-fast" => Err(format!(
+                "{s}: this roulette was built without Embree (install libembree-dev and rebuild; see the README's Set-up)"
+            )),
             "brute-force" => Ok(AccelKind::BruteForce),
-            _ => Err(format!("{s}: expected bvh or embree")),
+            _ => Err(format!("{s}: expected bvh, embree or embree-fast")),
         }
     }
 }
@@ -248,7 +254,7 @@ pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, O
     match kind {
         AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), kind, None),
         #[cfg(embree)]
-        AccelKind::Embree => match embree::Embree::build(shapes) {
+        AccelKind::Embree | AccelKind::EmbreeFast => match embree::Embree::build(shapes, kind == AccelKind::Embree) {
             Ok(e) => (Box::new(e), kind, None),
             Err(e) => (
                 Box::new(bvh::Bvh::build(shapes)),
@@ -257,7 +263,7 @@ pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, O
             ),
         },
         #[cfg(not(embree))]
-        AccelKind::Embree => (
+        AccelKind::Embree | AccelKind::EmbreeFast => (
             Box::new(bvh::Bvh::build(shapes)),
             AccelKind::Bvh,
             Some("built without Embree; tracing with the BVH".into()),

@@ -9,7 +9,8 @@ use crate::geometry::transform::Transform;
 use crate::math::Vec3;
 use crate::sampler::Sampler;
 
-const BACKENDS: &[AccelKind] = if AccelKind::EMBREE { &[AccelKind::Bvh, AccelKind::Embree] } else { &[AccelKind::Bvh] };
+const BACKENDS: &[AccelKind] =
+    if AccelKind::EMBREE { &[AccelKind::Bvh, AccelKind::Embree, AccelKind::EmbreeFast] } else { &[AccelKind::Bvh] };
 
 /// One mesh of (possibly degenerate) triangles and one shape per sphere.
 fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
@@ -134,7 +135,7 @@ fn check(shapes: Vec<Shape>, seed: u64) {
             let b = brute.intersect(&ray, tmax);
             match (a, b) {
                 (None, None) => {}
-                (Some(a), Some(b)) if kind == AccelKind::Embree => {
+                (Some(a), Some(b)) if matches!(kind, AccelKind::Embree | AccelKind::EmbreeFast) => {
                     // Embree's own triangle test rounds differently: t to a few ulps, and the
                     // primitive it names is hit there by roulette's test too. In an instance
                     // it also moves the ray into the instance's space itself (its own inverse
@@ -230,6 +231,80 @@ fn rays_from_a_surface_point_do_not_hit_it_at_zero() {
             assert!(!accel.occluded(&Ray::new(o, d), 0.5 / d.y), "{kind:?} ray {i}: occluded by its own floor");
             assert!(accel.occluded(&Ray::new(o, d), 2.0 / d.y), "{kind:?} ray {i}: the ceiling is missed");
         }
+    }
+}
+
+#[test]
+fn rays_aimed_at_shared_edges_leak_only_through_embree() {
+    // A closed box of 6 × 2 × 12² triangles (in-plane jittered grids: edges in every
+    // direction), rays from inside aimed at points on its triangles' edges. roulette's own
+    // triangle test is watertight and its BVH's slab test conservative: the BVH and brute
+    // force find a wall for every ray (the BVH let 33 of these through before its slabs' far
+    // t was widened as pbrt-v4 widens it). Embree in its robust mode let 3 of 6 million such
+    // rays through in bench/embree_leaks.cpp (12 to 12.6 M triangles; 0.2–3% of rays aimed at
+    // vertices), and without it (`embree-fast`) 6% (20–26% at vertices): here the robust mode
+    // must let far fewer through, which also says that the two kinds are the two modes.
+    let n = 12;
+    let mut m = TriangleMesh::default();
+    let mut s = Sampler::new(21, 0, 0);
+    for face in 0..6 {
+        let (axis, side) = (face / 2, if face % 2 == 0 { -1.0 } else { 1.0 });
+        let base = m.positions.len() as u32;
+        for i in 0..=n {
+            for j in 0..=n {
+                // Inner vertices only: the border's are shared with the next face.
+                let inner = i > 0 && i < n && j > 0 && j < n;
+                let mut jitter = || if inner { (s.next_1d() - 0.5) * 0.8 } else { 0.0 };
+                let (a, b) = ((i as f32 + jitter()) / n as f32, (j as f32 + jitter()) / n as f32);
+                let mut p = [0.0; 3];
+                p[axis] = side;
+                p[(axis + 1) % 3] = 2.0 * a - 1.0;
+                p[(axis + 2) % 3] = 2.0 * b - 1.0;
+                m.positions.push(Vec3::from(p));
+            }
+        }
+        let at = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
+        for i in 0..n {
+            for j in 0..n {
+                m.indices.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                m.indices.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+    }
+    let tris: Vec<[Vec3; 3]> = (0..m.indices.len()).map(|t| m.triangle(t)).collect();
+    let shapes = vec![Shape {
+        geom: ShapeGeom::Mesh(m),
+        material: 0,
+        light: None,
+        flip_normals: false,
+        name: String::new(),
+        rect: None,
+        axes: None,
+        medium: None,
+    }];
+    let rays = 20000;
+    let leaks = |kind: AccelKind| {
+        let accel = build(kind, &shapes).0;
+        let mut s = Sampler::new(22, 0, 0);
+        let mut leaks = 0;
+        for _ in 0..rays {
+            let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 1.8 - 0.9;
+            let t = &tris[((s.next_1d() * tris.len() as f32) as usize).min(tris.len() - 1)];
+            let e = ((s.next_1d() * 3.0) as usize).min(2);
+            let target = t[e] + (t[(e + 1) % 3] - t[e]) * (0.01 + 0.98 * s.next_1d());
+            let ray = Ray::new(o, target - o);
+            if accel.intersect(&ray, f32::INFINITY).is_none() || !accel.occluded(&ray, f32::INFINITY) {
+                leaks += 1;
+            }
+        }
+        leaks
+    };
+    for kind in [AccelKind::Bvh, AccelKind::BruteForce] {
+        assert_eq!(leaks(kind), 0, "{kind:?}: rays aimed at shared edges left the closed box");
+    }
+    if AccelKind::EMBREE {
+        let (robust, fast) = (leaks(AccelKind::Embree), leaks(AccelKind::EmbreeFast));
+        assert!(4 * robust < fast, "embree lets {robust} of {rays} rays through, embree-fast {fast}");
     }
 }
 

@@ -9,12 +9,13 @@
 //!   up to [`DIRECT_SPHERES`] of them are tested after Embree's traversal, more are one user
 //!   geometry each, whose callbacks run that test. An SDF grid is one user geometry whose
 //!   primitives are its voxels, tested by roulette's voxel test.
-//! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (robust traversal and watertight
-//!   triangle tests: no leaks between triangles sharing an edge), or for `--accel embree-fast`
-//!   without it (Embree's default, as Mitsuba 3 commits its scenes: 10–25% faster, and a ray
-//!   aimed at a shared edge can pass between its two triangles: BENCHMARKS.md, "Embree's
-//!   robust mode"), at medium build quality, whose builder is deterministic: a ray's hit does
-//!   not depend on the thread count, nor on the run.
+//! - The scene is committed with `RTC_SCENE_FLAG_ROBUST` (conservative traversal and
+//!   triangle tests: 3 of 6 million rays aimed at shared edges of a closed box pass between
+//!   their triangles, 0.2–3% of rays aimed at vertices), or for `--accel embree-fast` without
+//!   it (Embree's default, as Mitsuba 3 commits its scenes: 1.09–1.21× faster, and 6% of rays
+//!   aimed at shared edges pass through; BENCHMARKS.md, "Embree without its robust mode"), at
+//!   medium build quality, whose builder is deterministic: a ray's hit does not depend on the
+//!   thread count, nor on the run.
 //! - Queries are `rtcIntersect1` and `rtcOccluded1` with t in \[0, tmax\]; roulette offsets
 //!   spawned rays' origins by the hit point's error bound (see [`crate::geometry`]), computed
 //!   from the barycentrics as with the other backends.
@@ -309,8 +310,8 @@ pub struct Embree {
     bytes: usize,
 }
 
-/// A scene with roulette's flags: robust traversal and (watertight) triangle tests unless
-/// `robust` is false, medium build quality.
+/// A scene with roulette's flags: Embree's robust mode unless `robust` is false, medium build
+/// quality.
 unsafe fn new_scene(device: RTCDevice, robust: bool) -> RTCScene {
     let scene = rtcNewScene(device);
     rtcSetSceneFlags(scene, if robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE });

@@ -187,7 +187,7 @@ pub enum AccelKind {
     /// `build.rs`).
     Embree,
     /// Embree 3 without its robust mode (Embree's default, as Mitsuba 3 uses it): faster,
-    /// not watertight (see [`embree`]).
+    /// not watertight (see `accel/embree.rs`).
     EmbreeFast,
     /// Tests every primitive: the reference the others are checked against.
     BruteForce,

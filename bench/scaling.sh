@@ -11,7 +11,7 @@ backends="bvh"
 # A real (tiny) render: `--help` would succeed before --accel is checked.
 probe=$(mktemp -d)
 if "$R" --accel embree render builtin:cornell-box -D res=2 --spp 1 --quiet -o "$probe/p.exr" >/dev/null 2>&1; then
-    backends="bvh embree"
+    backends="bvh embree embree-fast"
 fi
 rm -rf "$probe"
 echo "# $("$R" --version); $(nproc) cores; backends: $backends"

@@ -12,13 +12,9 @@ use crate::sampler::Sampler;
 const BACKENDS: &[AccelKind] =
     if AccelKind::EMBREE { &[AccelKind::Bvh, AccelKind::Embree, AccelKind::EmbreeFast] } else { &[AccelKind::Bvh] };
 
-/// One mesh of (possibly degenerate) triangles and one shape per sphere.
-fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
-    let mut s = Sampler::new(seed, 0, 0);
-    let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
-    let mut mesh = TriangleMesh::default();
-    let mut shapes = Vec::new();
-    let shape = |geom| Shape {
+/// A shape of material 0 with no light, medium or name.
+fn plain(geom: ShapeGeom) -> Shape {
+    Shape {
         geom,
         material: 0,
         light: None,
@@ -27,7 +23,15 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         rect: None,
         axes: None,
         medium: None,
-    };
+    }
+}
+
+/// One mesh of (possibly degenerate) triangles and one shape per sphere.
+fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
+    let mut s = Sampler::new(seed, 0, 0);
+    let v = |s: &mut Sampler| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 4.0 - 2.0;
+    let mut mesh = TriangleMesh::default();
+    let mut shapes = Vec::new();
     let tri = |m: &mut TriangleMesh, t: [Vec3; 3]| {
         let b = m.positions.len() as u32;
         m.positions.extend(t);
@@ -37,7 +41,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         let a = v(&mut s);
         if i % 17 == 0 {
             let sp = Sphere { center: a, radius: 0.05 + 0.2 * s.next_1d() };
-            shapes.push(shape(ShapeGeom::Sphere(sp)));
+            shapes.push(plain(ShapeGeom::Sphere(sp)));
         } else if degenerate && i % 5 == 0 {
             // Zero-area triangles: a repeated vertex or collinear points.
             let b = v(&mut s);
@@ -56,7 +60,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
         }
     }
     if !mesh.indices.is_empty() {
-        shapes.insert(0, shape(ShapeGeom::Mesh(mesh)));
+        shapes.insert(0, plain(ShapeGeom::Mesh(mesh)));
     }
     // An SDF grid (a sampled sphere, under a rotating and scaling to_world) among them.
     let n = 12u32;
@@ -72,7 +76,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
     let grid =
         crate::geometry::sdfgrid::SdfGrid::new([n; 3], data, crate::geometry::transform::Transform::new(m), true);
     let grid = std::sync::Arc::new(grid.unwrap());
-    shapes.push(shape(ShapeGeom::SdfGrid(grid.clone())));
+    shapes.push(plain(ShapeGeom::SdfGrid(grid.clone())));
     // A shape group (a few triangles, a sphere, the grid) and three instances of it: moved,
     // rotated and stretched, and mirrored.
     let mut tris = TriangleMesh::default();
@@ -93,7 +97,7 @@ fn random_scene(seed: u64, n: usize, degenerate: bool) -> Vec<Shape> {
     ] {
         let inst = std::sync::Arc::new(Instance { group: group.clone(), to_world: Transform::new(m) });
         for k in 0..3 {
-            shapes.push(shape(ShapeGeom::Instanced(inst.clone(), k)));
+            shapes.push(plain(ShapeGeom::Instanced(inst.clone(), k)));
         }
     }
     shapes
@@ -210,16 +214,7 @@ fn rays_from_a_surface_point_do_not_hit_it_at_zero() {
         m.positions.extend([Vec3::new(-100.0, y, -100.0), Vec3::new(100.0, y, -100.0), Vec3::new(0.0, y, 100.0)]);
         m.indices.push([b, b + 1, b + 2]);
     }
-    let shapes = vec![Shape {
-        geom: ShapeGeom::Mesh(m),
-        material: 0,
-        light: None,
-        flip_normals: false,
-        name: String::new(),
-        rect: None,
-        axes: None,
-        medium: None,
-    }];
+    let shapes = vec![plain(ShapeGeom::Mesh(m))];
     let mut s = Sampler::new(11, 0, 0);
     for &kind in BACKENDS.iter().chain([AccelKind::BruteForce].iter()) {
         let accel = build(kind, &shapes).0;
@@ -272,16 +267,7 @@ fn rays_aimed_at_shared_edges_leak_only_through_embree() {
         }
     }
     let tris: Vec<[Vec3; 3]> = (0..m.indices.len()).map(|t| m.triangle(t)).collect();
-    let shapes = vec![Shape {
-        geom: ShapeGeom::Mesh(m),
-        material: 0,
-        light: None,
-        flip_normals: false,
-        name: String::new(),
-        rect: None,
-        axes: None,
-        medium: None,
-    }];
+    let shapes = vec![plain(ShapeGeom::Mesh(m))];
     let rays = 20000;
     let leaks = |kind: AccelKind| {
         let accel = build(kind, &shapes).0;

@@ -300,6 +300,50 @@ fn octant(u: &mut Vec3) -> u32 {
     upper.bitmask()
 }
 
+/// The cells of a tree's third level (where the tree starts: 512 cells, each an eighth of
+/// the bounds per axis) by their place in the 8×8×8 grid of the unit cube, x + 8y + 64z; None
+/// where the tree does not have all of them (a memory cap too small for the first splits).
+/// A descent starts there instead of at the root ([`descend`]).
+type Grid = Option<Box<[u32; 512]>>;
+
+fn third_level(children: &[Children]) -> Grid {
+    let mut grid = Box::new([0u32; 512]);
+    for (i, g) in grid.iter_mut().enumerate() {
+        let (x, y, z) = (i & 7, (i >> 3) & 7, i >> 6);
+        let mut c = 0usize;
+        // Level 1 takes the top bit of each coordinate's grid index, level 3 the lowest,
+        // as [`octant`] does with the point's halves.
+        for k in (0..3).rev() {
+            let first = *children.get(c)? as usize;
+            if first == 0 {
+                return None;
+            }
+            c = first + (((x >> k) & 1) | ((y >> k) & 1) << 1 | ((z >> k) & 1) << 2);
+        }
+        *g = u32::try_from(c).ok().filter(|&c| (c as usize) < children.len())?;
+    }
+    Some(grid)
+}
+
+/// The leaf of `children` that holds unit-cube point `u`, starting from the third level where
+/// `grid` has it. The same leaf as a descent from the root, exactly: 8u, its integer part
+/// (u < 1, so 0..=7) and 8u minus it are exact in floating point, and they are the three
+/// octants and the rescaled point three steps of [`octant`] give.
+#[inline(always)]
+fn descend(children: &[Children], grid: &Grid, mut u: Vec3) -> usize {
+    let mut c = 0usize;
+    if let Some(g) = grid {
+        let u8 = u * 8.0;
+        let (x, y, z) = (u8.x as usize, u8.y as usize, u8.z as usize);
+        c = g[(x + 8 * y + 64 * z) & 511] as usize;
+        u = u8 - Vec3::new(x as f32, y as f32, z as f32);
+    }
+    while let Some(&first) = children.get(c).filter(|&&f| f != 0) {
+        c = (first + octant(&mut u)) as usize;
+    }
+    c
+}
+
 /// Checks a decoded tree: every cell's children come after it and inside it.
 fn check_tree(children: &[Children]) -> Result<()> {
     if children.is_empty() {
@@ -347,6 +391,8 @@ fn decode_children(r: &mut Reader) -> Result<Vec<Children>> {
 pub struct Trainer {
     frame: Frame,
     children: Vec<Children>,
+    /// The third level's cells (which later splits do not move: cells are only appended).
+    grid: Grid,
     moments: Vec<[Moments; BINS]>,
     config: CacheConfig,
 }
@@ -357,7 +403,13 @@ pub const CELL_BYTES: usize =
 
 impl Trainer {
     pub fn new(bounds: Aabb, config: CacheConfig) -> Trainer {
-        let mut t = Trainer { frame: Frame::new(bounds), children: vec![0], moments: vec![Default::default()], config };
+        let mut t = Trainer {
+            frame: Frame::new(bounds),
+            children: vec![0],
+            grid: None,
+            moments: vec![Default::default()],
+            config,
+        };
         // Three levels of 8: 512 leaves, each an eighth of the bounds per axis.
         let mut level = vec![0usize];
         for _ in 0..3 {
@@ -371,6 +423,7 @@ impl Trainer {
             }
             level = next;
         }
+        t.grid = third_level(&t.children);
         t
     }
 
@@ -395,12 +448,7 @@ impl Trainer {
     }
 
     fn leaf(&self, p: Vec3) -> usize {
-        let mut u = self.frame.unit(p);
-        let mut c = 0usize;
-        while self.children[c] != 0 {
-            c = (self.children[c] + octant(&mut u)) as usize;
-        }
-        c
+        descend(&self.children, &self.grid, self.frame.unit(p))
     }
 
     /// Adds one continuation's radiance and cost to the leaf of `p`, bin of `d`.
@@ -446,7 +494,8 @@ impl Trainer {
     pub fn decode(bounds: Aabb, config: CacheConfig, r: &mut Reader) -> Result<Trainer> {
         let children = decode_children(r)?;
         let moments = decode_bins(r, children.len(), Moments::BYTES, Moments::decode)?;
-        Ok(Trainer { frame: Frame::new(bounds), children, moments, config })
+        let grid = third_level(&children);
+        Ok(Trainer { frame: Frame::new(bounds), children, grid, moments, config })
     }
 
     pub fn memory_bytes(&self) -> usize {
@@ -504,7 +553,7 @@ impl Trainer {
                 *bins = bins.map(|m| m.scaled(k));
             }
         }
-        Views { frame: self.frame, children: self.children.clone(), views: resolved }
+        Views { frame: self.frame, children: self.children.clone(), grid: self.grid.clone(), views: resolved }
     }
 
     /// The moments of the cell that holds `p` at tree depth `depth` (0: the root), if the tree
@@ -528,6 +577,7 @@ impl Trainer {
 pub struct Views {
     frame: Frame,
     children: Vec<Children>,
+    grid: Grid,
     views: Vec<[View; BINS]>,
 }
 
@@ -541,12 +591,7 @@ impl Views {
     /// The leaf that holds `p`.
     #[inline(always)]
     fn leaf(&self, p: Vec3) -> usize {
-        let mut u = self.frame.unit(p);
-        let mut c = 0usize;
-        while let Some(&first) = self.children.get(c).filter(|&&f| f != 0) {
-            c = (first + octant(&mut u)) as usize;
-        }
-        c
+        descend(&self.children, &self.grid, self.frame.unit(p))
     }
 
     /// [`Views::key`] and [`Views::lookup`] from one descent of the tree.
@@ -575,7 +620,8 @@ impl Views {
     pub fn decode(bounds: Aabb, r: &mut Reader) -> Result<Views> {
         let children = decode_children(r)?;
         let views = decode_bins(r, children.len(), View::BYTES, View::decode)?;
-        Ok(Views { frame: Frame::new(bounds), children, views })
+        let grid = third_level(&children);
+        Ok(Views { frame: Frame::new(bounds), children, grid, views })
     }
 
     /// The key [`Trainer::key`] gives while the trainer's tree is the one these views were
@@ -743,6 +789,55 @@ mod tests {
         let t = Trainer::new(unit_box(), small);
         assert_eq!(t.cells(), 1 + 8 + 64 + 3 * 8);
         assert!(t.memory_bytes() <= small.memory);
+        assert!(t.grid.is_none(), "a tree without its whole third level has no grid");
+    }
+
+    #[test]
+    fn a_descent_from_the_third_level_finds_the_leaf_a_descent_from_the_root_does() {
+        // Splits below the third level, near the cell edges and deeper in one corner, so
+        // that leaves at levels 3 to 6 are all reached.
+        let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, ..CacheConfig::default() };
+        let mut t = Trainer::new(unit_box(), cfg);
+        assert!(t.grid.is_some());
+        // (A leaf of n samples splits into children of n/8 each, again while n/8 ≥ 10: 10, 80
+        // and 640 samples make leaves one, two and three levels below the third.)
+        let at = [
+            (Vec3::splat(0.5), 10),
+            (Vec3::new(0.125, 0.875, 0.25), 80),
+            (Vec3::splat(0.01), 640),
+            (Vec3::splat(0.01), 640),
+        ];
+        for (p, n) in at {
+            for _ in 0..n {
+                t.add(p, Vec3::Z, Color::ONE, 1.0);
+            }
+            t.build();
+        }
+        let views = t.build();
+        let mut s = crate::sampler::Sampler::new(3, 0, 0);
+        // Points at random, on the grid's planes (where a coordinate's octant changes) and
+        // just below them, and at the bounds' corners.
+        let mut points: Vec<Vec3> = (0..20_000).map(|_| Vec3::new(s.next_1d(), s.next_1d(), s.next_1d())).collect();
+        for k in 0..=16 {
+            let x = k as f32 / 16.0;
+            let below = f32::from_bits(x.to_bits().saturating_sub(1));
+            points.extend([Vec3::new(x, 0.3, 0.7), Vec3::new(0.6, below, x), Vec3::new(below, x, below)]);
+        }
+        points.extend([Vec3::ZERO, Vec3::ONE, Vec3::splat(-1.0), Vec3::splat(2.0)]);
+        let mut depths = [0u32; 12];
+        for p in points {
+            let u = t.frame.unit(p);
+            let from_root = descend(&t.children, &None, u);
+            assert_eq!(descend(&t.children, &t.grid, u), from_root, "{p}");
+            assert_eq!(views.key(p, Vec3::Z), (from_root * BINS + bin(Vec3::Z)) as u32, "{p}");
+            depths[(0..12).find(|&d| t.moments_at(p, d + 1).is_none()).unwrap_or(11) as usize] += 1;
+        }
+        assert!(depths[3..=6].iter().all(|&n| n > 0) && depths[9] > 0, "{depths:?}");
+        // The views a decoded cache makes have the same grid.
+        let mut b = Vec::new();
+        views.encode(&mut b);
+        let back = Views::decode(unit_box(), &mut Reader::new(&b)).unwrap();
+        assert_eq!(back.grid, views.grid);
     }
 
     #[test]

@@ -494,16 +494,18 @@ impl LearnedPolicy {
         };
         let q = match spec.method {
             Method::Ears => {
+                // q² = mean_c(T_c² M_c) F²: each case's test on the square, one root taken.
                 let t2 = t * t;
-                let qr = channel_mean(t2 * view.second_per_cost).max(0.0).sqrt() * l.image_factor;
-                if qr <= 1.0 {
-                    qr
+                let f2 = l.image_factor * l.image_factor * (1.0 / 3.0);
+                let r2 = (t2 * view.second_per_cost).element_sum() * f2;
+                if r2 <= 1.0 {
+                    r2.max(0.0).sqrt()
                 } else {
                     // (Blocks gather no copies: their spread is their variance.)
                     let m = if spec.spread { view.spread_per_cost } else { view.variance_per_cost };
-                    let qs = channel_mean(t2 * m).max(0.0).sqrt() * l.image_factor;
-                    if qs >= 1.0 {
-                        qs
+                    let s2 = (t2 * m).element_sum() * f2;
+                    if s2 >= 1.0 {
+                        s2.sqrt()
                     } else {
                         1.0
                     }

@@ -136,9 +136,11 @@ pub fn to_fixed(v: f64, shift: i32) -> i128 {
     // fraction, each converted exactly by one float-to-i64 instruction.
     let a = v * pow2(shift - 32);
     if a.abs() < (1u64 << 52) as f64 {
-        let hi = a.trunc();
-        let lo = ((a - hi) * 4294967296.0) as i64;
-        return ((hi as i64 as i128) << 32) + lo as i128;
+        // Truncation by the conversion itself (exact below 2^52): no call to libm's trunc
+        // where the target has no SSE4.1.
+        let hi = a as i64;
+        let lo = ((a - hi as f64) * 4294967296.0) as i64;
+        return ((hi as i128) << 32) + lo as i128;
     }
     to_fixed_wide(v, shift)
 }

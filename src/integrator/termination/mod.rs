@@ -324,9 +324,15 @@ pub fn branch_count(q: f32, sampler: &mut Sampler) -> u32 {
     if q.is_nan() || q <= 0.0 {
         return 0;
     }
-    let whole = q.floor();
-    let frac = q - whole;
-    whole as u32 + u32::from(frac > 0.0 && sampler.next_1d() < frac)
+    if q >= 16_777_216.0 {
+        // 2^24 and above every f32 is an integer (and +∞ saturates, as before).
+        return q as u32;
+    }
+    // ⌊q⌋ by truncation (q > 0), exact below 2^24: no call to libm's floorf where the
+    // target has no SSE4.1.
+    let whole = q as u32;
+    let frac = q - whole as f32;
+    whole + u32::from(frac > 0.0 && sampler.next_1d() < frac)
 }
 
 #[cfg(test)]

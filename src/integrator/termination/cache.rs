@@ -794,8 +794,8 @@ mod tests {
 
     #[test]
     fn a_descent_from_the_third_level_finds_the_leaf_a_descent_from_the_root_does() {
-        // Splits below the third level, near the cell edges and deeper in one corner, so
-        // that leaves at levels 3 to 6 are all reached.
+        // Splits below the third level, at a cell's corner, inside a cell and (twice) in the
+        // bounds' corner, so that leaves at levels 3 to 6 and 9 are all reached.
         let cfg = CacheConfig { split_at: 10.0, valid_at: 1.0, ..CacheConfig::default() };
         let mut t = Trainer::new(unit_box(), cfg);
         assert!(t.grid.is_some());

@@ -1,6 +1,7 @@
-//! A binary bounding volume hierarchy: binned surface-area-heuristic build (12 bins on the
-//! centroid axis of largest extent; Wald 2007), built in parallel with rayon, flattened
-//! depth-first into 32-byte nodes, traversed front-to-back with a small stack.
+//! A bounding volume hierarchy: binned surface-area-heuristic build (12 bins on the centroid
+//! axis of largest extent; Wald 2007), built in parallel with rayon as a binary tree, then
+//! collapsed into 4-wide nodes whose four boxes one SSE slab test checks, traversed
+//! nearest child first with a small stack.
 //! The slab test widens the far t of the slabs and tmax by 1 + 2γ(3) so that floating-point
 //! error never culls a box the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
@@ -48,7 +49,9 @@ const BINS: usize = 12;
 const MAX_LEAF: usize = 4;
 const PARALLEL_THRESHOLD: usize = 8192;
 const MAX_SAH_DEPTH: u32 = 64;
-const STACK: usize = 128;
+/// Pending subtrees: a visit pushes at most three, and the 4-wide tree is no deeper than the
+/// binary one (at most MAX_SAH_DEPTH levels of SAH splits, then at most 32 of median splits).
+const STACK: usize = 3 * (MAX_SAH_DEPTH as usize + 33);
 
 struct BuildPrim {
     bounds: Aabb,
@@ -125,7 +128,11 @@ impl Bvh {
         }
         let sh = RayShear::new(ray.d);
         let inv = Vec3::ONE / ray.d;
-        let o = ray.o;
+        let o = ray.o.to_array();
+        // The side of each axis whose planes the ray meets first: the lower ones where the
+        // direction's component is positive (or +0), the upper ones where it is negative.
+        let near = [inv.x.is_sign_negative(), inv.y.is_sign_negative(), inv.z.is_sign_negative()].map(usize::from);
+        let inv = inv.to_array();
         let mut tmax = tmax;
         let mut best: Option<Hit> = None;
         let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); STACK];
@@ -134,32 +141,17 @@ impl Bvh {
         let widen = 1.0 + 2.0 * gamma(3);
         loop {
             let n = &self.wide[idx as usize];
-            // Slab test of both children: (b − o)·inv, whose rounding error the 1 + 2γ(3)
-            // widening of the slabs' far t bounds (pbrt-v4 Bounds3::IntersectP), and the
-            // same widening of tmax.
-            let mut tn = [0f32; 2];
-            let mut hit = [false; 2];
-            let tlim = tmax * widen;
-            for k in 0..2 {
-                let x0 = (n.lo[0][k] - o.x) * inv.x;
-                let x1 = (n.hi[0][k] - o.x) * inv.x;
-                let y0 = (n.lo[1][k] - o.y) * inv.y;
-                let y1 = (n.hi[1][k] - o.y) * inv.y;
-                let z0 = (n.lo[2][k] - o.z) * inv.z;
-                let z1 = (n.hi[2][k] - o.z) * inv.z;
-                // NaN (0·∞ when the origin lies on a slab plane) must not cull: min/max skip NaN.
-                let near = x0.min(x1).max(y0.min(y1)).max(z0.min(z1)).max(0.0);
-                let far = (x0.max(x1).min(y0.max(y1)).min(z0.max(z1)) * widen).min(tlim);
-                tn[k] = near;
-                hit[k] = near <= far;
-            }
-            let mut next = [u32::MAX; 2];
-            for k in 0..2 {
-                if !hit[k] {
-                    continue;
-                }
+            let (tn, mut mask) = slab4(n, o, inv, near, tmax * widen, widen);
+            // Leaf children are tested at once; interior ones gathered to be visited nearest
+            // first.
+            let mut kids = [(0u32, 0f32); 4];
+            let mut nk = 0usize;
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
                 if n.count[k] == 0 {
-                    next[k] = n.child[k];
+                    kids[nk] = (n.child[k], tn[k]);
+                    nk += 1;
                     continue;
                 }
                 let first = n.child[k] as usize;
@@ -186,24 +178,22 @@ impl Bvh {
                     }
                 }
             }
-            match (next[0] != u32::MAX, next[1] != u32::MAX) {
-                (true, true) => {
-                    let (near, far, tfar) =
-                        if tn[0] <= tn[1] { (next[0], next[1], tn[1]) } else { (next[1], next[0], tn[0]) };
-                    stack[sp] = std::mem::MaybeUninit::new((far, tfar));
+            if nk > 0 {
+                // Nearest first: sort the (at most four) by entry distance, push all but the
+                // nearest, farthest first, and go on with the nearest.
+                for i in 1..nk {
+                    let mut j = i;
+                    while j > 0 && kids[j - 1].1 > kids[j].1 {
+                        kids.swap(j - 1, j);
+                        j -= 1;
+                    }
+                }
+                for k in (1..nk).rev() {
+                    stack[sp] = std::mem::MaybeUninit::new(kids[k]);
                     sp += 1;
-                    idx = near;
-                    continue;
                 }
-                (true, false) => {
-                    idx = next[0];
-                    continue;
-                }
-                (false, true) => {
-                    idx = next[1];
-                    continue;
-                }
-                (false, false) => {}
+                idx = kids[0].0;
+                continue;
             }
             // Pop the nearest pending subtree that may still hold a closer hit.
             let mut found = false;
@@ -225,41 +215,123 @@ impl Bvh {
     }
 }
 
-/// An interior node holding the boxes of both children (per axis, both children side by
-/// side), so that one visit tests both and descends into the nearer first.
+/// An interior node holding the boxes of up to four children (per axis, the lower planes of
+/// all four side by side, then the upper), so that one visit tests them all with one SIMD
+/// slab test and descends into the nearest first. A lane without a child has an empty box
+/// (lower +∞, upper −∞), which no ray enters.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 struct WideNode {
-    lo: [[f32; 2]; 3],
-    hi: [[f32; 2]; 3],
+    /// `planes[axis][0]`: the children's lower bounds on the axis; `planes[axis][1]`: upper.
+    planes: [[[f32; 4]; 2]; 3],
     /// Interior child: node index. Leaf child: first primitive slot.
-    child: [u32; 2],
-    /// Primitives in a leaf child; 0 for an interior child.
-    count: [u32; 2],
+    child: [u32; 4],
+    /// Primitives in a leaf child; 0 for an interior child (and an empty lane).
+    count: [u32; 4],
 }
 
-const NO_NODE: WideNode = WideNode { lo: [[0.0; 2]; 3], hi: [[0.0; 2]; 3], child: [0; 2], count: [0; 2] };
+const NO_NODE: WideNode =
+    WideNode { planes: [[[f32::INFINITY; 4], [f32::NEG_INFINITY; 4]]; 3], child: [0; 4], count: [0; 4] };
 
-/// Re-packs the depth-first binary nodes into child-bound nodes.
+/// The slab test of a node's four boxes: each lane's entry distance and, as a bit mask,
+/// whether the ray enters it before `tlim`. For each axis the entry t is (near plane − o)·inv
+/// and the exit t (far plane − o)·inv, widened by `widen` (the rounding bound, pbrt-v4
+/// Bounds3::IntersectP); the entry is the largest of 0 and the three axes' entries, the exit
+/// the smallest of `tlim` and their exits. A NaN (0·∞: the origin on a slab plane of an axis
+/// the ray runs parallel to) leaves the running value as it is, so that axis does not cull:
+/// SSE's max and min return their second operand when either is NaN, and the running value
+/// is that operand.
+#[inline(always)]
+fn slab4(n: &WideNode, o: [f32; 3], inv: [f32; 3], near: [usize; 3], tlim: f32, widen: f32) -> ([f32; 4], u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of every x86_64 target; the loads read four f32 at a 16-byte
+        // aligned offset of a 64-byte aligned node, the store four into tn.
+        unsafe {
+            let mut t0 = _mm_setzero_ps();
+            let mut t1 = _mm_set1_ps(tlim);
+            let w = _mm_set1_ps(widen);
+            for a in 0..3 {
+                let (oa, ia) = (_mm_set1_ps(o[a]), _mm_set1_ps(inv[a]));
+                let lo = _mm_load_ps(n.planes[a][near[a]].as_ptr());
+                let hi = _mm_load_ps(n.planes[a][1 - near[a]].as_ptr());
+                let entry = _mm_mul_ps(_mm_sub_ps(lo, oa), ia);
+                let exit = _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(hi, oa), ia), w);
+                t0 = _mm_max_ps(entry, t0);
+                t1 = _mm_min_ps(exit, t1);
+            }
+            let mask = _mm_movemask_ps(_mm_cmple_ps(t0, t1)) as u32;
+            let mut tn = [0f32; 4];
+            _mm_storeu_ps(tn.as_mut_ptr(), t0);
+            (tn, mask)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        slab4_scalar(n, o, inv, near, tlim, widen)
+    }
+}
+
+/// [`slab4`] one lane at a time, with SSE's max and min written out (`a > b ? a : b`,
+/// `a < b ? a : b`): the same bits. The build on other targets, and the SIMD test's oracle.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn slab4_scalar(n: &WideNode, o: [f32; 3], inv: [f32; 3], near: [usize; 3], tlim: f32, widen: f32) -> ([f32; 4], u32) {
+    let mut tn = [0f32; 4];
+    let mut mask = 0u32;
+    for (k, t) in tn.iter_mut().enumerate() {
+        let (mut t0, mut t1) = (0f32, tlim);
+        for a in 0..3 {
+            let entry = (n.planes[a][near[a]][k] - o[a]) * inv[a];
+            let exit = (n.planes[a][1 - near[a]][k] - o[a]) * inv[a] * widen;
+            t0 = if entry > t0 { entry } else { t0 };
+            t1 = if exit < t1 { exit } else { t1 };
+        }
+        *t = t0;
+        mask |= ((t0 <= t1) as u32) << k;
+    }
+    (tn, mask)
+}
+
+/// Re-packs the depth-first binary nodes into 4-wide nodes: each takes a binary node's two
+/// children and opens the interior child of largest surface area into its two until it has
+/// four (or only leaves), the usual collapse of a binary SAH tree.
 fn widen(nodes: &[Node]) -> Vec<WideNode> {
-    let mut out = Vec::with_capacity(nodes.len() / 2 + 1);
+    let mut out = Vec::with_capacity(nodes.len() / 3 + 1);
     if nodes.is_empty() {
         return out;
     }
     if nodes[0].count > 0 {
-        // A single leaf: a root holding it and an empty box that no ray enters.
+        // A single leaf: a root holding it, the other lanes empty.
         let mut w = NO_NODE;
         set_child(&mut w, 0, &nodes[0], nodes[0].offset);
-        let empty = Node { min: [f32::INFINITY; 3], offset: 0, max: [f32::NEG_INFINITY; 3], count: 1, axis: 0 };
-        set_child(&mut w, 1, &empty, 0);
         out.push(w);
         return out;
+    }
+    fn area(n: &Node) -> f32 {
+        let e = [n.max[0] - n.min[0], n.max[1] - n.min[1], n.max[2] - n.min[2]];
+        e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
     }
     fn rec(nodes: &[Node], i: usize, out: &mut Vec<WideNode>) -> u32 {
         let me = out.len();
         out.push(NO_NODE);
-        let kids = [i + 1, nodes[i].offset as usize];
-        for (k, &c) in kids.iter().enumerate() {
+        let mut kids = [i + 1, nodes[i].offset as usize, 0, 0];
+        let mut nk = 2;
+        while nk < 4 {
+            let mut open: Option<usize> = None;
+            for k in 0..nk {
+                let c = &nodes[kids[k]];
+                if c.count == 0 && open.is_none_or(|o| area(c) > area(&nodes[kids[o]])) {
+                    open = Some(k);
+                }
+            }
+            let Some(k) = open else { break };
+            let c = kids[k];
+            kids[k] = c + 1;
+            kids[nk] = nodes[c].offset as usize;
+            nk += 1;
+        }
+        for (k, &c) in kids[..nk].iter().enumerate() {
             let cn = &nodes[c];
             let target = if cn.count > 0 { cn.offset } else { rec(nodes, c, out) };
             set_child(&mut out[me], k, cn, target);
@@ -272,8 +344,8 @@ fn widen(nodes: &[Node]) -> Vec<WideNode> {
 
 fn set_child(w: &mut WideNode, k: usize, n: &Node, target: u32) {
     for a in 0..3 {
-        w.lo[a][k] = n.min[a];
-        w.hi[a][k] = n.max[a];
+        w.planes[a][0][k] = n.min[a];
+        w.planes[a][1][k] = n.max[a];
     }
     w.child[k] = target;
     w.count[k] = n.count as u32;
@@ -418,4 +490,87 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
         node
     }));
     nodes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Sampler;
+
+    /// The SSE slab test gives the scalar one's bits (entry distances and mask) on random
+    /// boxes and rays, on empty lanes, and where a ray runs parallel to an axis with its
+    /// origin on a slab plane (0·∞ = NaN, which must not cull), so that the two builds trace
+    /// the same rays alike.
+    #[test]
+    fn the_simd_slab_test_is_the_scalar_one() {
+        let mut s = Sampler::new(11, 1, 0);
+        let mut u = || s.next_1d();
+        let mut inside_plane = 0;
+        for i in 0..20000 {
+            let mut n = NO_NODE;
+            for k in 0..4 {
+                if i % 7 == 0 && k == 3 {
+                    continue; // an empty lane
+                }
+                for a in 0..3 {
+                    let (x, y) = (u() * 4.0 - 2.0, u() * 4.0 - 2.0);
+                    // Some boxes flat on one axis (an axis-aligned quad's), on the grid of
+                    // half-integers the parallel rays' origins use.
+                    let (x, y) = if i % 5 == 0 && a == i % 3 {
+                        ((x * 2.0).round() / 2.0, (x * 2.0).round() / 2.0)
+                    } else {
+                        (x, y)
+                    };
+                    n.planes[a][0][k] = x.min(y);
+                    n.planes[a][1][k] = x.max(y);
+                }
+            }
+            let mut o = [u() * 6.0 - 3.0, u() * 6.0 - 3.0, u() * 6.0 - 3.0];
+            let mut d = Vec3::new(u() * 2.0 - 1.0, u() * 2.0 - 1.0, u() * 2.0 - 1.0);
+            if i % 3 == 0 {
+                // Parallel to one or two axes (±0 components: infinite inverses), the origin
+                // on the grid of half-integers where the flat boxes' planes lie.
+                let a = i % 2;
+                d[a] = if u() < 0.5 { 0.0 } else { -0.0 };
+                if i % 9 == 0 {
+                    d[2] = 0.0;
+                }
+                o = o.map(|x| (x * 2.0).round() / 2.0);
+            }
+            let inv = Vec3::ONE / d;
+            let near = [inv.x.is_sign_negative(), inv.y.is_sign_negative(), inv.z.is_sign_negative()].map(usize::from);
+            let tlim = if i % 2 == 0 { f32::INFINITY } else { u() * 4.0 };
+            let widen = 1.0 + 2.0 * gamma(3);
+            let (a, ma) = slab4(&n, o, inv.to_array(), near, tlim, widen);
+            let (b, mb) = slab4_scalar(&n, o, inv.to_array(), near, tlim, widen);
+            assert_eq!(ma, mb, "case {i}: masks differ");
+            for k in 0..4 {
+                assert_eq!(a[k].to_bits(), b[k].to_bits(), "case {i} lane {k}: {} vs {}", a[k], b[k]);
+                if i % 7 == 0 && k == 3 {
+                    assert_eq!(ma >> 3 & 1, 0, "case {i}: a ray entered an empty lane");
+                }
+            }
+            // A ray parallel to an axis, its origin inside a box's slab on that axis or on
+            // one of its planes, is culled by that axis never.
+            for k in 0..4 {
+                let on_or_in = (0..3).all(|a| d[a] != 0.0 || (n.planes[a][0][k] <= o[a] && o[a] <= n.planes[a][1][k]));
+                let plane = (0..3).any(|a| d[a] == 0.0 && (n.planes[a][0][k] == o[a] || n.planes[a][1][k] == o[a]));
+                if plane && on_or_in {
+                    inside_plane += 1;
+                    // What the other axes say alone: the same test with the parallel axes'
+                    // slabs made infinite.
+                    let mut m = n;
+                    for a in 0..3 {
+                        if d[a] == 0.0 {
+                            m.planes[a][0][k] = f32::NEG_INFINITY;
+                            m.planes[a][1][k] = f32::INFINITY;
+                        }
+                    }
+                    let (_, mm) = slab4_scalar(&m, o, inv.to_array(), near, tlim, widen);
+                    assert_eq!(ma >> k & 1, mm >> k & 1, "case {i} lane {k}: an origin on a plane culled the box");
+                }
+            }
+        }
+        assert!(inside_plane > 100, "only {inside_plane} rays ran along a box's plane");
+    }
 }

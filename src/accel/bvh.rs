@@ -1,16 +1,18 @@
 //! A bounding volume hierarchy: binned surface-area-heuristic build (12 bins on the centroid
 //! axis of largest extent; Wald 2007), built in parallel with rayon as a binary tree, then
 //! collapsed into 4-wide nodes whose four boxes one SSE slab test checks, traversed
-//! nearest child first with a small stack.
+//! nearest child first with a small stack. Leaves hold up to four triangles, side by side
+//! for one SSE watertight test (`mesh::intersect_triangles4`), where the SAH with that cost
+//! (one test per four) prefers them to a split; other primitives keep a leaf each.
 //! The slab test widens the far t of the slabs and tmax by 1 + 2γ(3) so that floating-point
 //! error never culls a box the ray really enters (pbrt-v4 Bounds3::IntersectP).
 
 use super::{distinct_groups, group_primitives, instances, primitives, ray_to_local, Aabb, Accel, Grids, PrimGeom};
-use crate::geometry::mesh::RayShear;
+use crate::geometry::mesh::{intersect_triangles4, RayShear, Triangles4};
 use crate::geometry::shape::Shape;
 use crate::geometry::transform::Transform;
 use crate::geometry::{Hit, Ray};
-use crate::math::{gamma, Vec3};
+use crate::math::{gamma, Vec2, Vec3};
 use std::sync::Arc;
 
 #[derive(Clone, Copy, Debug)]
@@ -27,6 +29,9 @@ struct Node {
 
 pub struct Bvh {
     wide: Vec<WideNode>,
+    /// The leaves whose primitives are all triangles, their vertices side by side for one
+    /// SSE test of all of them: a leaf child with [`TRIANGLES`] set in its count names one.
+    tris: Vec<LeafTriangles>,
     /// Primitive geometry in leaf order.
     geom: Vec<PrimGeom>,
     /// Leaf slot → (shape, primitive within the shape).
@@ -37,6 +42,16 @@ pub struct Bvh {
     /// group's own BVH (shared by the group's instances), the ray moved into its space.
     instances: Vec<BvhInstance>,
 }
+
+/// A leaf's triangles for [`intersect_triangles4`].
+struct LeafTriangles {
+    v: Triangles4,
+    /// The leaf's first primitive slot: lane k is slot first + k.
+    first: u32,
+}
+
+/// Set in a leaf child's count when its child index names a [`LeafTriangles`].
+const TRIANGLES: u32 = 1 << 31;
 
 struct BvhInstance {
     /// The shape index of the instance's first member.
@@ -57,6 +72,8 @@ struct BuildPrim {
     bounds: Aabb,
     centroid: Vec3,
     index: u32,
+    /// Triangles share leaves (four to a SIMD test); other primitives keep their own box.
+    triangle: bool,
 }
 
 impl Bvh {
@@ -97,13 +114,20 @@ impl Bvh {
                     PrimGeom::Instance(k) => instance_bounds[*k as usize],
                     _ => p.bounds(),
                 };
-                BuildPrim { bounds: b, centroid: b.centroid(), index: i as u32 }
+                BuildPrim {
+                    bounds: b,
+                    centroid: b.centroid(),
+                    index: i as u32,
+                    triangle: matches!(p, PrimGeom::Triangle(_)),
+                }
             })
             .collect();
         let nodes = if bp.is_empty() { Vec::new() } else { build_rec(&mut bp, 0, 0) };
         let order: Vec<(u32, u32)> = bp.iter().map(|p| ids[p.index as usize]).collect();
-        let geom = bp.iter().map(|p| prims[p.index as usize]).collect();
-        Bvh { wide: widen(&nodes), geom, order, _grids: grids, instances: Vec::new() }
+        let geom: Vec<PrimGeom> = bp.iter().map(|p| prims[p.index as usize]).collect();
+        let mut wide = widen(&nodes);
+        let tris = gather_triangles(&mut wide, &geom);
+        Bvh { wide, tris, geom, order, _grids: grids, instances: Vec::new() }
     }
 
     /// Bytes used by nodes and primitive copies.
@@ -115,6 +139,7 @@ impl Bvh {
             }
         }
         self.wide.len() * std::mem::size_of::<WideNode>()
+            + self.tris.len() * std::mem::size_of::<LeafTriangles>()
             + self.geom.len() * std::mem::size_of::<PrimGeom>()
             + self.order.len() * 8
             + self.instances.len() * std::mem::size_of::<BvhInstance>()
@@ -152,6 +177,20 @@ impl Bvh {
                 if n.count[k] == 0 {
                     kids[nk] = (n.child[k], tn[k]);
                     nk += 1;
+                    continue;
+                }
+                if n.count[k] & TRIANGLES != 0 {
+                    let q = &self.tris[n.child[k] as usize];
+                    let count = (n.count[k] & !TRIANGLES) as usize;
+                    if let Some((lane, t, b1, b2)) = intersect_triangles4(ray, &sh, tmax, &q.v, count) {
+                        let (shape, prim) = self.order[q.first as usize + lane];
+                        let hit = Hit { t, shape, prim, uv: Vec2::new(b1, b2) };
+                        if ANY {
+                            return Some(hit);
+                        }
+                        tmax = t;
+                        best = Some(hit);
+                    }
                     continue;
                 }
                 let first = n.child[k] as usize;
@@ -342,6 +381,35 @@ fn widen(nodes: &[Node]) -> Vec<WideNode> {
     out
 }
 
+/// Moves every leaf of at most four triangles (and nothing else) into a [`LeafTriangles`],
+/// marking its child in `wide` with [`TRIANGLES`].
+fn gather_triangles(wide: &mut [WideNode], geom: &[PrimGeom]) -> Vec<LeafTriangles> {
+    let mut tris = Vec::new();
+    for n in wide.iter_mut() {
+        for k in 0..4 {
+            let (first, count) = (n.child[k] as usize, n.count[k] as usize);
+            if count == 0 || count > 4 || !geom[first..first + count].iter().all(|g| matches!(g, PrimGeom::Triangle(_)))
+            {
+                continue;
+            }
+            let mut v: Triangles4 = [[[0.0; 4]; 3]; 3];
+            for (lane, g) in geom[first..first + count].iter().enumerate() {
+                if let PrimGeom::Triangle(p) = g {
+                    for (i, p) in p.iter().enumerate() {
+                        for a in 0..3 {
+                            v[i][a][lane] = p[a];
+                        }
+                    }
+                }
+            }
+            n.child[k] = tris.len() as u32;
+            n.count[k] = count as u32 | TRIANGLES;
+            tris.push(LeafTriangles { v, first: first as u32 });
+        }
+    }
+    tris
+}
+
 fn set_child(w: &mut WideNode, k: usize, n: &Node, target: u32) {
     for a in 0..3 {
         w.planes[a][0][k] = n.min[a];
@@ -380,9 +448,13 @@ fn make_leaf(prims: &[BuildPrim], bounds: Aabb, first: usize) -> Vec<Node> {
 fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
     let bounds = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(&p.bounds));
     let n = prims.len();
+    // Up to four triangles make a leaf: they cost one SIMD test (as Embree's leaves of four
+    // do), less than the node a split would add. Other primitives (spheres, SDF voxels,
+    // instances) cost a test each, so they make leaves of their own, as the SAH decides below.
     if n <= 1 {
         return make_leaf(prims, bounds, first);
     }
+    let triangles = n <= MAX_LEAF && prims.iter().all(|p| p.triangle);
     let cb = prims.iter().fold(Aabb::EMPTY, |b, p| b.grow(p.centroid));
     let ext = cb.max - cb.min;
     let axis = if ext.x >= ext.y && ext.x >= ext.z {
@@ -422,6 +494,8 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
             left_count[i] = cnt;
         }
         let mut best = (f32::INFINITY, 0usize);
+        // The same with the children's triangles costing one SIMD test per four.
+        let mut best_blocks = f32::INFINITY;
         let mut acc = Aabb::EMPTY;
         let mut cnt = 0;
         for i in (0..BINS - 1).rev() {
@@ -434,10 +508,14 @@ fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
             if cost < best.0 {
                 best = (cost, i);
             }
+            let blocks = left_area[i] * left_count[i].div_ceil(4) as f32 + acc.area() * cnt.div_ceil(4) as f32;
+            best_blocks = best_blocks.min(blocks);
         }
-        // Traversal cost 1 relative to one primitive test.
-        let leaf_cost = n as f32;
-        let split_cost = 0.125 + best.0 / bounds.area().max(f32::MIN_POSITIVE);
+        // Traversal cost 1/8 relative to one primitive test; up to four triangles cost one
+        // SIMD test (as Embree's leaves of four do), other primitives one test each.
+        let area = bounds.area().max(f32::MIN_POSITIVE);
+        let (leaf_cost, split_cost) =
+            if triangles { (1.0, 0.125 + best_blocks / area) } else { (n as f32, 0.125 + best.0 / area) };
         if n <= MAX_LEAF && leaf_cost <= split_cost {
             return make_leaf(prims, bounds, first);
         }

@@ -238,6 +238,161 @@ pub fn intersect_triangle(
     Some((t, v * inv_det, w * inv_det))
 }
 
+/// Four triangles side by side for [`intersect_triangles4`]: `v[vertex][axis][lane]`.
+pub type Triangles4 = [[[f32; 4]; 3]; 3];
+
+/// [`intersect_triangle`] on the first `n` (≤ 4) triangles of `v` at once, all against the
+/// same `tmax`: the nearest hit as (lane, t, b1, b2), the lowest lane where two are equally
+/// near. Each lane's outcome has the scalar test's bits: the same operations in the same
+/// order, four at a time with SSE (a lane whose edge functions round to zero takes the
+/// scalar test itself, for its f64 recomputation).
+#[inline]
+pub fn intersect_triangles4(
+    ray: &Ray,
+    sh: &RayShear,
+    tmax: f32,
+    v: &Triangles4,
+    n: usize,
+) -> Option<(usize, f32, f32, f32)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        intersect_triangles4_sse(ray, sh, tmax, v, n)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        intersect_triangles4_scalar(ray, sh, tmax, v, n)
+    }
+}
+
+fn lane_triangle(v: &Triangles4, k: usize) -> [Vec3; 3] {
+    [0, 1, 2].map(|i| Vec3::new(v[i][0][k], v[i][1][k], v[i][2][k]))
+}
+
+/// [`intersect_triangles4`] one lane at a time: the other targets' build, and the SSE
+/// version's oracle.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn intersect_triangles4_scalar(
+    ray: &Ray,
+    sh: &RayShear,
+    tmax: f32,
+    v: &Triangles4,
+    n: usize,
+) -> Option<(usize, f32, f32, f32)> {
+    let mut best: Option<(usize, f32, f32, f32)> = None;
+    for k in 0..n.min(4) {
+        let [p0, p1, p2] = lane_triangle(v, k);
+        if let Some((t, b1, b2)) = intersect_triangle(ray, sh, tmax, p0, p1, p2) {
+            if best.is_none_or(|b| t < b.1) {
+                best = Some((k, t, b1, b2));
+            }
+        }
+    }
+    best
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn intersect_triangles4_sse(
+    ray: &Ray,
+    sh: &RayShear,
+    tmax: f32,
+    v: &Triangles4,
+    n: usize,
+) -> Option<(usize, f32, f32, f32)> {
+    use std::arch::x86_64::*;
+    let o: [f32; 3] = ray.o.into();
+    let (mut t, mut b1, mut b2) = ([0f32; 4], [0f32; 4], [0f32; 4]);
+    let (hits, zero) = {
+        // SAFETY: SSE is part of every x86_64 target; the loads and stores are unaligned
+        // ones of four f32 each.
+        unsafe {
+            let ld = |p: &[f32; 4]| _mm_loadu_ps(p.as_ptr());
+            let (kx, ky, kz) = (sh.kx, sh.ky, sh.kz);
+            let (ox, oy, oz) = (_mm_set1_ps(o[kx]), _mm_set1_ps(o[ky]), _mm_set1_ps(o[kz]));
+            let (sx, sy, sz) = (_mm_set1_ps(sh.sx), _mm_set1_ps(sh.sy), _mm_set1_ps(sh.sz));
+            // Vertex i relative to the origin, permuted and sheared.
+            let vert = |i: usize| {
+                let x = _mm_sub_ps(ld(&v[i][kx]), ox);
+                let y = _mm_sub_ps(ld(&v[i][ky]), oy);
+                let z = _mm_sub_ps(ld(&v[i][kz]), oz);
+                (_mm_add_ps(x, _mm_mul_ps(sx, z)), _mm_add_ps(y, _mm_mul_ps(sy, z)), z)
+            };
+            let (ax, ay, az) = vert(0);
+            let (bx, by, bz) = vert(1);
+            let (cx, cy, cz) = vert(2);
+            let u = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
+            let vv = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
+            let w = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
+            let z0 = _mm_setzero_ps();
+            let zero =
+                _mm_movemask_ps(_mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(u, z0), _mm_cmpeq_ps(vv, z0)), _mm_cmpeq_ps(w, z0)));
+            let neg = _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(u, z0), _mm_cmplt_ps(vv, z0)), _mm_cmplt_ps(w, z0));
+            let pos = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(u, z0), _mm_cmpgt_ps(vv, z0)), _mm_cmpgt_ps(w, z0));
+            let mut reject = _mm_and_ps(neg, pos);
+            let det = _mm_add_ps(_mm_add_ps(u, vv), w);
+            reject = _mm_or_ps(reject, _mm_cmpeq_ps(det, z0));
+            let (az, bz, cz) = (_mm_mul_ps(sz, az), _mm_mul_ps(sz, bz), _mm_mul_ps(sz, cz));
+            let ts = _mm_add_ps(_mm_add_ps(_mm_mul_ps(u, az), _mm_mul_ps(vv, bz)), _mm_mul_ps(w, cz));
+            let tmd = _mm_mul_ps(_mm_set1_ps(tmax), det);
+            let below = _mm_and_ps(_mm_cmplt_ps(det, z0), _mm_or_ps(_mm_cmpge_ps(ts, z0), _mm_cmplt_ps(ts, tmd)));
+            let above = _mm_and_ps(_mm_cmpgt_ps(det, z0), _mm_or_ps(_mm_cmple_ps(ts, z0), _mm_cmpgt_ps(ts, tmd)));
+            reject = _mm_or_ps(reject, _mm_or_ps(below, above));
+            let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
+            let tt = _mm_mul_ps(ts, inv_det);
+            // |x|: the sign bit cleared.
+            let abs = |x: __m128| _mm_andnot_ps(_mm_set1_ps(-0.0), x);
+            let max3 = |a: __m128, b: __m128, c: __m128| _mm_max_ps(_mm_max_ps(abs(a), abs(b)), abs(c));
+            let max_zt = max3(az, bz, cz);
+            let delta_z = _mm_mul_ps(_mm_set1_ps(gamma(3)), max_zt);
+            let max_xt = max3(ax, bx, cx);
+            let max_yt = max3(ay, by, cy);
+            let g5 = _mm_set1_ps(gamma(5));
+            let delta_x = _mm_mul_ps(g5, _mm_add_ps(max_xt, max_zt));
+            let delta_y = _mm_mul_ps(g5, _mm_add_ps(max_yt, max_zt));
+            let delta_e = _mm_mul_ps(
+                _mm_set1_ps(2.0),
+                _mm_add_ps(
+                    _mm_add_ps(
+                        _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(gamma(2)), max_xt), max_yt),
+                        _mm_mul_ps(delta_y, max_xt),
+                    ),
+                    _mm_mul_ps(delta_x, max_yt),
+                ),
+            );
+            let max_e = max3(u, vv, w);
+            let sum = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(_mm_mul_ps(_mm_set1_ps(gamma(3)), max_e), max_zt), _mm_mul_ps(delta_e, max_zt)),
+                _mm_mul_ps(delta_z, max_e),
+            );
+            let delta_t = _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(3.0), sum), abs(inv_det));
+            reject = _mm_or_ps(reject, _mm_cmple_ps(tt, delta_t));
+            let hits = !_mm_movemask_ps(reject) & 0xf;
+            _mm_storeu_ps(t.as_mut_ptr(), tt);
+            _mm_storeu_ps(b1.as_mut_ptr(), _mm_mul_ps(vv, inv_det));
+            _mm_storeu_ps(b2.as_mut_ptr(), _mm_mul_ps(w, inv_det));
+            (hits as u32, zero as u32)
+        }
+    };
+    let lanes = (1u32 << n.min(4)) - 1;
+    let mut best: Option<(usize, f32, f32, f32)> = None;
+    for k in 0..n.min(4) {
+        let hit = if zero >> k & 1 != 0 {
+            let [p0, p1, p2] = lane_triangle(v, k);
+            intersect_triangle(ray, sh, tmax, p0, p1, p2)
+        } else if (hits & lanes) >> k & 1 != 0 {
+            Some((t[k], b1[k], b2[k]))
+        } else {
+            None
+        };
+        if let Some((tk, u, w)) = hit {
+            if best.is_none_or(|b| tk < b.1) {
+                best = Some((k, tk, u, w));
+            }
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,6 +406,73 @@ mod tests {
         assert!((t - 1.0).abs() < 1e-6 && (b1 - 0.25).abs() < 1e-6 && (b2 - 0.25).abs() < 1e-6);
         let ray = Ray::new(Vec3::new(0.75, 0.75, 1.0), Vec3::new(0.0, 0.0, -1.0));
         assert!(intersect_triangle(&ray, &RayShear::new(ray.d), f32::INFINITY, p0, p1, p2).is_none());
+    }
+
+    /// The SSE test of four triangles gives, lane by lane, the scalar test's outcome to the
+    /// bit, and so the same nearest hit: on random triangles, flat and degenerate ones
+    /// (collinear vertices, a repeated vertex), rays aimed at vertices and edges (edge
+    /// functions that round to zero take the scalar path), axis-parallel rays and finite
+    /// tmax.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    #[allow(clippy::needless_range_loop)] // lanes index the SoA arrays in their third place
+    fn four_triangles_at_once_are_four_scalar_tests() {
+        let mut s = crate::sampler::Sampler::new(17, 0, 0);
+        let mut u = || s.next_1d() * 2.0 - 1.0;
+        let (mut hits, mut zeros) = (0, 0);
+        for i in 0..40_000 {
+            let mut v: Triangles4 = [[[0.0; 4]; 3]; 3];
+            for k in 0..4 {
+                let mut p = [0, 1, 2].map(|_| Vec3::new(u(), u(), u() * 0.2 - 1.0));
+                match (i + k) % 6 {
+                    0 => p[2] = p[0] + (p[1] - p[0]) * 0.5,                        // collinear
+                    1 => p[2] = p[1],                                              // a repeated vertex
+                    2 => p = p.map(|q| Vec3::new(q.x.round(), q.y.round(), -1.0)), // on a grid, flat
+                    _ => {}
+                }
+                for (j, q) in p.iter().enumerate() {
+                    for a in 0..3 {
+                        v[j][a][k] = q[a];
+                    }
+                }
+            }
+            let o = Vec3::new(u() * 0.5, u() * 0.5, 1.0);
+            let target = match i % 4 {
+                // At a vertex or an edge's midpoint of one of the triangles.
+                0 => lane_triangle(&v, i % 4)[i % 3],
+                1 => {
+                    let t = lane_triangle(&v, (i / 4) % 4);
+                    (t[0] + t[1]) * 0.5
+                }
+                _ => Vec3::new(u(), u(), -1.0),
+            };
+            let mut d = target - o;
+            if i % 11 == 0 {
+                d = Vec3::new(0.0, 0.0, -1.0);
+            }
+            let ray = Ray::new(o, d);
+            let sh = RayShear::new(ray.d);
+            let tmax = if i % 3 == 0 { 1.5 } else { f32::INFINITY };
+            for n in [4, 3, 1] {
+                let a = intersect_triangles4_sse(&ray, &sh, tmax, &v, n);
+                let b = intersect_triangles4_scalar(&ray, &sh, tmax, &v, n);
+                let bits = |h: Option<(usize, f32, f32, f32)>| {
+                    h.map(|(k, t, b1, b2)| (k, t.to_bits(), b1.to_bits(), b2.to_bits()))
+                };
+                assert_eq!(bits(a), bits(b), "case {i}, {n} triangles");
+                hits += a.is_some() as u32;
+            }
+            zeros += (0..4).any(|k| {
+                let [p0, p1, p2] = lane_triangle(&v, k);
+                let e = |p: Vec3, q: Vec3| (p - o).cross(q - o).dot(d);
+                e(p1, p2) == 0.0 || e(p2, p0) == 0.0 || e(p0, p1) == 0.0
+            }) as u32;
+        }
+        // Both outcomes are exercised, and many cases put the ray exactly through an edge or
+        // a vertex of a triangle (edge functions of exactly zero in world space; about two
+        // thirds of the calls take the scalar path for a lane, counted once by hand).
+        assert!(hits > 10_000 && hits < 110_000, "{hits} hits");
+        assert!(zeros > 1000, "{zeros} cases on an edge");
     }
 
     #[test]

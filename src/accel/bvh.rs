@@ -448,9 +448,9 @@ fn make_leaf(prims: &[BuildPrim], bounds: Aabb, first: usize) -> Vec<Node> {
 fn build_rec(prims: &mut [BuildPrim], first: usize, depth: u32) -> Vec<Node> {
     let bounds = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(&p.bounds));
     let n = prims.len();
-    // Up to four triangles make a leaf: they cost one SIMD test (as Embree's leaves of four
-    // do), less than the node a split would add. Other primitives (spheres, SDF voxels,
-    // instances) cost a test each, so they make leaves of their own, as the SAH decides below.
+    // Up to four triangles in a leaf cost one SIMD test (as Embree's leaves of four do);
+    // other primitives (spheres, SDF voxels, instances) cost a test each. The SAH below
+    // weighs a leaf against a split with those costs.
     if n <= 1 {
         return make_leaf(prims, bounds, first);
     }

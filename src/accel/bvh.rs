@@ -32,9 +32,9 @@ pub struct Bvh {
     /// The leaves whose primitives are all triangles, their vertices side by side for one
     /// SSE test of all of them: a leaf child with [`TRIANGLES`] set in its count names one.
     tris: Vec<LeafTriangles>,
-    /// Primitive geometry in leaf order.
+    /// Primitive geometry of the other leaves, in leaf order.
     geom: Vec<PrimGeom>,
-    /// Leaf slot → (shape, primitive within the shape).
+    /// Their slots → (shape, primitive within the shape).
     order: Vec<(u32, u32)>,
     /// The SDF grids the primitives point at.
     _grids: Grids,
@@ -43,11 +43,10 @@ pub struct Bvh {
     instances: Vec<BvhInstance>,
 }
 
-/// A leaf's triangles for [`intersect_triangles4`].
+/// A leaf's triangles for [`intersect_triangles4`], and what each lane is (shape, primitive).
 struct LeafTriangles {
     v: Triangles4,
-    /// The leaf's first primitive slot: lane k is slot first + k.
-    first: u32,
+    ids: [(u32, u32); 4],
 }
 
 /// Set in a leaf child's count when its child index names a [`LeafTriangles`].
@@ -126,7 +125,7 @@ impl Bvh {
         let order: Vec<(u32, u32)> = bp.iter().map(|p| ids[p.index as usize]).collect();
         let geom: Vec<PrimGeom> = bp.iter().map(|p| prims[p.index as usize]).collect();
         let mut wide = widen(&nodes);
-        let tris = gather_triangles(&mut wide, &geom);
+        let (tris, geom, order) = gather_triangles(&mut wide, &geom, &order);
         Bvh { wide, tris, geom, order, _grids: grids, instances: Vec::new() }
     }
 
@@ -183,7 +182,7 @@ impl Bvh {
                     let q = &self.tris[n.child[k] as usize];
                     let count = (n.count[k] & !TRIANGLES) as usize;
                     if let Some((lane, t, b1, b2)) = intersect_triangles4(ray, &sh, tmax, &q.v, count) {
-                        let (shape, prim) = self.order[q.first as usize + lane];
+                        let (shape, prim) = q.ids[lane];
                         let hit = Hit { t, shape, prim, uv: Vec2::new(b1, b2) };
                         if ANY {
                             return Some(hit);
@@ -382,32 +381,47 @@ fn widen(nodes: &[Node]) -> Vec<WideNode> {
 }
 
 /// Moves every leaf of at most four triangles (and nothing else) into a [`LeafTriangles`],
-/// marking its child in `wide` with [`TRIANGLES`].
-fn gather_triangles(wide: &mut [WideNode], geom: &[PrimGeom]) -> Vec<LeafTriangles> {
-    let mut tris = Vec::new();
+/// marking its child in `wide` with [`TRIANGLES`]; the other leaves' primitives are
+/// returned packed (geometry and ids), their children renumbered into them. (Each
+/// primitive is stored once: a triangle in its leaf, the rest in the packed arrays.)
+#[allow(clippy::type_complexity)]
+fn gather_triangles(
+    wide: &mut [WideNode],
+    geom: &[PrimGeom],
+    order: &[(u32, u32)],
+) -> (Vec<LeafTriangles>, Vec<PrimGeom>, Vec<(u32, u32)>) {
+    let (mut tris, mut rest, mut rest_order) = (Vec::new(), Vec::new(), Vec::new());
     for n in wide.iter_mut() {
         for k in 0..4 {
             let (first, count) = (n.child[k] as usize, n.count[k] as usize);
-            if count == 0 || count > 4 || !geom[first..first + count].iter().all(|g| matches!(g, PrimGeom::Triangle(_)))
-            {
+            if count == 0 {
+                continue;
+            }
+            let slots = first..first + count;
+            if count > 4 || !geom[slots.clone()].iter().all(|g| matches!(g, PrimGeom::Triangle(_))) {
+                n.child[k] = rest.len() as u32;
+                rest.extend_from_slice(&geom[slots.clone()]);
+                rest_order.extend_from_slice(&order[slots]);
                 continue;
             }
             let mut v: Triangles4 = [[[0.0; 4]; 3]; 3];
-            for (lane, g) in geom[first..first + count].iter().enumerate() {
-                if let PrimGeom::Triangle(p) = g {
+            let mut ids = [(0, 0); 4];
+            for (lane, slot) in slots.enumerate() {
+                if let PrimGeom::Triangle(p) = &geom[slot] {
                     for (i, p) in p.iter().enumerate() {
                         for a in 0..3 {
                             v[i][a][lane] = p[a];
                         }
                     }
                 }
+                ids[lane] = order[slot];
             }
             n.child[k] = tris.len() as u32;
             n.count[k] = count as u32 | TRIANGLES;
-            tris.push(LeafTriangles { v, first: first as u32 });
+            tris.push(LeafTriangles { v, ids });
         }
     }
-    tris
+    (tris, rest, rest_order)
 }
 
 fn set_child(w: &mut WideNode, k: usize, n: &Node, target: u32) {

@@ -245,7 +245,9 @@ pub type Triangles4 = [[[f32; 4]; 3]; 3];
 /// same `tmax`: the nearest hit as (lane, t, b1, b2), the lowest lane where two are equally
 /// near. Each lane's outcome has the scalar test's bits: the same operations in the same
 /// order, four at a time with SSE (a lane whose edge functions round to zero takes the
-/// scalar test itself, for its f64 recomputation).
+/// scalar test itself, for its f64 recomputation). Only a NaN inside the computation (from
+/// products that overflow f32, far beyond any scene's coordinates: loaded vertices are
+/// checked finite) could tell them apart, as SSE's max and `f32::max` treat NaN differently.
 #[inline]
 pub fn intersect_triangles4(
     ray: &Ray,

@@ -270,6 +270,27 @@ fn lane_triangle(v: &Triangles4, k: usize) -> [Vec3; 3] {
     [0, 1, 2].map(|i| Vec3::new(v[i][0][k], v[i][1][k], v[i][2][k]))
 }
 
+/// The scalar test of lane `k`'s triangle.
+#[inline]
+fn lane_test(ray: &Ray, sh: &RayShear, tmax: f32, v: &Triangles4, k: usize) -> Option<(f32, f32, f32)> {
+    let [p0, p1, p2] = lane_triangle(v, k);
+    intersect_triangle(ray, sh, tmax, p0, p1, p2)
+}
+
+/// The nearest of the first `n` lanes' hits (the lowest lane of equally near ones).
+#[inline]
+fn nearest_lane(n: usize, hit: impl Fn(usize) -> Option<(f32, f32, f32)>) -> Option<(usize, f32, f32, f32)> {
+    let mut best: Option<(usize, f32, f32, f32)> = None;
+    for k in 0..n.min(4) {
+        if let Some((t, b1, b2)) = hit(k) {
+            if best.is_none_or(|b| t < b.1) {
+                best = Some((k, t, b1, b2));
+            }
+        }
+    }
+    best
+}
+
 /// [`intersect_triangles4`] one lane at a time: the other targets' build, and the SSE
 /// version's oracle.
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
@@ -280,16 +301,7 @@ fn intersect_triangles4_scalar(
     v: &Triangles4,
     n: usize,
 ) -> Option<(usize, f32, f32, f32)> {
-    let mut best: Option<(usize, f32, f32, f32)> = None;
-    for k in 0..n.min(4) {
-        let [p0, p1, p2] = lane_triangle(v, k);
-        if let Some((t, b1, b2)) = intersect_triangle(ray, sh, tmax, p0, p1, p2) {
-            if best.is_none_or(|b| t < b.1) {
-                best = Some((k, t, b1, b2));
-            }
-        }
-    }
-    best
+    nearest_lane(n, |k| lane_test(ray, sh, tmax, v, k))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -375,24 +387,15 @@ fn intersect_triangles4_sse(
             (hits as u32, zero as u32)
         }
     };
-    let lanes = (1u32 << n.min(4)) - 1;
-    let mut best: Option<(usize, f32, f32, f32)> = None;
-    for k in 0..n.min(4) {
-        let hit = if zero >> k & 1 != 0 {
-            let [p0, p1, p2] = lane_triangle(v, k);
-            intersect_triangle(ray, sh, tmax, p0, p1, p2)
-        } else if (hits & lanes) >> k & 1 != 0 {
+    nearest_lane(n, |k| {
+        if zero >> k & 1 != 0 {
+            lane_test(ray, sh, tmax, v, k)
+        } else if hits >> k & 1 != 0 {
             Some((t[k], b1[k], b2[k]))
         } else {
             None
-        };
-        if let Some((tk, u, w)) = hit {
-            if best.is_none_or(|b| tk < b.1) {
-                best = Some((k, tk, u, w));
-            }
         }
-    }
-    best
+    })
 }
 
 #[cfg(test)]

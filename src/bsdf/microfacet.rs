@@ -7,7 +7,7 @@
 //!
 //! Directions are in the local shading frame (z = normal). Alphas are clamped to ≥ 1e-4.
 
-use crate::math::{Vec2, Vec3};
+use crate::math::{square_to_disk_concentric, Vec2, Vec3};
 use std::f32::consts::PI;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -144,16 +144,6 @@ impl Microfacet {
         let m = Vec3::new(cos_phi * sin_t, sin_phi * sin_t, cos_t);
         (m, self.d(m) * m.z)
     }
-}
-
-/// Shirley–Chiu concentric map of the unit square onto the unit disk.
-fn square_to_disk_concentric(u: Vec2) -> Vec2 {
-    let (x, y) = (2.0 * u.x - 1.0, 2.0 * u.y - 1.0);
-    if x == 0.0 && y == 0.0 {
-        return Vec2::ZERO;
-    }
-    let (r, phi) = if x.abs() > y.abs() { (x, PI / 4.0 * (y / x)) } else { (y, PI / 2.0 - PI / 4.0 * (x / y)) };
-    Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
 /// A slope of the unit-roughness GGX distribution of normals visible from a direction with

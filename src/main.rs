@@ -47,9 +47,11 @@ pub fn install_interrupt(message: &'static str) {
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Ray-tracing backend: embree (the default where this build found Embree: its robust
-    /// mode), embree-fast (Embree without it, as Mitsuba 3 uses it: faster, not watertight)
-    /// or bvh (roulette's own, pure Rust). The same as ROULETTE_ACCEL in the environment.
+    /// Ray-tracing backend: auto (the default: bvh for scenes of fewer than 1024 triangles,
+    /// where it is the faster, embree for larger ones), bvh (roulette's own, pure Rust),
+    /// embree (Embree's robust mode, where this build found Embree) or embree-fast (Embree
+    /// without it, as Mitsuba 3 uses it: faster, not watertight). The same as ROULETTE_ACCEL
+    /// in the environment.
     #[arg(long, global = true, value_name = "BACKEND")]
     accel: Option<String>,
 }

@@ -52,7 +52,7 @@ fn compare(rect_solid_angle: bool, accel: AccelKind) {
     desc.rect_solid_angle = rect_solid_angle;
     let (settings, spp, seed) = (settings_of(&desc), desc.spp, desc.seed);
     let scene = Scene::with_accel(desc, accel);
-    assert_eq!(scene.accel_kind, accel);
+    assert_eq!(scene.accel_kind, accel.resolve(scene.triangle_count));
     let out = render_scene(&scene, &PathIntegrator::new(settings), spp, seed, None);
     assert_eq!(out.stats.nonfinite, 0);
     let (w, b) = (256usize, 4usize);

@@ -123,7 +123,7 @@ class Scene:
 
     @property
     def accel(self) -> str:
-        """The ray-tracing backend: ``"embree"``, ``"embree-fast"`` or ``"bvh"``."""
+        """The ray-tracing backend that traces this scene: ``"bvh"``, ``"embree"`` or ``"embree-fast"``."""
         return self._native.accel
 
     def __repr__(self) -> str:
@@ -216,8 +216,9 @@ def load(source: Union[str, PathLike], defines: Optional[Mapping[str, Any]] = No
 
     ``defines`` sets ``<default>`` parameters as the command line's ``-D NAME=VALUE`` (values
     are converted with ``str``). ``rect_solid_angle`` samples rectangle lights by solid angle.
-    ``accel`` picks the ray-tracing backend, ``"embree"``, ``"embree-fast"`` or ``"bvh"`` (default: Embree
-    where the build found it, or ``ROULETTE_ACCEL``), as the command line's ``--accel``.
+    ``accel`` picks the ray-tracing backend, ``"auto"``, ``"bvh"``, ``"embree"`` or ``"embree-fast"``
+    (default: ``ROULETTE_ACCEL``, else ``"auto"``: the BVH below 1024 triangles, Embree from
+    there where the build found it), as the command line's ``--accel``.
     Raises :class:`RouletteError` for a bad file, naming its file, line and column.
     """
     d = {str(k): str(v) for k, v in (defines or {}).items()}

@@ -61,7 +61,14 @@ def test_same_pixels_channels_and_stats_as_the_command_line(cli, tmp_path, termi
 
 def test_each_backend_is_the_command_lines(cli, tmp_path):
     # accel= picks the backend as --accel does: the same pixels as the command line with it.
-    backends = ["bvh"] + (["embree"] if roulette.load("builtin:cornell-box").accel == "embree" else [])
+    try:
+        has_embree = roulette.load("builtin:cornell-box", accel="embree").accel == "embree"
+    except roulette.RouletteError:  # built without Embree
+        has_embree = False
+    backends = ["bvh"] + (["embree"] if has_embree else [])
+    if not os.environ.get("ROULETTE_ACCEL"):
+        # The default, auto, traces the Cornell box's 36 triangles with the BVH.
+        assert roulette.load("builtin:cornell-box").accel == "bvh"
     for accel in backends:
         run_cli(cli, ["--accel", accel, "render", "-D", "res=16", "--spp", "4", "--seed", "2",
                       "-o", f"{accel}.exr", "--quiet"], tmp_path)
@@ -69,7 +76,7 @@ def test_each_backend_is_the_command_lines(cli, tmp_path):
         assert scene.accel == accel
         img = scene.render(spp=4, seed=2)
         assert same_bits(img, roulette.rgb(roulette.read_exr(tmp_path / f"{accel}.exr")))
-    with pytest.raises(roulette.RouletteError, match="accel=kd-tree: expected bvh, embree or embree-fast"):
+    with pytest.raises(roulette.RouletteError, match="accel=kd-tree: expected auto, bvh, embree or embree-fast"):
         roulette.load("builtin:cornell-box", accel="kd-tree")
 
 

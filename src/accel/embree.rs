@@ -1,6 +1,6 @@
 //! Embree 3 (Intel's ray tracing kernels, what Mitsuba 3 and Cycles trace with) behind
 //! [`Accel`]: built when the build script finds `libembree3` (Debian's `libembree-dev`), and
-//! chosen with `--accel embree` (the default where it is built in).
+//! chosen with `--accel embree` (and by the default, `auto`, for scenes of 1024 triangles or more).
 //!
 //! - Every mesh is one triangle geometry (vertices and indices copied into Embree's padded
 //!   buffers), attached with its shape's index as geometry ID, so a hit names (shape,

@@ -181,10 +181,13 @@ pub trait Accel: Send + Sync {
 /// The backends.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AccelKind {
-    /// roulette's binned-SAH BVH (pure Rust; the default without Embree).
+    /// The default: the BVH for scenes of fewer than [`AccelKind::AUTO_BVH_BELOW`]
+    /// triangles, Embree's robust mode for larger ones (the BVH for all where Embree was not
+    /// built in); both are watertight. Resolved by [`build`], which reports the one chosen.
+    Auto,
+    /// roulette's binned-SAH BVH (pure Rust).
     Bvh,
-    /// Embree 3 in its robust mode (the default where it was found at build time: see
-    /// `build.rs`).
+    /// Embree 3 in its robust mode (where it was found at build time: see `build.rs`).
     Embree,
     /// Embree 3 without its robust mode (Embree's default, as Mitsuba 3 uses it): faster,
     /// not watertight (see `accel/embree.rs`).
@@ -197,21 +200,38 @@ impl AccelKind {
     /// Whether this build has the Embree backend.
     pub const EMBREE: bool = cfg!(embree);
 
-    /// The default: Embree where built in, else the BVH; `ROULETTE_ACCEL=bvh|embree` in the
-    /// environment overrides it (how the tests run on both backends).
+    /// Below this many triangles `auto` traces with the BVH. On the scenes of
+    /// `bench/compare_mitsuba.py` (BENCHMARKS.md) the BVH renders 1.10–1.29× faster than
+    /// robust Embree on the four of 14–36 triangles, the two are within the machine's noise
+    /// on the bumpy sphere of 1k–16k, and Embree is 1.03–1.26× faster on the three of 4 484
+    /// to 1 046 564: the threshold lies where neither leads.
+    pub const AUTO_BVH_BELOW: usize = 1024;
+
+    /// The default ([`AccelKind::Auto`]); `ROULETTE_ACCEL=auto|bvh|embree|embree-fast` in the
+    /// environment overrides it (how the tests run on each backend).
     pub fn default_kind() -> AccelKind {
         match std::env::var("ROULETTE_ACCEL").ok().filter(|v| !v.is_empty()) {
             Some(v) => v.parse().unwrap_or_else(|e| {
                 eprintln!("warning: ROULETTE_ACCEL={e}; tracing with the BVH");
                 AccelKind::Bvh
             }),
-            None if Self::EMBREE => AccelKind::Embree,
-            None => AccelKind::Bvh,
+            None => AccelKind::Auto,
+        }
+    }
+
+    /// The backend `self` stands for on a scene of `triangles` triangles: `auto` resolved,
+    /// every other kind itself.
+    pub fn resolve(self, triangles: usize) -> AccelKind {
+        match self {
+            AccelKind::Auto if Self::EMBREE && triangles >= Self::AUTO_BVH_BELOW => AccelKind::Embree,
+            AccelKind::Auto => AccelKind::Bvh,
+            k => k,
         }
     }
 
     pub fn name(self) -> &'static str {
         match self {
+            AccelKind::Auto => "auto",
             AccelKind::Bvh => "bvh",
             AccelKind::Embree => "embree",
             AccelKind::EmbreeFast => "embree-fast",
@@ -224,6 +244,7 @@ impl std::str::FromStr for AccelKind {
     type Err = String;
     fn from_str(s: &str) -> Result<AccelKind, String> {
         match s {
+            "auto" => Ok(AccelKind::Auto),
             "bvh" => Ok(AccelKind::Bvh),
             "embree" if Self::EMBREE => Ok(AccelKind::Embree),
             "embree-fast" if Self::EMBREE => Ok(AccelKind::EmbreeFast),
@@ -231,7 +252,7 @@ impl std::str::FromStr for AccelKind {
                 "{s}: this roulette was built without Embree (install libembree-dev and rebuild; see the README's Set-up)"
             )),
             "brute-force" => Ok(AccelKind::BruteForce),
-            _ => Err(format!("{s}: expected bvh, embree or embree-fast")),
+            _ => Err(format!("{s}: expected auto, bvh, embree or embree-fast")),
         }
     }
 }
@@ -248,11 +269,12 @@ pub fn valid_ray(ray: &Ray, tmax: f32) -> bool {
     ray.o.abs().cmple(large).all() && ray.d.abs().cmple(large).all() && !tmax.is_nan()
 }
 
-/// Builds the chosen backend over the shapes, and says which it is: the BVH where Embree is
-/// not built in or fails (with the reason).
+/// Builds the chosen backend over the shapes, and says which it is: `auto` resolved by the
+/// shapes' triangle count, the BVH where Embree is not built in or fails (with the reason).
 pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, Option<String>) {
+    let kind = kind.resolve(shapes.iter().map(|s| s.geom.triangle_count()).sum());
     match kind {
-        AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), kind, None),
+        AccelKind::Auto | AccelKind::Bvh => (Box::new(bvh::Bvh::build(shapes)), AccelKind::Bvh, None),
         #[cfg(embree)]
         AccelKind::Embree | AccelKind::EmbreeFast => match embree::Embree::build(shapes, kind == AccelKind::Embree) {
             Ok(e) => (Box::new(e), kind, None),

@@ -190,6 +190,34 @@ fn embree_is_built_where_required() {
     assert_eq!("bvh".parse::<AccelKind>(), Ok(AccelKind::Bvh));
     assert_eq!("embree".parse::<AccelKind>().is_ok(), AccelKind::EMBREE);
     assert!("kd-tree".parse::<AccelKind>().is_err());
+    assert_eq!("auto".parse::<AccelKind>(), Ok(AccelKind::Auto));
+}
+
+/// `auto` (the default) is the BVH below the threshold and robust Embree from it (the BVH
+/// at any size without Embree), and `build` reports the backend it chose, never `auto`.
+#[test]
+fn auto_picks_by_triangle_count() {
+    let n = AccelKind::AUTO_BVH_BELOW;
+    assert_eq!(AccelKind::Auto.resolve(0), AccelKind::Bvh);
+    assert_eq!(AccelKind::Auto.resolve(n - 1), AccelKind::Bvh);
+    let large = if AccelKind::EMBREE { AccelKind::Embree } else { AccelKind::Bvh };
+    assert_eq!(AccelKind::Auto.resolve(n), large);
+    assert_eq!(AccelKind::Auto.resolve(usize::MAX), large);
+    for k in [AccelKind::Bvh, AccelKind::BruteForce] {
+        assert_eq!(k.resolve(0), k);
+        assert_eq!(k.resolve(usize::MAX), k);
+    }
+    if AccelKind::EMBREE {
+        assert_eq!(AccelKind::EmbreeFast.resolve(0), AccelKind::EmbreeFast);
+    }
+    // Built over shapes (random scenes of 600 and 3000 primitives: spheres, triangles and
+    // instances of them), by the triangles they hold.
+    for (prims, want) in [(600, AccelKind::Bvh), (3000, large)] {
+        let shapes = random_scene(7, prims, false);
+        let tris = shapes.iter().map(|s| s.geom.triangle_count()).sum::<usize>();
+        assert_eq!(tris < n, prims == 600, "{tris} triangles");
+        assert_eq!(build(AccelKind::Auto, &shapes).1, want, "{tris} triangles");
+    }
 }
 
 #[test]

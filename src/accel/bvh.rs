@@ -163,6 +163,17 @@ impl Bvh {
         let mut sp = 0usize;
         let mut idx = 0u32;
         let widen = 1.0 + 2.0 * gamma(3);
+        // A hit found: the answer for an any-hit query, else the nearest so far.
+        macro_rules! found {
+            ($hit:expr) => {{
+                let hit: Hit = $hit;
+                if ANY {
+                    return Some(hit);
+                }
+                tmax = hit.t;
+                best = Some(hit);
+            }};
+        }
         loop {
             let n = &self.wide[idx as usize];
             let (tn, mut mask) = slab4(n, o, inv, near, tmax * widen, widen);
@@ -183,12 +194,7 @@ impl Bvh {
                     let count = (n.count[k] & !TRIANGLES) as usize;
                     if let Some((lane, t, b1, b2)) = intersect_triangles4(ray, &sh, tmax, &q.v, count) {
                         let (shape, prim) = q.ids[lane];
-                        let hit = Hit { t, shape, prim, uv: Vec2::new(b1, b2) };
-                        if ANY {
-                            return Some(hit);
-                        }
-                        tmax = t;
-                        best = Some(hit);
+                        found!(Hit { t, shape, prim, uv: Vec2::new(b1, b2) });
                     }
                     continue;
                 }
@@ -197,22 +203,13 @@ impl Bvh {
                     if let PrimGeom::Instance(i) = self.geom[slot] {
                         let inst = &self.instances[i as usize];
                         if let Some(h) = inst.blas.traverse::<ANY>(&ray_to_local(&inst.to_world, ray), tmax) {
-                            let hit = Hit { shape: inst.base + h.shape, ..h };
-                            if ANY {
-                                return Some(hit);
-                            }
-                            tmax = h.t;
-                            best = Some(hit);
+                            found!(Hit { shape: inst.base + h.shape, ..h });
                         }
                         continue;
                     }
                     if let Some((t, uv)) = self.geom[slot].intersect(ray, &sh, tmax) {
                         let (shape, prim) = self.order[slot];
-                        if ANY {
-                            return Some(Hit { t, shape, prim, uv });
-                        }
-                        tmax = t;
-                        best = Some(Hit { t, shape, prim, uv });
+                        found!(Hit { t, shape, prim, uv });
                     }
                 }
             }

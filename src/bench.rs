@@ -106,7 +106,8 @@ fn bench_scene(label: &str, source: &str, a: &BenchArgs) -> Result<()> {
     let params: HashMap<String, String> =
         [("spp".to_string(), a.spp.to_string()), ("res".to_string(), a.res.to_string())].into();
     let t0 = std::time::Instant::now();
-    let desc = build::load(source, &params)?;
+    // Offered to every scene; used where it has them.
+    let desc = build::load_with(source, &params, false)?;
     let load = t0.elapsed().as_secs_f64();
     let spp = desc.spp;
     let integrator = PathIntegrator::new(PathSettings::from_desc(&desc.integrator)?);

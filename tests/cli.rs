@@ -107,6 +107,24 @@ fn undefined_parameter() {
     let (code, err) = render_in(&d, &[s.to_str().unwrap(), "-D", "r=0.5", "--quiet", "-o", "a.exr"]);
     assert_eq!(code, 0, "{err}");
     expect_error(&d, &[s.to_str().unwrap(), "-D", "r"], &["NAME=VALUE"]);
+    // A parameter the scene never refers to is refused, as Mitsuba 3 refuses it: a misspelt
+    // -D would otherwise change nothing, silently. The message names it and what there is.
+    expect_error(
+        &d,
+        &[s.to_str().unwrap(), "-D", "r=0.5", "-D", "radius=2"],
+        &["unused parameter radius=2", "$radius", "its parameters: r"],
+    );
+    expect_error(
+        &d,
+        &["-D", "rho=0.5", "-D", "res=8"],
+        &["builtin:cornell-box", "unused parameter rho=0.5", "max_depth, res, rr_depth, spp"],
+    );
+    let s = scene_with(&d, r#"<shape type="sphere"/>"#);
+    expect_error(
+        &d,
+        &[s.to_str().unwrap(), "-D", "a=1", "-D", "b=2"],
+        &["unused parameters a=1, b=2", "$a, $b", "it has no parameters"],
+    );
 }
 
 #[test]

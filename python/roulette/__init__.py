@@ -215,7 +215,8 @@ def load(source: Union[str, PathLike], defines: Optional[Mapping[str, Any]] = No
     (``cornell-box``, ``white-room``, ``dark-room``, ``glass``, ``furnace``, …).
 
     ``defines`` sets ``<default>`` parameters as the command line's ``-D NAME=VALUE`` (values
-    are converted with ``str``). ``rect_solid_angle`` samples rectangle lights by solid angle.
+    are converted with ``str``); one the scene never refers to (no ``$NAME``) is an error, as
+    in Mitsuba 3. ``rect_solid_angle`` samples rectangle lights by solid angle.
     ``accel`` picks the ray-tracing backend, ``"auto"``, ``"bvh"``, ``"embree"`` or ``"embree-fast"``
     (default: ``ROULETTE_ACCEL``, else ``"auto"``: the BVH below 1024 triangles, Embree from
     there where the build found it), as the command line's ``--accel``.

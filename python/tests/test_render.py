@@ -136,6 +136,8 @@ def test_bad_input_raises_the_command_lines_message(cli, tmp_path):
         scene.render(on_interrupt="ignore")
     with pytest.raises(roulette.RouletteError, match=r"not a valid parameter name"):
         roulette.load("builtin:cornell-box", defines={"a b": 1})
+    with pytest.raises(roulette.RouletteError, match=r"unused parameter rho=0.5: the scene has no \$rho"):
+        roulette.load("builtin:cornell-box", defines={"rho": 0.5, "res": 8})
     assert issubclass(roulette.RouletteError, ValueError)
 
 

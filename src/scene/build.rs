@@ -102,8 +102,16 @@ const MITSUBA_TEXTURES: &[&str] = &[
 /// Largest film the renderer will allocate (bytes); beyond it a render is refused.
 pub const MAX_FILM_BYTES: u64 = 8 << 30;
 
-/// Loads `builtin:NAME` or a Mitsuba XML file, with `-D` parameters.
+/// Loads `builtin:NAME` or a Mitsuba XML file, with `-D` parameters. As in Mitsuba 3, a
+/// parameter no `$name` of the scene refers to is an error (a misspelt `-D` would otherwise
+/// change nothing, silently).
 pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc> {
+    load_with(source, params, true)
+}
+
+/// [`load`], with `strict = false` ignoring the parameters the scene does not use (for
+/// callers that offer the same ones to every scene, as `roulette bench` does).
+pub fn load_with(source: &str, params: &HashMap<String, String>, strict: bool) -> Result<SceneDesc> {
     let doc = if let Some(name) = source.strip_prefix("builtin:") {
         let b = BUILTINS.iter().find(|b| b.name == name).ok_or_else(|| {
             let names: Vec<String> = BUILTINS.iter().map(|b| format!("builtin:{}", b.name)).collect();
@@ -117,6 +125,26 @@ pub fn load(source: &str, params: &HashMap<String, String>) -> Result<SceneDesc>
     } else {
         xml::parse_file(Path::new(source), params)?
     };
+    if strict {
+        let mut unused: Vec<(&String, &String)> = params.iter().filter(|(k, _)| !doc.used.contains(*k)).collect();
+        if !unused.is_empty() {
+            unused.sort();
+            let given: Vec<String> = unused.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let names: Vec<String> = unused.iter().map(|(k, _)| format!("${k}")).collect();
+            let known = if doc.used.is_empty() {
+                "it has no parameters".to_string()
+            } else {
+                let names: Vec<&str> = doc.used.iter().map(String::as_str).collect();
+                format!("its parameters: {}", names.join(", "))
+            };
+            return Err(SceneError::Msg(format!(
+                "{source}: unused parameter{} {}: the scene has no {} ({known})",
+                if unused.len() > 1 { "s" } else { "" },
+                given.join(", "),
+                names.join(", "),
+            )));
+        }
+    }
     let mut desc = build(&doc.root)?;
     desc.warnings.splice(0..0, doc.warnings);
     desc.content_hash = doc.root.content_hash();

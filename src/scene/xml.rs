@@ -291,6 +291,8 @@ pub struct Document {
     pub root: Rc<Object>,
     /// What the parse itself has to say (e.g. a rotation axis that is not unit length).
     pub warnings: Vec<String>,
+    /// The parameters some `$name` of the file (or of a file it includes) referred to.
+    pub used: std::collections::BTreeSet<String>,
 }
 
 struct Parser<'p> {
@@ -305,6 +307,7 @@ struct Parser<'p> {
     upgrade: bool,
     search: SearchPath,
     warnings: std::cell::RefCell<Vec<String>>,
+    used: std::cell::RefCell<std::collections::BTreeSet<String>>,
 }
 
 /// Mitsuba 3's rule for names in files older than 2.0.0: at each lower→upper case boundary an
@@ -358,11 +361,12 @@ pub fn parse_str(text: &str, file: &str, dir: &Path, params: &HashMap<String, St
         upgrade: false,
         search,
         warnings: Default::default(),
+        used: Default::default(),
     };
     let root = p.parse_doc(text, file, dir)?;
     // References to objects declared later (Mitsuba resolves them after the parse too).
     let root = resolve_refs(&root, &p.ids, &mut HashMap::new(), &mut Vec::new())?;
-    Ok(Document { root, warnings: p.warnings.into_inner() })
+    Ok(Document { root, warnings: p.warnings.into_inner(), used: p.used.into_inner() })
 }
 
 /// Tag of the placeholder a `<ref>` to a not-yet-declared id leaves in the tree.
@@ -520,7 +524,12 @@ impl Parser<'_> {
                 continue;
             }
             match self.params.get(name) {
-                Some(v) => out.push_str(v),
+                Some(v) => {
+                    out.push_str(v);
+                    if !self.used.borrow().contains(name) {
+                        self.used.borrow_mut().insert(name.to_string());
+                    }
+                }
                 None => {
                     return Err(SceneError::at(
                         loc,
@@ -1132,6 +1141,11 @@ mod tests {
         let d = parse_str(text, "t.xml", &dir, &p).unwrap();
         let shape = d.root.children.iter().find(|c| c.tag == "shape").unwrap();
         assert_eq!(shape.children[0].color_opt("reflectance").unwrap(), Some(Vec3::splat(0.5)));
+        // A parameter referred to only in an included file counts as used; one nobody refers
+        // to is not in the set (the loader refuses it: `build::load`).
+        let p: HashMap<String, String> = [("r", "0.5"), ("nobody", "1")].map(|(k, v)| (k.into(), v.into())).into();
+        let d = parse_str(text, "t.xml", &dir, &p).unwrap();
+        assert_eq!(d.used.iter().map(String::as_str).collect::<Vec<_>>(), ["r"]);
         // A ref to nothing and a duplicate id are errors with a line.
         let e = parse_str(
             r#"<scene version="3.0.0"><shape type="sphere"><ref id="q"/></shape></scene>"#,

@@ -2,7 +2,7 @@
 //! library leaves to its caller: Ctrl-C ([`INTERRUPT`]), the progress bar, flag names in
 //! error messages and exit codes.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use roulette::api::{self, RenderOptions};
 use roulette::image::{write_exr_with, write_png, ExrMeta};
@@ -236,7 +236,7 @@ fn main() -> ExitCode {
             ExitCode::from(3)
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", api::error_text(&e));
             if e.downcast_ref::<UserError>().is_some()
                 || e.downcast_ref::<api::OptionError>().is_some()
                 || e.downcast_ref::<roulette::scene::error::SceneError>().is_some()
@@ -277,7 +277,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     // Loading counts from here: parsing, meshes, images, and (below) the BVH.
     let load_start = std::time::Instant::now();
     let resumed = match &a.resume {
-        Some(p) => Some(read_part_state(p).map_err(|e| user(format!("--resume {e:#}")))?),
+        Some(p) => Some(read_part_state(p).map_err(|e| user(format!("--resume {}", api::error_text(&e))))?),
         None => None,
     };
     let (source, params, opts, rect_solid_angle) = match &resumed {
@@ -434,7 +434,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 (None, true) => None,
                 (Some(spec), false) => Some(
                     roulette::render::learned::LearnedState::decode(&state, film.clone(), &scene, spec, plan.spp)
-                        .map_err(|e| user(format!("--resume {name}: {e:#}")))?,
+                        .map_err(|e| user(format!("--resume {name}: {}", api::error_text(&e))))?,
                 ),
                 (Some(_), true) => {
                     return Err(user(format!("--resume {name}: a learned render's part without its state")))
@@ -488,7 +488,12 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
                 } else if let Err(e) = written {
                     // A failed write (a full disk, a file server away) is said and tried again
                     // at the next interval: the render goes on.
-                    eprintln!("warning: checkpoint {}: {e:#}; trying again in {} s", p.display(), a.checkpoint_every);
+                    eprintln!(
+                        "warning: checkpoint {}: {}; trying again in {} s",
+                        p.display(),
+                        api::error_text(&e),
+                        a.checkpoint_every
+                    );
                 }
                 last_checkpoint = std::time::Instant::now();
             }
@@ -569,7 +574,7 @@ fn cmd_merge(a: MergeArgs) -> Result<()> {
     }
     let mut parts = Vec::new();
     for p in &a.parts {
-        let (h, film) = read_part(p).map_err(|e| user(format!("{e:#}")))?;
+        let (h, film) = read_part(p).map_err(|e| user(api::error_text(&e)))?;
         parts.push((p.clone(), h, film));
     }
     let (p0, h0, _) = &parts[0];
@@ -713,7 +718,6 @@ fn write_output(p: &Path, r: &api::Rendered, variance: bool, exposure: f32) -> R
     } else {
         write_png(p, w, h, &mean, exposure)
     }
-    .with_context(|| format!("writing {}", p.display()))
 }
 
 /// The learned render's own summary lines.

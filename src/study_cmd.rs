@@ -217,7 +217,7 @@ pub fn diff(a: DiffArgs) -> Result<()> {
         if !p.is_file() {
             return Err(user(format!("{}: no such file", p.display())));
         }
-        read_exr(p).map_err(|e| user(format!("{e:#}")))
+        read_exr(p).map_err(|e| user(api::error_text(&e)))
     };
     let (wa, ha, ia) = read(&a.a)?;
     let (wb, hb, ib) = read(&a.b)?;
@@ -252,7 +252,7 @@ pub fn diff(a: DiffArgs) -> Result<()> {
     if let Some(p) = &a.falsecolor {
         let map = rel_error_map(&ia, &ib);
         let (lo, hi) = log_range([map.as_slice()]);
-        write_png_rgb8(p, wa, ha, &falsecolor(&map, lo, hi)).map_err(|e| user(format!("{e:#}")))?;
+        write_png_rgb8(p, wa, ha, &falsecolor(&map, lo, hi)).map_err(|e| user(api::error_text(&e)))?;
         eprintln!("wrote {} (relative squared error, log scale {lo:.1e} … {hi:.1e})", p.display());
     }
     if let Some(x) = a.fail_above {

@@ -128,6 +128,19 @@ fn undefined_parameter() {
 }
 
 #[test]
+fn an_unwritable_output_is_one_clear_error() {
+    let d = tmpdir("unwritable");
+    let (code, err) = render_in(&d, &["-D", "res=4", "--spp", "1", "--quiet", "-o", "no/such/folder/x.exr"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("cannot write no/such/folder/x.exr: "), "{err}");
+    // The I/O error once, not once from the EXR writer and again as its source.
+    let line = err.lines().find(|l| l.starts_with("error: ")).unwrap();
+    let parts: Vec<&str> = line.split(": ").collect();
+    assert!(parts.windows(2).all(|w| w[0] != w[1]), "{line}");
+    assert_eq!(parts.iter().filter(|p| p.contains("x.exr")).count(), 1, "{line}");
+}
+
+#[test]
 fn zero_spp_and_bad_resolution() {
     let d = tmpdir("spp");
     expect_error(&d, &["--spp", "0"], &["--spp 0: samples per pixel must be at least 1"]);

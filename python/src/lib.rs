@@ -38,7 +38,7 @@ fn to_py(e: anyhow::Error) -> PyErr {
     }
     let user = e.downcast_ref::<roulette::scene::error::SceneError>().is_some()
         || e.downcast_ref::<roulette::study::InputError>().is_some();
-    let msg = api::python_names(&format!("{e:#}"));
+    let msg = api::python_names(&api::error_text(&e));
     if user {
         RouletteError::new_err(msg)
     } else {
@@ -358,7 +358,7 @@ fn read_exr<'py>(py: Python<'py>, path: PathBuf) -> PyResult<ExrChannels<'py>> {
         return Err(RouletteError::new_err(format!("{}: no such file", path.display())));
     }
     let (w, h, chans) =
-        roulette::image::read_exr_channels(&path).map_err(|e| RouletteError::new_err(format!("{e:#}")))?;
+        roulette::image::read_exr_channels(&path).map_err(|e| RouletteError::new_err(api::error_text(&e)))?;
     Ok((w, h, chans.into_iter().map(|(n, v)| (n, f32_bytes(py, v.into_iter()))).collect()))
 }
 

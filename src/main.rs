@@ -741,7 +741,7 @@ fn print_learned(settings: &PathSettings, r: &api::LearnedInfo) {
     );
     let frozen = r.iterations.iter().filter(|i| !i.trained).count();
     if frozen > 0 {
-        eprintln!("  of them {frozen} frozen (train=: no records, the cache as the last training iteration left it)");
+        eprintln!("  of them {frozen} frozen (train= or settle=: no records, the cache as the last training iteration left it)");
     }
     if let Some(last) = r.iterations.last() {
         eprintln!(

@@ -620,6 +620,20 @@ fn inv_norm(estimate: &[Color], eps: f32) -> Vec<Color> {
     estimate.iter().map(|&m| Color::ONE / (m + Color::splat(eps))).collect()
 }
 
+/// Whether training has ended by `settle=` ([`LearnedSpec::settle`]): two consecutive learned
+/// iterations that trained changed F and the mean factor by at most `settle`, relatively.
+/// (The iterations after them are frozen, so once true it stays true; a function of the
+/// iterations alone, which a resumed render has, so that it resumes as it would have gone on.)
+pub fn settled(iterations: &[Iteration], settle: f64) -> bool {
+    let close = |a: f64, b: f64| (a - b).abs() <= settle * b.abs();
+    settle > 0.0
+        && iterations.windows(2).any(|w| {
+            w.iter().all(|it| it.learned && it.trained)
+                && close(w[1].image_factor, w[0].image_factor)
+                && close(w[1].mean_factor, w[0].mean_factor)
+        })
+}
+
 /// Most samples per pixel of one pass.
 const PASS_SPP: u32 = 16;
 
@@ -710,7 +724,7 @@ fn run(
             LearnedBudget::Spp(n) => (schedule[..i as usize].iter().map(|&k| k as f64).sum(), n as f64),
             LearnedBudget::Seconds(b) => ((0..i).map(|j| iteration_seconds(j, b)).sum(), b),
         };
-        let training = spec.train.trains(i, spent, total);
+        let training = spec.train.trains(i, spent, total) && !settled(&st.iterations, spec.settle);
         let policy = Arc::new(LearnedPolicy {
             spec: spec.clone(),
             classic: classic.clone(),
@@ -942,6 +956,40 @@ mod tests {
         assert_eq!(iteration_seconds(0, 120.0), 1.0);
         assert_eq!(iteration_seconds(8, 120.0), 2.0);
         assert_eq!(iteration_seconds(0, 6.0), 0.1);
+    }
+
+    #[test]
+    fn training_settles_after_two_close_learned_iterations() {
+        let it = |learned: bool, trained: bool, f: f64, q: f64| Iteration {
+            spp: 1,
+            seconds: 0.0,
+            bookkeeping_seconds: 0.0,
+            learned,
+            rel_variance: 0.0,
+            rel_variance_all: 0.0,
+            rays_per_sample: 0.0,
+            weight: 0.0,
+            image_factor: f,
+            mean_factor: q,
+            trained,
+            paths_per_sample: 0.0,
+            cells: 0,
+        };
+        // A pretraining iteration next to a learned one with the same F does not count.
+        let mut its = vec![it(false, true, 8.0, 0.8), it(true, true, 8.0, 0.8)];
+        assert!(!settled(&its, 0.02));
+        // F within 2% but q not: still training.
+        its.push(it(true, true, 8.1, 0.7));
+        assert!(!settled(&its, 0.02));
+        // Both within 2% of the previous iteration's: settled, and it stays so once the later
+        // iterations are frozen (they do not train).
+        its.push(it(true, true, 8.2, 0.71));
+        assert!(settled(&its, 0.02));
+        its.push(it(true, false, 8.2, 0.9));
+        assert!(settled(&its, 0.02));
+        // 0 never settles; a looser threshold settles sooner.
+        assert!(!settled(&its, 0.0));
+        assert!(settled(&its[..3], 0.2));
     }
 
     #[test]

@@ -166,6 +166,10 @@ pub struct LearnedSpec {
     /// Which iterations train (record their decisions into the cache); the later ones render
     /// with the state the last of them left, frozen, and record nothing.
     pub train: Train,
+    /// Training also ends (`settle=X`, 0: never) after two consecutive learned iterations whose
+    /// image factors F and mean factors q differ by at most X, relatively: the fixed point is
+    /// reached, and the records would cost rays for no change.
+    pub settle: f64,
     /// Expected branches per camera sample past which no factor above 1 is given.
     pub breadth: f32,
     /// Fraction of pixels with the largest error left out of V_img (outlier rejection).
@@ -193,6 +197,7 @@ impl LearnedSpec {
             window: 5.0,
             pretrain: 3,
             train: Train::Share(DEFAULT_TRAIN_SHARE),
+            settle: 0.0,
             breadth: 8.0,
             trim: 1e-3,
             f_scale: 1.0,
@@ -210,7 +215,7 @@ impl LearnedSpec {
 }
 
 pub const LEARNED_FORMS: &str = "learned forms: ears | ears:rr | ears:nosplit-primary | adrrs | adrrs:rr, \
-optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
+optionally followed by ,min=P ,max=K ,eps=E ,pretrain=N ,train=N|P% ,settle=X ,breadth=B ,trim=F ,estimate=nlm|blur|raw|FILE.exr \
 ,combine=variance|spp ,memory=MiB ,split-at=N ,valid-at=N ,decay=D ,at=ray|hit (ears also ,f-scale=S ,var=copies|bin ,camera-min=Q; adrrs also ,s=S)";
 
 impl FromStr for LearnedSpec {
@@ -268,6 +273,14 @@ impl FromStr for LearnedSpec {
                         }
                         Train::Iterations(n)
                     };
+                }
+                "settle" => {
+                    t.settle = num(k, v)?;
+                    if !(0.0..1.0).contains(&t.settle) {
+                        return Err(err(format!(
+                            "settle={v} must be in [0, 1) (a relative change; 0: train to train=)"
+                        )));
+                    }
                 }
                 "breadth" => t.breadth = num(k, v)? as f32,
                 "trim" => t.trim = num(k, v)?,
@@ -396,6 +409,9 @@ impl fmt::Display for LearnedSpec {
                 Train::Iterations(n) => write!(f, ",train={n}")?,
                 Train::Share(p) => write!(f, ",train={p}%")?,
             }
+        }
+        if self.settle != d.settle {
+            write!(f, ",settle={}", self.settle)?;
         }
         if self.breadth != d.breadth {
             write!(f, ",breadth={}", self.breadth)?;
@@ -657,6 +673,7 @@ mod tests {
             "ears:nosplit-primary,var=copies,at=hit",
             "ears,camera-min=1",
             "ears:rr,camera-min=0.5",
+            "ears,settle=0.02",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -683,6 +700,8 @@ mod tests {
             "ears,train=150%",
             "ears,train=x%",
             "ears,train=-1",
+            "ears,settle=1",
+            "ears,settle=-0.1",
             "ears,memory=0.1",
             "ears,max=nan",
             "ears,decay=0",

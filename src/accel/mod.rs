@@ -281,7 +281,7 @@ pub fn build(kind: AccelKind, shapes: &[Shape]) -> (Box<dyn Accel>, AccelKind, O
             Err(e) => (
                 Box::new(bvh::Bvh::build(shapes)),
                 AccelKind::Bvh,
-                Some(format!("{}; tracing with the BVH instead", crate::api::error_text(&e))),
+                Some(format!("{}; tracing with the BVH instead", crate::error_text(&e))),
             ),
         },
         #[cfg(not(embree))]

@@ -134,8 +134,7 @@ pub fn load_with(source: &str, params: &HashMap<String, String>, strict: bool) -
             let known = if doc.used.is_empty() {
                 "it has no parameters".to_string()
             } else {
-                let names: Vec<&str> = doc.used.iter().map(String::as_str).collect();
-                format!("its parameters: {}", names.join(", "))
+                format!("its parameters: {}", doc.used.iter().cloned().collect::<Vec<_>>().join(", "))
             };
             return Err(SceneError::Msg(format!(
                 "{source}: unused parameter{} {}: the scene has no {} ({known})",

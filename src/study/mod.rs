@@ -356,7 +356,7 @@ fn reference(
     let (w, h) = (scene.camera.width, scene.camera.height);
     match &cfg.reference {
         ReferenceSource::File(p) => {
-            let (rw, rh, img, var) = read_exr_with_variance(p).map_err(|e| InputError(crate::api::error_text(&e)))?;
+            let (rw, rh, img, var) = read_exr_with_variance(p).map_err(|e| InputError(crate::error_text(&e)))?;
             if (rw, rh) != (w, h) {
                 let m = format!("reference {}: {rw}×{rh} pixels, but the scene renders {w}×{h}", p.display());
                 return Err(InputError(m).into());

@@ -127,7 +127,7 @@ fn check_decoded_size(format: &str, w: u64, h: u64, bytes: u64) -> Result<(), St
 }
 
 fn load_exr(path: &Path) -> Result<Image, String> {
-    let (w, h, px) = crate::image::read_exr(path).map_err(|e| crate::api::error_text(&e))?;
+    let (w, h, px) = crate::image::read_exr(path).map_err(|e| crate::error_text(&e))?;
     let data = px.iter().flat_map(|c| [c.x, c.y, c.z]).collect();
     Ok(Image::new(w as usize, h as usize, 3, data))
 }

@@ -293,7 +293,7 @@ impl FromStr for LearnedSpec {
                         "nlm" => Estimate::Nlm,
                         _ if v.to_ascii_lowercase().ends_with(".exr") => {
                             let (width, height, pixels) = crate::image::read_exr(std::path::Path::new(v))
-                                .map_err(|e| err(format!("estimate={v}: {}", crate::api::error_text(&e))))?;
+                                .map_err(|e| err(format!("estimate={v}: {}", crate::error_text(&e))))?;
                             if pixels.iter().any(|c| !(c[0].is_finite() && c[1].is_finite() && c[2].is_finite())) {
                                 return Err(err(format!("estimate={v}: the image has NaN or infinite pixels")));
                             }

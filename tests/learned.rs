@@ -17,24 +17,26 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// capped at 8 branches (a furnace has almost no variance, so EARS would split up to the
 /// cap). Iterations are combined by spp here (exactly unbiased: these tests check the
 /// factors); the paper's variance weights, the default, are checked on their own below.
-/// Every iteration trains (`train=100%`) so that the cache splits in every case, but for the
-/// two after the first six: the first 12 iterations, and the default share (40% of the spp).
+/// Every iteration trains (`train=100%`; for EARS also `settle=0`, since a furnace's learned
+/// state settles at once) so that the cache splits in every case, but for the two after the
+/// first six: the first 12 iterations, and the defaults (40% of the spp, ended sooner by
+/// EARS's `settle=0.05`).
 /// Then decisions at hits (`at=hit`): EARS with the copies' spread in its splitting form
 /// (`var=copies`), and ADRRS's roulette. (Which formula gives q does not change what keeps
 /// the estimator unbiased, the place of the decision and its copies, so these two stand for
 /// the other combinations.) Last, EARS with its camera decision floored at 1 (`camera-min=1`).
 const MODES: &[&str] = &[
-    "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
-    "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%",
-    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
+    "ears:rr,split-at=40,valid-at=80,combine=spp,train=100%,settle=0",
+    "ears:nosplit-primary,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
     "adrrs,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
     "adrrs:rr,split-at=40,valid-at=80,combine=spp,train=100%",
-    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%",
-    "ears,split-at=40,valid-at=80,breadth=8,train=12,combine=spp",
+    "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%,settle=0",
+    "ears,split-at=40,valid-at=80,breadth=8,train=12,settle=0,combine=spp",
     "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
-    "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
     "adrrs:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
-    "ears,camera-min=1,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%",
+    "ears,camera-min=1,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
 ];
 
 /// The furnace, pretraining with rr:albedo: rr:mitsuba's q = throughput at depth 5 is ρ⁵
@@ -407,7 +409,7 @@ fn a_frozen_state_records_nothing_and_keeps_its_cache() {
     let rho = 0.8;
     let (desc, s) = furnace(rho, AREA, "", 128);
     let scene = Scene::new(desc);
-    let r = learned(&scene, &s, "ears,train=10,split-at=40,valid-at=80,breadth=8", 128, None);
+    let r = learned(&scene, &s, "ears,train=10,settle=0,split-at=40,valid-at=80,breadth=8", 128, None);
     let its = &r.iterations;
     assert_eq!(its.len(), 33);
     for (i, it) in its.iter().enumerate() {
@@ -434,7 +436,7 @@ fn a_share_of_the_budget_trains_the_iterations_that_start_within_it() {
     let rho = 0.8;
     let (desc, s) = furnace(rho, AREA, "", 128);
     let scene = Scene::new(desc);
-    let r = learned(&scene, &s, "ears,train=25%,split-at=40,valid-at=80,breadth=8", 128, None);
+    let r = learned(&scene, &s, "ears,train=25%,settle=0,split-at=40,valid-at=80,breadth=8", 128, None);
     let its = &r.iterations;
     let mut start = 0;
     for (i, it) in its.iter().enumerate() {

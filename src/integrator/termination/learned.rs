@@ -75,6 +75,12 @@ pub enum Estimate {
 /// BENCHMARKS.md: 4–10% more efficient than training to the end on three interiors).
 pub const DEFAULT_TRAIN_SHARE: f64 = 40.0;
 
+/// `settle=`'s default for EARS: its training ends once two consecutive learned iterations
+/// change F and the mean factor by at most 5% (BENCHMARKS.md, "`settle=0.05` at the issue's
+/// protocol"). ADRRS's is 0 (never): its F and mean factor settle by its first two learned
+/// iterations, before its cache is grown, and a cache frozen that young can be far off.
+pub const DEFAULT_SETTLE: f64 = 0.05;
+
 /// Which iterations of a learned render train (`train=`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Train {
@@ -166,9 +172,10 @@ pub struct LearnedSpec {
     /// Which iterations train (record their decisions into the cache); the later ones render
     /// with the state the last of them left, frozen, and record nothing.
     pub train: Train,
-    /// Training also ends (`settle=X`, 0: never) after two consecutive learned iterations whose
-    /// image factors F and mean factors q differ by at most X, relatively: the fixed point is
-    /// reached, and the records would cost rays for no change.
+    /// Training also ends (`settle=X`, EARS's default [`DEFAULT_SETTLE`], ADRRS's 0: never) after two
+    /// consecutive learned iterations whose image factors F and mean factors q differ by at
+    /// most X, relatively: the fixed point is reached, and the records would cost rays for no
+    /// change.
     pub settle: f64,
     /// Expected branches per camera sample past which no factor above 1 is given.
     pub breadth: f32,
@@ -197,7 +204,7 @@ impl LearnedSpec {
             window: 5.0,
             pretrain: 3,
             train: Train::Share(DEFAULT_TRAIN_SHARE),
-            settle: 0.0,
+            settle: if method == Method::Ears { DEFAULT_SETTLE } else { 0.0 },
             breadth: 8.0,
             trim: 1e-3,
             f_scale: 1.0,
@@ -674,6 +681,8 @@ mod tests {
             "ears,camera-min=1",
             "ears:rr,camera-min=0.5",
             "ears,settle=0.02",
+            "ears,settle=0",
+            "adrrs,settle=0.05",
         ] {
             let a: LearnedSpec = s.parse().unwrap();
             let text = a.to_string();
@@ -682,6 +691,8 @@ mod tests {
         }
         let e: LearnedSpec = "ears".parse().unwrap();
         assert!(e.split && e.primary && e.min == 0.05 && e.max == 20.0 && e.pretrain == 3);
+        assert_eq!(e.settle, DEFAULT_SETTLE);
+        assert_eq!("adrrs".parse::<LearnedSpec>().unwrap().settle, 0.0);
         let a: LearnedSpec = "adrrs:rr".parse().unwrap();
         assert!(!a.split && !a.primary);
         for bad in [

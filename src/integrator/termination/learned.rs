@@ -172,10 +172,10 @@ pub struct LearnedSpec {
     /// Which iterations train (record their decisions into the cache); the later ones render
     /// with the state the last of them left, frozen, and record nothing.
     pub train: Train,
-    /// Training also ends (`settle=X`, EARS's default [`DEFAULT_SETTLE`], ADRRS's 0: never) after two
-    /// consecutive learned iterations whose image factors F and mean factors q differ by at
-    /// most X, relatively: the fixed point is reached, and the records would cost rays for no
-    /// change.
+    /// Training also ends (`settle=X`; EARS's default [`DEFAULT_SETTLE`], ADRRS's 0: never)
+    /// after two consecutive learned iterations whose image factors F and mean factors q
+    /// differ by at most X, relatively: the fixed point is reached, and the records would
+    /// cost rays for no change.
     pub settle: f64,
     /// Expected branches per camera sample past which no factor above 1 is given.
     pub breadth: f32,

@@ -19,8 +19,8 @@
 //! Steps 1's records and 3's estimate and 4 run only while the policy trains: by default, in
 //! the iterations that start before 40% of the budget is spent (`train=`), and with
 //! `settle=X` (EARS's default 0.05) only until two consecutive learned iterations change F
-//! and the mean factor by at most X ([`settled`]); the later ones render with the state the last training iteration
-//! left (cache, Ĩ and F), which makes their rays cheaper.
+//! and the mean factor by at most X ([`settled`]); the later ones render with the state the
+//! last training iteration left (cache, Ĩ and F), which makes their rays cheaper.
 //!
 //! Schedules: with `--spp N`, iteration i has 2^⌊i/8⌋ spp (1 × 8, 2 × 8, 4 × 8, …), and the
 //! last one takes the remainder once another full one would not fit: a pure function of N,

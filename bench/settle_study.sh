@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # settle=0.05 at the issue's protocol (BENCHMARKS.md, "`settle=0.05` at the issue's
 # protocol on the six scenes"): per scene its best classic rule, plain EARS, and EARS and
-# ADRRS with settle=0.05, 60 s per run, 4 runs in rounds, against the cached references of the earlier 60 s × 4
-# studies (REF_ROOMS: the rooms', default target/learned-rooms-60x4; REF_INTERIORS: the
-# interiors', default target/learned-rr5).
+# ADRRS with settle=0.05, 60 s per run, 4 runs in rounds, against the cached references of
+# the earlier 60 s × 4 studies (REF_ROOMS: the rooms', default target/learned-rooms-60x4;
+# REF_INTERIORS: the interiors', default target/learned-rr5).
 # Usage: BIN=PATH bench/settle_study.sh [SECONDS_PER_RUN] [RUNS] [OUT]
 set -euo pipefail
 cd "$(dirname "$0")/.."

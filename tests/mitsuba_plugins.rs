@@ -92,6 +92,13 @@ fn roughconductor_matches_mitsuba() {
 }
 
 #[test]
+fn anisotropic_lobes_on_spheres_cubes_and_turned_rectangles_match_mitsuba() {
+    // Anisotropic lobes are oriented by Mitsuba's ∂p/∂u frame: a sphere's parallels (one
+    // sphere turned about an oblique axis), a turned cube's uv, a turned rectangle's x.
+    compare("anisotropic", 128, 256);
+}
+
+#[test]
 fn plastic_and_directional_light_match_mitsuba() {
     compare("plastic", 128, 256);
 }

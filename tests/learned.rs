@@ -20,7 +20,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// Every iteration trains (`train=100%`; for EARS also `settle=0`, since a furnace's learned
 /// state settles at once) so that the cache splits in every case, but for the two after the
 /// first six: the first 12 iterations, and the defaults (40% of the spp, ended sooner by
-/// EARS's `settle=0.05`).
+/// EARS's `settle=0.05`, which a furnace meets within its first few learned iterations: so
+/// this mode's cache splits at 8 samples and uses bins from 16, to split within them).
 /// Then decisions at hits (`at=hit`): EARS with the copies' spread in its splitting form
 /// (`var=copies`), and ADRRS's roulette. (Which formula gives q does not change what keeps
 /// the estimator unbiased, the place of the decision and its copies, so these two stand for
@@ -33,7 +34,7 @@ const MODES: &[&str] = &[
     "adrrs:rr,split-at=40,valid-at=80,combine=spp,train=100%",
     "ears,split-at=40,valid-at=80,breadth=8,estimate=raw,pretrain=1,combine=spp,train=100%,settle=0",
     "ears,split-at=40,valid-at=80,breadth=8,train=12,settle=0,combine=spp",
-    "ears,split-at=40,valid-at=80,breadth=8,combine=spp",
+    "ears,split-at=8,valid-at=16,breadth=8,combine=spp",
     "ears,at=hit,var=copies,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
     "adrrs:rr,at=hit,split-at=40,valid-at=80,combine=spp,train=100%",
     "ears,camera-min=1,split-at=40,valid-at=80,breadth=8,combine=spp,train=100%,settle=0",
@@ -450,4 +451,69 @@ fn a_share_of_the_budget_trains_the_iterations_that_start_within_it() {
     let (m, se) = image_mean(&r.output, 0);
     let exact = 0.5 / (1.0 - rho);
     assert!((m - exact).abs() < 4.0 * se, "{m} vs {exact} (se {se})");
+}
+
+/// A room lit only through a gap in a partition, the light behind it (Veach's door in
+/// small): at 1 spp 93% of its pixels are exactly 0, though none of its true values is.
+const GAP_ROOM: &str = r#"<scene version="3.0.0">
+    <default name="spp" value="16"/>
+    <default name="res" value="48"/>
+    <integrator type="path"/>
+    <sensor type="perspective">
+        <float name="fov" value="70"/>
+        <transform name="to_world"><lookat origin="0, 1, 0.95" target="0, 0.8, -1" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/><rfilter type="box"/></film>
+    </sensor>
+    <bsdf type="diffuse" id="wall"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf>
+    <shape type="rectangle"><transform name="to_world"><rotate x="1" angle="-90"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><rotate x="1" angle="90"/><translate y="2"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="90"/><translate x="-1" y="1"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="-90"/><translate x="1" y="1"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="180"/><translate y="1" z="1"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><translate y="1" z="-1"/></transform><ref id="wall"/></shape>
+    <shape type="rectangle"><transform name="to_world"><scale x="0.65" y="1"/><translate x="-0.35" y="1" z="-0.5"/></transform>
+        <bsdf type="twosided"><ref id="wall"/></bsdf></shape>
+    <shape type="rectangle"><transform name="to_world"><scale x="0.33" y="1"/><translate x="0.67" y="1" z="-0.5"/></transform>
+        <bsdf type="twosided"><ref id="wall"/></bsdf></shape>
+    <shape type="rectangle"><transform name="to_world"><scale x="0.3" y="0.3"/><translate x="-0.4" y="1" z="-0.98"/></transform>
+        <emitter type="area"><rgb name="radiance" value="1200, 1200, 1200"/></emitter></shape>
+</scene>"#;
+
+#[test]
+fn a_scene_of_mostly_black_early_samples_keeps_its_image_factor() {
+    // The spp schedule starts with 1-spp iterations. The pretraining ones render one rule,
+    // so their true relative variance per sample is one value, and the learned ones start
+    // from it; they differ only by the pixel estimate they are measured against. A 5×5 box
+    // of a 1-spp image of this room is 0 at many pixels whose true value is not, and every
+    // later sample there had a relative error of L/ε: here V grew 12 000× and F = √(C/V)
+    // fell to 1.3% of its first value, where EARS's settling froze it (on Veach's door such
+    // a render had 800× the relMSE of rr:albedo at 256 spp: 182 against 0.23). With the
+    // estimate's box widened to 256 samples below 11 spp and non-local means from 16 spp,
+    // every F is at least 0.56× the first and every V at most 3.2× (both modes; the first
+    // three iterations, which set the rest, are the same pretraining). The bounds, 0.1× and
+    // 30×, are 5.6× and 9× from that, and 8× and 400× from the broken behaviour.
+    // Deterministic (fixed seed, spp budget).
+    let d = desc_from_xml(GAP_ROOM, &[("spp", "64".to_string())]);
+    let s = settings_of(&d);
+    let scene = Scene::new(d);
+    for mode in ["ears", "adrrs"] {
+        let r = learned(&scene, &s, mode, 64, None);
+        let first = &r.iterations[0];
+        for (i, it) in r.iterations.iter().enumerate() {
+            assert!(
+                it.image_factor >= first.image_factor / 10.0,
+                "{mode}: iteration {i}'s F {} against the first's {}",
+                it.image_factor,
+                first.image_factor
+            );
+            assert!(
+                it.rel_variance <= 30.0 * first.rel_variance,
+                "{mode}: iteration {i}'s V {} against the first's {}",
+                it.rel_variance,
+                first.rel_variance
+            );
+        }
+        assert_eq!(r.output.stats.nonfinite, 0);
+    }
 }

@@ -12,7 +12,8 @@
 //! 3. the iteration's image joins the result with weight spp_i / V'_i, V'_i being V_i over
 //!    every pixel (or spp_i with `combine=spp`); the estimate Ĩ is rebuilt from the result
 //!    (non-local means guided by the variance of the result's pixels, known from the second
-//!    iteration on, [`super::denoise`]; a 5×5 box filter before that and with `estimate=blur`;
+//!    iteration on and from 16 spp, [`super::denoise`]; a box filter before that and with
+//!    `estimate=blur`, 5×5 from 11 spp and wider below, [`blur_radius`];
 //!    the result as it is with `estimate=raw`; `estimate=FILE.exr` keeps the given image);
 //! 4. the cache is rebuilt (splits, views) and F = √(C_i / V_i) set for the next iteration.
 //!
@@ -185,11 +186,31 @@ fn mean_error(errors: &[(f64, u32, usize)], trim: f64, keep: impl Fn(usize) -> b
     }
 }
 
-/// The pixel estimate Ĩ from the image so far, `variance` being that of its pixels' means
-/// where it is known (`estimate=nlm` needs it, and is the box filter without it).
+/// Samples a box-filtered estimate averages at the least ([`blur_radius`]).
+pub const BLUR_SAMPLES: u32 = 256;
+
+/// Samples per pixel from which `estimate=nlm` filters with non-local means (the box filter
+/// before: with fewer, most pixels of a scene lit indirectly are still exactly 0, and their
+/// variance, from the spread of a few iterations, is 0 too, so the filter keeps them at 0).
+pub const NLM_MIN_SPP: u32 = 16;
+
+/// The box filter's radius for an image of `spp` samples per pixel: 2 (5×5) from 11 spp on,
+/// wider below, so that a pixel's estimate averages at least [`BLUR_SAMPLES`] samples. (On
+/// Veach's door 91% of 1-spp pixels are exactly 0, so a 5×5 box of a 1-spp image is 0 at 9%
+/// of the pixels, whose true values are 0.02 or more: every later sample there has a
+/// relative error of L/ε, V explodes and F = √(C/V) collapses.)
+pub fn blur_radius(spp: u32) -> usize {
+    let side = (BLUR_SAMPLES as f64 / spp.max(1) as f64).sqrt();
+    (((side - 1.0) / 2.0).ceil() as usize).max(2)
+}
+
+/// The pixel estimate Ĩ from the image so far (`spp` samples per pixel), `variance` being
+/// that of its pixels' means where it is known (`estimate=nlm` needs it and `NLM_MIN_SPP`
+/// samples, and is the box filter before).
 pub fn pixel_estimate(
     mean: &[Color],
     variance: Option<&[Color]>,
+    spp: u32,
     width: u32,
     height: u32,
     mode: &Estimate,
@@ -201,13 +222,13 @@ pub fn pixel_estimate(
         Estimate::Image(img) if img.pixels.len() == mean.len() => {
             img.pixels.iter().map(|c| c.max(Color::ZERO)).collect()
         }
-        Estimate::Image(_) => pixel_estimate(mean, variance, width, height, &Estimate::Blur),
+        Estimate::Image(_) => pixel_estimate(mean, variance, spp, width, height, &Estimate::Blur),
         Estimate::Nlm => match variance {
-            Some(v) => super::denoise::nl_means(mean, v, width, height),
-            None => pixel_estimate(mean, None, width, height, &Estimate::Blur),
+            Some(v) if spp >= NLM_MIN_SPP => super::denoise::nl_means(mean, v, width, height),
+            _ => pixel_estimate(mean, None, spp, width, height, &Estimate::Blur),
         },
-        // A 5×5 box, shrunk at the image edges.
-        Estimate::Blur => super::denoise::box_filter(mean, width as usize, height as usize, 2)
+        // A 5×5 box (wider below 11 spp: `blur_radius`), shrunk at the image edges.
+        Estimate::Blur => super::denoise::box_filter(mean, width as usize, height as usize, blur_radius(spp))
             .into_iter()
             .map(|c| c.max(Color::ZERO))
             .collect(),
@@ -826,7 +847,7 @@ fn run(
         let against: &[Color] = match &st.estimate {
             Some(e) => e,
             None => {
-                own = pixel_estimate(&film.mean_image(), None, w, h, &spec.estimate);
+                own = pixel_estimate(&film.mean_image(), None, st.at.spp, w, h, &spec.estimate);
                 &own
             }
         };
@@ -859,7 +880,7 @@ fn run(
                 // The spread of the iterations' means gives each pixel's variance from the
                 // second iteration on.
                 let var = (!st.iterations.is_empty()).then(|| st.combiner.variance());
-                let est = pixel_estimate(&so_far, var.as_deref(), w, h, &spec.estimate);
+                let est = pixel_estimate(&so_far, var.as_deref(), st.at.done, w, h, &spec.estimate);
                 st.learned = Some(Arc::new(Learned {
                     views,
                     blocks: st.blocks.build(),
@@ -1055,7 +1076,7 @@ mod tests {
         let (w, h) = (7u32, 5u32);
         let mut img = vec![Color::ZERO; 35];
         img[2 * 7 + 3] = Color::splat(25.0);
-        let b = pixel_estimate(&img, None, w, h, &Estimate::Blur);
+        let b = pixel_estimate(&img, None, 16, w, h, &Estimate::Blur);
         // The centre pixel's box holds all 25 pixels: 25/25 = 1. At x = 1 the box is shrunk
         // to columns 0..=3 (4 wide, 5 high): 25/20; at x = 0 it misses the bright pixel.
         assert_eq!(b[2 * 7 + 3], Color::ONE);
@@ -1063,9 +1084,44 @@ mod tests {
         assert_eq!(b[2 * 7 + 5], Color::splat(1.25));
         assert_eq!(b[2 * 7], Color::ZERO);
         // A corner pixel (0, 0) of the 7×5 image averages its 3×3 shrunk box.
-        let ones = pixel_estimate(&vec![Color::ONE; 35], None, w, h, &Estimate::Blur);
+        let ones = pixel_estimate(&vec![Color::ONE; 35], None, 16, w, h, &Estimate::Blur);
         assert!(ones.iter().all(|c| (*c - Color::ONE).abs().max_element() < 1e-6));
-        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], None, 1, 1, &Estimate::Raw), vec![Color::ZERO]);
+        assert_eq!(pixel_estimate(&[Color::splat(-1.0)], None, 1, 1, 1, &Estimate::Raw), vec![Color::ZERO]);
+    }
+
+    #[test]
+    fn few_samples_widen_the_box_and_hold_back_non_local_means() {
+        // At least 256 samples per estimate: 17×17 at 1 spp, 9×9 at 4, 5×5 from 11 on.
+        assert_eq!(blur_radius(1), 8);
+        assert_eq!(blur_radius(2), 6);
+        assert_eq!(blur_radius(4), 4);
+        assert_eq!(blur_radius(10), 3);
+        assert_eq!(blur_radius(11), 2);
+        assert_eq!(blur_radius(1 << 20), 2);
+        assert!((1..64).all(|n| (2 * blur_radius(n) + 1).pow(2) as u32 * n >= BLUR_SAMPLES.min(25 * n)));
+        // A 1-spp image with one lit pixel in every 8×8 block: a 5×5 box leaves pixels at 0,
+        // the 1-spp box none.
+        let (w, h) = (32u32, 24u32);
+        let img: Vec<Color> = (0..w * h)
+            .map(|i| if (i % w) % 8 == 0 && (i / w) % 8 == 0 { Color::splat(64.0) } else { Color::ZERO })
+            .collect();
+        assert!(pixel_estimate(&img, None, 16, w, h, &Estimate::Blur).iter().any(|c| c.max_element() == 0.0));
+        let one = pixel_estimate(&img, None, 1, w, h, &Estimate::Blur);
+        assert!(one.iter().all(|c| c.min_element() > 0.0));
+        // Non-local means waits for NLM_MIN_SPP samples: the box before, variance or not.
+        let var = vec![Color::splat(1.0); (w * h) as usize];
+        assert_eq!(
+            pixel_estimate(&img, Some(&var), NLM_MIN_SPP - 1, w, h, &Estimate::Nlm),
+            one_box(&img, NLM_MIN_SPP - 1, w, h)
+        );
+        assert_ne!(
+            pixel_estimate(&img, Some(&var), NLM_MIN_SPP, w, h, &Estimate::Nlm),
+            one_box(&img, NLM_MIN_SPP, w, h)
+        );
+    }
+
+    fn one_box(img: &[Color], spp: u32, w: u32, h: u32) -> Vec<Color> {
+        pixel_estimate(img, None, spp, w, h, &Estimate::Blur)
     }
 
     #[test]

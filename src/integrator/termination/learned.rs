@@ -57,13 +57,15 @@ pub enum Method {
 /// How a pixel's estimate Ĩ is made from the image so far.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Estimate {
-    /// A 5×5 box filter of the image so far.
+    /// A 5×5 box filter of the image so far (wider below 11 spp:
+    /// [`crate::render::learned::blur_radius`]).
     Blur,
     /// The image so far, as it is.
     Raw,
     /// The default: a non-local-means filter of the image so far guided by each pixel's
     /// variance ([`crate::render::denoise`]: edges larger than the noise are kept; the paper
-    /// denoises with OIDN). The box filter until the variance is known (two iterations).
+    /// denoises with OIDN). The box filter until the variance is known (two iterations) and
+    /// the image has [`crate::render::learned::NLM_MIN_SPP`] samples per pixel.
     Nlm,
     /// A given image, read from an EXR when the strategy is parsed (a converged reference: an
     /// oracle that measures what a perfect denoiser would give; its size must be the film's).
@@ -760,7 +762,7 @@ mod oracle_tests {
         let e = spec.check_size(4, 2).unwrap_err();
         assert!(e.contains("3×2") && e.contains("4×2"), "{e}");
         // The estimate is the image (negative values clamped at 0), whatever the film holds.
-        let est = pixel_estimate(&[Color::splat(9.0); 6], None, 3, 2, &spec.estimate);
+        let est = pixel_estimate(&[Color::splat(9.0); 6], None, 1, 3, 2, &spec.estimate);
         assert_eq!(est[0], Color::ZERO);
         assert_eq!(est[5], Color::splat(2.0));
         std::fs::remove_dir_all(&dir).ok();

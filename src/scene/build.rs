@@ -495,7 +495,8 @@ fn build_envmap(o: &Object, cache: &ImageCache) -> Result<crate::lights::envmap:
         return Err(SceneError::at(&loc, format!("envmap '{}': needs an RGB image", path.display())));
     }
     let (w, h) = (img.width, img.height);
-    let px: Vec<Color> = img.data.chunks_exact(3).map(|c| Color::new(c[0], c[1], c[2])).collect();
+    let px: Vec<Color> =
+        (0..w * h).map(|i| Color::new(img.value(3 * i), img.value(3 * i + 1), img.value(3 * i + 2))).collect();
     if w < 2 || h < 3 {
         return Err(SceneError::at(&loc, format!("envmap '{}': {w}×{h} pixels; at least 2×3 needed", path.display())));
     }

@@ -33,33 +33,46 @@ pub fn load(path: &Path, raw: bool) -> Result<Image, String> {
     if img.width == 0 || img.height == 0 {
         return Err(format!("'{}': the image is empty", path.display()));
     }
-    if img.data.iter().any(|v| !v.is_finite()) {
+    if img.values().any(|v| !v.is_finite()) {
         return Err(format!("'{}': holds non-finite values", path.display()));
     }
     Ok(img)
 }
 
-/// `samples` values per pixel (`used` of them kept: 1 or 3) to linear floats.
-fn from_ints(width: usize, height: usize, vals: &[u32], samples: usize, max: f32, srgb: bool) -> Image {
-    let used = if samples >= 3 { 3 } else { 1 };
-    let lut: Vec<f32> = if max <= 255.0 {
-        (0..=255).map(|v| if srgb { srgb_to_linear(v as f32 / 255.0) } else { v as f32 / 255.0 }).collect()
+/// Of `samples` values per pixel, those kept: 1 (grey) or 3 (RGB; alpha is dropped).
+fn kept(samples: usize) -> usize {
+    if samples >= 3 {
+        3
     } else {
-        Vec::new()
+        1
+    }
+}
+
+/// 8-bit values, `samples` per pixel: held as bytes with the table of their linear values.
+fn from_u8(width: usize, height: usize, mut vals: Vec<u8>, samples: usize, srgb: bool) -> Image {
+    let used = kept(samples);
+    let mut lut = [0f32; 256];
+    for (v, l) in lut.iter_mut().enumerate() {
+        let x = v as f32 / 255.0;
+        *l = if srgb { srgb_to_linear(x) } else { x };
+    }
+    vals.truncate(width * height * samples);
+    let data = if samples == used {
+        vals
+    } else {
+        vals.chunks_exact(samples).flat_map(|px| px[..used].iter().copied()).collect()
     };
+    Image::from_bytes(width, height, used, data, lut)
+}
+
+/// 16-bit values, `samples` per pixel, to linear floats.
+fn from_u16(width: usize, height: usize, vals: &[u16], samples: usize, srgb: bool) -> Image {
+    let used = kept(samples);
     let mut data = Vec::with_capacity(width * height * used);
     for px in vals.chunks_exact(samples) {
         for &v in &px[..used] {
-            data.push(if lut.is_empty() {
-                let x = v as f32 / max;
-                if srgb {
-                    srgb_to_linear(x)
-                } else {
-                    x
-                }
-            } else {
-                lut[v as usize]
-            });
+            let x = v as f32 / 65535.0;
+            data.push(if srgb { srgb_to_linear(x) } else { x });
         }
     }
     Image::new(width, height, used, data)
@@ -80,15 +93,18 @@ fn load_png(bytes: &[u8], raw: bool) -> Result<Image, String> {
     let info = reader.next_frame(&mut buf).map_err(|e| format!("PNG: {e}"))?;
     let (w, h) = (info.width as usize, info.height as usize);
     let samples = info.color_type.samples();
-    let vals: Vec<u32> = match info.bit_depth {
+    match info.bit_depth {
         png::BitDepth::Sixteen => {
-            buf[..info.buffer_size()].chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]]) as u32).collect()
+            let vals: Vec<u16> =
+                buf[..info.buffer_size()].chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect();
+            Ok(from_u16(w, h, &vals, samples, !raw))
         }
-        png::BitDepth::Eight => buf[..info.buffer_size()].iter().map(|&b| b as u32).collect(),
-        d => return Err(format!("PNG: unexpected bit depth {d:?} after expansion")),
-    };
-    let max = if info.bit_depth == png::BitDepth::Sixteen { 65535.0 } else { 255.0 };
-    Ok(from_ints(w, h, &vals, samples, max, !raw))
+        png::BitDepth::Eight => {
+            buf.truncate(info.buffer_size());
+            Ok(from_u8(w, h, buf, samples, !raw))
+        }
+        d => Err(format!("PNG: unexpected bit depth {d:?} after expansion")),
+    }
 }
 
 fn load_jpeg(bytes: &[u8], raw: bool) -> Result<Image, String> {
@@ -106,8 +122,7 @@ fn load_jpeg(bytes: &[u8], raw: bool) -> Result<Image, String> {
     if samples == 0 || px.len() != w * h * samples {
         return Err(format!("JPEG: {} bytes decoded for {w}×{h} pixels", px.len()));
     }
-    let vals: Vec<u32> = px.iter().map(|&b| b as u32).collect();
-    Ok(from_ints(w, h, &vals, samples, 255.0, !raw))
+    Ok(from_u8(w, h, px, samples, !raw))
 }
 
 /// Decoded images larger than this are refused (a header that lies, or an absurd texture).
@@ -252,14 +267,14 @@ mod tests {
     fn rgbe_flat_and_rle() {
         // Flat: two pixels, 1.0 (128·2^(129−136)) and 0 (e = 0).
         let img = load_rgbe(&rgbe_file(2, 1, &[128, 64, 32, 129, 9, 9, 9, 0])).unwrap();
-        assert_eq!(img.data, vec![1.0, 0.5, 0.25, 0.0, 0.0, 0.0]);
+        assert_eq!(img.values().collect::<Vec<_>>(), vec![1.0, 0.5, 0.25, 0.0, 0.0, 0.0]);
         // RLE, width 8: R a run of 8×128, G literal 0..7, B run of 8×0, E run of 8×129.
         let mut body = vec![2, 2, 0, 8, 128 + 8, 128, 8];
         body.extend(0..8u8);
         body.extend([128 + 8, 0, 128 + 8, 129]);
         let img = load_rgbe(&rgbe_file(8, 1, &body)).unwrap();
         for x in 0..8 {
-            assert_eq!(&img.data[3 * x..3 * x + 3], &[1.0, x as f32 / 128.0, 0.0]);
+            assert_eq!([img.value(3 * x), img.value(3 * x + 1), img.value(3 * x + 2)], [1.0, x as f32 / 128.0, 0.0]);
         }
         // Cut short: below the least a scanline takes, refused up front; above it, found when
         // the data runs out.
@@ -273,9 +288,11 @@ mod tests {
         let bytes = crate::image::encode_png(2, 1, &[128, 0, 255, 0, 0, 0]).unwrap();
         let img = load_png(&bytes, false).unwrap();
         assert_eq!((img.width, img.height, img.channels), (2, 1, 3));
-        assert!((img.data[0] - 0.21586).abs() < 1e-5 && img.data[2] == 1.0);
+        assert!((img.value(0) - 0.21586).abs() < 1e-5 && img.value(2) == 1.0);
+        // Held as its 6 bytes and the 256-entry table, not as 6 floats.
+        assert_eq!(img.bytes(), 6 + 256 * 4);
         let img = load_png(&bytes, true).unwrap();
-        assert!((img.data[0] - 128.0 / 255.0).abs() < 1e-7);
+        assert!((img.value(0) - 128.0 / 255.0).abs() < 1e-7);
     }
 }
 
@@ -299,7 +316,7 @@ mod jpeg_tests {
             for x in 0..ours.width - 2 {
                 for c in 0..3 {
                     let i = (y * ours.width + x) * 3 + c;
-                    let d = (ours.data[i] - theirs.data[i]).abs() * 255.0;
+                    let d = (ours.value(i) - theirs.value(i)).abs() * 255.0;
                     max = max.max(d);
                     sum += d;
                     n += 1;

@@ -2,7 +2,8 @@
 //! `bitmap` and `checkerboard` plugins look them up.
 //!
 //! - `bitmap`: an image file (PNG, JPEG, OpenEXR, Radiance HDR; see [`load`]) held as linear
-//!   float32 with one or three channels. 8- and 16-bit files are sRGB-decoded unless `raw`.
+//!   linear values with one or three channels (8-bit files as their bytes and a table of the
+//!   linear values, the rest as float32). 8- and 16-bit files are sRGB-decoded unless `raw`.
 //!   uv (0, 0) is the image's top-left corner and v grows downward (Mitsuba's convention; the
 //!   OBJ loader's `flip_tex_coords` makes OBJ files agree). `bilinear` filtering interpolates
 //!   the four texels around uv·res − ½, `nearest` takes the texel ⌊uv·res⌋; `wrap_mode`
@@ -25,23 +26,61 @@ pub struct Image {
     pub height: usize,
     /// 1 (grey) or 3 (RGB).
     pub channels: usize,
-    pub data: Vec<f32>,
+    texels: Texels,
     /// The mean luminance, computed once (every texture of the image asks for it).
     mean: std::sync::OnceLock<f32>,
 }
 
+/// How the values are held: float32, or (for 8-bit files) the file's bytes and the table of
+/// the 256 linear values they decode to. The bytes take a quarter of the memory, so the
+/// large JPEG textures of real interiors miss the cache less (a bilinear lookup's time is
+/// mostly its first texel's load), and a lookup returns the same float as a float32 image
+/// decoded with the same table would.
+#[derive(Debug)]
+enum Texels {
+    F32(Vec<f32>),
+    U8 { data: Vec<u8>, lut: Box<[f32; 256]> },
+}
+
 impl Image {
     pub fn new(width: usize, height: usize, channels: usize, data: Vec<f32>) -> Image {
-        Image { width, height, channels, data, mean: std::sync::OnceLock::new() }
+        debug_assert_eq!(data.len(), width * height * channels);
+        Image { width, height, channels, texels: Texels::F32(data), mean: std::sync::OnceLock::new() }
+    }
+
+    /// An 8-bit image: value `v` of `data` stands for `lut[v]`.
+    pub fn from_bytes(width: usize, height: usize, channels: usize, data: Vec<u8>, lut: [f32; 256]) -> Image {
+        debug_assert_eq!(data.len(), width * height * channels);
+        let texels = Texels::U8 { data, lut: Box::new(lut) };
+        Image { width, height, channels, texels, mean: std::sync::OnceLock::new() }
+    }
+
+    /// The `i`-th value (channel `i % channels` of texel `i / channels`).
+    #[inline]
+    pub fn value(&self, i: usize) -> f32 {
+        match &self.texels {
+            Texels::F32(d) => d[i],
+            Texels::U8 { data, lut } => lut[data[i] as usize],
+        }
+    }
+
+    /// Every value in order (width × height × channels of them).
+    pub fn values(&self) -> impl Iterator<Item = f32> + '_ {
+        let n = self.width * self.height * self.channels;
+        (0..n).map(|i| self.value(i))
     }
 
     #[inline]
     fn texel(&self, x: usize, y: usize) -> Color {
         let i = (y * self.width + x) * self.channels;
-        if self.channels == 1 {
-            Color::splat(self.data[i])
-        } else {
-            Color::new(self.data[i], self.data[i + 1], self.data[i + 2])
+        match &self.texels {
+            Texels::F32(d) if self.channels == 1 => Color::splat(d[i]),
+            Texels::F32(d) => Color::new(d[i], d[i + 1], d[i + 2]),
+            Texels::U8 { data, lut } if self.channels == 1 => Color::splat(lut[data[i] as usize]),
+            Texels::U8 { data, lut } => {
+                let p = &data[i..i + 3];
+                Color::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize])
+            }
         }
     }
 
@@ -58,7 +97,10 @@ impl Image {
 
     /// Bytes of texel data.
     pub fn bytes(&self) -> usize {
-        self.data.len() * 4
+        match &self.texels {
+            Texels::F32(d) => d.len() * 4,
+            Texels::U8 { data, .. } => data.len() + 256 * 4,
+        }
     }
 }
 
@@ -245,7 +287,7 @@ impl Texture {
     /// The largest value it takes (for checks that a parameter stays in range).
     pub fn max_value(&self) -> f32 {
         match self {
-            Texture::Bitmap { image, .. } => image.data.iter().copied().fold(0.0, f32::max),
+            Texture::Bitmap { image, .. } => image.values().fold(0.0, f32::max),
             Texture::Checkerboard { color0, color1, .. } => color0.max_element().max(color1.max_element()),
         }
     }
@@ -318,5 +360,37 @@ mod tests {
             assert_eq!(t.eval_1(Vec2::new(uv.0, uv.1)), luminance(other), "eval_1 at {uv:?}");
         }
         assert!((t.mean() - 0.5).abs() < 1e-6);
+    }
+
+    /// An 8-bit image held as bytes and a table looks up exactly what the same image held as
+    /// float32 (each byte replaced by its table value) does, with both filters, for colours,
+    /// scalars, gradients and the mean, in a quarter of the memory.
+    #[test]
+    fn byte_images_look_up_what_float_images_do() {
+        let (w, h) = (5usize, 3usize);
+        let mut lut = [0f32; 256];
+        for (v, l) in lut.iter_mut().enumerate() {
+            *l = load::srgb_to_linear(v as f32 / 255.0);
+        }
+        for channels in [1, 3] {
+            let bytes: Vec<u8> = (0..w * h * channels).map(|i| (i * 37 % 256) as u8).collect();
+            let floats: Vec<f32> = bytes.iter().map(|&b| lut[b as usize]).collect();
+            let a = Arc::new(Image::from_bytes(w, h, channels, bytes, lut));
+            let b = Arc::new(Image::new(w, h, channels, floats));
+            assert_eq!(a.values().collect::<Vec<_>>(), b.values().collect::<Vec<_>>());
+            assert_eq!(a.bytes() - 1024, b.bytes() / 4);
+            for filter in [FilterType::Nearest, FilterType::Bilinear] {
+                let ta = Texture::bitmap(a.clone(), filter, WrapMode::Repeat, UvTransform::IDENTITY);
+                let tb = Texture::bitmap(b.clone(), filter, WrapMode::Repeat, UvTransform::IDENTITY);
+                assert_eq!(ta.mean().to_bits(), tb.mean().to_bits());
+                assert_eq!(ta.max_value(), tb.max_value());
+                for k in 0..50 {
+                    let uv = Vec2::new(k as f32 * 0.137 - 1.3, k as f32 * 0.071 + 0.02);
+                    assert_eq!(ta.eval(uv), tb.eval(uv), "{channels} channel(s), {filter:?} at {uv:?}");
+                    assert_eq!(ta.eval_1(uv).to_bits(), tb.eval_1(uv).to_bits());
+                    assert_eq!(ta.eval_1_grad(uv), tb.eval_1_grad(uv));
+                }
+            }
+        }
     }
 }

@@ -10,6 +10,7 @@ use roulette::integrator::{PathSettings, Sampling};
 use roulette::render::learned::{render_learned, render_learned_from, LearnedBudget, LearnedRender, LearnedState};
 use roulette::scene::{build, Scene, SceneDesc};
 use std::collections::HashMap;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Every learned mode, with cache thresholds small enough that an 8×8 furnace at 128 spp
@@ -516,4 +517,53 @@ fn a_scene_of_mostly_black_early_samples_keeps_its_image_factor() {
         }
         assert_eq!(r.output.stats.nonfinite, 0);
     }
+}
+
+#[test]
+fn the_learned_rules_agree_with_classic_roulette_on_the_pool() {
+    // scenes/pool.xml: shadow rays do not pass the water, so all the light on the tiles comes
+    // through its dielectric surface by BSDF sampling (caustics; the learned modes split
+    // there). At 24×24 and 256 spp (147k camera samples per render) the image mean of EARS
+    // and of ADRRS (cache thresholds low enough that the cache splits and is used at this
+    // size; iterations combined by spp, which is exactly unbiased) must agree with
+    // rr:albedo's within 4 standard errors of the difference, per channel (independent
+    // renders: the SE is the root of the sum of the two squares; each SE is 1.2-1.9% of the
+    // mean here, so a bias above about 7% fails). Deterministic (fixed seeds).
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let text = std::fs::read_to_string(dir.join("pool.xml")).unwrap();
+    let d = desc_from_xml_in(&text, &dir, &[("spp", "256".to_string()), ("res", "24".to_string())]);
+    let mut s = settings_of(&d);
+    s.termination = "rr:albedo".parse().unwrap();
+    let (_, classic) = run_with(d.clone(), s.clone(), None);
+    let scene = Scene::new(d);
+    for mode in ["ears,split-at=40,valid-at=80,combine=spp", "adrrs,split-at=40,valid-at=80,combine=spp"] {
+        let r = learned(&scene, &s, mode, 256, None);
+        assert_eq!(r.output.stats.nonfinite, 0, "{mode}");
+        assert!(r.iterations.iter().any(|i| i.learned), "{mode}: never used the learned factors");
+        for c in 0..3 {
+            let (m0, se0) = image_mean(&classic, c);
+            let (m, se) = image_mean(&r.output, c);
+            let z = (m - m0) / (se * se + se0 * se0).sqrt();
+            assert!(m0 > 0.0 && z.abs() < 4.0, "{mode} channel {c}: {m} (se {se}) vs rr:albedo {m0} (se {se0}): z {z}");
+        }
+    }
+}
+
+#[test]
+fn the_first_iteration_is_weighted_by_the_second_iterations_variance() {
+    // The first iteration's V is measured against an estimate made of its own samples (low
+    // where they are noisy: on a hard caustic it was 39 against 1 100 for the next two
+    // iterations of the same rule, and its few spp got a third of the image's weight), so
+    // its samples take the second iteration's V, as in the paper: weight per spp equal to
+    // the second iteration's, to rounding. Deterministic.
+    let (desc, s) = furnace(0.8, AREA, "", 64);
+    let scene = Scene::new(desc);
+    let r = learned(&scene, &s, "ears", 64, None);
+    let (a, b) = (&r.iterations[0], &r.iterations[1]);
+    let (wa, wb) = (a.weight / a.spp as f64, b.weight / b.spp as f64);
+    assert!((wa - wb).abs() <= 1e-12 * wb, "first {wa} per spp, second {wb}");
+    assert!(a.rel_variance != b.rel_variance, "the two Vs happen to be equal: the test shows nothing");
+    // With combine=spp every sample weighs the same.
+    let r = learned(&scene, &s, "ears,combine=spp", 64, None);
+    assert!(r.iterations.iter().all(|i| i.weight == i.spp as f64), "{:?}", r.iterations[0]);
 }

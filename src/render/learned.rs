@@ -306,6 +306,24 @@ impl Combiner {
         }
     }
 
+    /// Gives the images added so far the weight `count / v[(x + y) mod 2]` per pixel (for
+    /// the first iteration alone, whose own V is not an independent measurement).
+    fn reweight(&mut self, v: [f64; 2], width: u32) {
+        for i in 0..self.sum.len() {
+            if self.weight[i] <= 0.0 {
+                continue;
+            }
+            let r = self.count[i] as f64 / v[parity(i, width)] / self.weight[i];
+            for c in 0..3 {
+                self.sum[i][c] *= r;
+                self.sum_w2x[i][c] *= r * r;
+                self.sum_w2x2[i][c] *= r * r;
+            }
+            self.weight[i] *= r;
+            self.weight2[i] *= r * r;
+        }
+    }
+
     fn mean(&self) -> Vec<Color> {
         (0..self.sum.len())
             .map(|i| {
@@ -676,7 +694,8 @@ pub fn render_learned(
 
 /// [`render_learned`] on the caller's pool, with an observer of each iteration, continuing
 /// `resume` if given (made with the same scene, settings, spec, budget and seed) and giving
-/// `checkpoint` the state after every pass.
+/// `checkpoint` the state after every pass. The observer sees each iteration as it ends;
+/// the first one's `weight` is set again when the second ends (the result has it final).
 #[allow(clippy::too_many_arguments)]
 pub fn render_learned_from(
     scene: &Scene,
@@ -864,7 +883,19 @@ fn run(
         let weights = match spec.combine {
             Combine::Variance => {
                 let v_sq = |q| mean_error(&errors, 0.0, |i| parity(i, w) == q).max(V_FLOOR);
-                [spp as f64 / v_sq(1), spp as f64 / v_sq(0)]
+                let other = [v_sq(1), v_sq(0)];
+                // The first iteration's V was measured against an estimate made of its own
+                // samples, which is low where they are noisy (a firefly raises its own pixel's
+                // estimate): on a caustic under water it was 39 against 1 100 for the next
+                // two iterations of the same rule, and the first iteration's 22 spp got a
+                // third of the image's weight. As the paper does, it takes the second
+                // iteration's V instead, when that arrives.
+                if st.iterations.len() == 1 {
+                    st.combiner.reweight(other, w);
+                    let first = &mut st.iterations[0];
+                    first.weight = 0.5 * first.spp as f64 * (1.0 / other[0] + 1.0 / other[1]);
+                }
+                [spp as f64 / other[0], spp as f64 / other[1]]
             }
             Combine::Spp => [spp as f64; 2],
         };

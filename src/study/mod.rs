@@ -537,6 +537,11 @@ fn run_learned_once(
     if r.output.interrupted {
         return None;
     }
+    // The iterations as the render ended them (the first one's weight is set when the second
+    // arrives), each with the relMSE the curve had after it.
+    for (p, it) in per_iteration.iter_mut().zip(&r.iterations) {
+        p.0 = it.clone();
+    }
     let render_s = r.iterations.iter().map(|i| i.seconds).sum::<f64>() + r.bookkeeping_seconds;
     let run = LearnedRun {
         splitting: r.splitting,

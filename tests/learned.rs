@@ -553,7 +553,7 @@ fn the_learned_rules_agree_with_classic_roulette_on_the_pool() {
 fn the_first_iteration_is_weighted_by_the_second_iterations_variance() {
     // The first iteration's V is measured against an estimate made of its own samples (low
     // where they are noisy: on a hard caustic it was 39 against 1 100 for the next two
-    // iterations of the same rule, and its few spp got a third of the image's weight), so
+    // iterations of the same rule, and its 22 spp got 26-33% of the image's weight), so
     // its samples take the second iteration's V, as in the paper: weight per spp equal to
     // the second iteration's, to rounding. Deterministic.
     let (desc, s) = furnace(0.8, AREA, "", 64);

@@ -887,8 +887,8 @@ fn run(
                 // The first iteration's V was measured against an estimate made of its own
                 // samples, which is low where they are noisy (a firefly raises its own pixel's
                 // estimate): on a caustic under water it was 39 against 1 100 for the next
-                // two iterations of the same rule, and the first iteration's 22 spp got a
-                // third of the image's weight. As the paper does, it takes the second
+                // two iterations of the same rule, and the first iteration's 22 spp (of about
+                // 1 000) got 26-33% of the image's weight. As the paper does, it takes the second
                 // iteration's V instead, when that arrives.
                 if st.iterations.len() == 1 {
                     st.combiner.reweight(other, w);

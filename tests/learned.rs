@@ -528,7 +528,10 @@ fn the_learned_rules_agree_with_classic_roulette_on_the_pool() {
     // size; iterations combined by spp, which is exactly unbiased) must agree with
     // rr:albedo's within 4 standard errors of the difference, per channel (independent
     // renders: the SE is the root of the sum of the two squares; each SE is 1.2-1.9% of the
-    // mean here, so a bias above about 7% fails). Deterministic (fixed seeds).
+    // mean here, so 4 SE of the difference is 6.8-10.7% of it, and a bias above that fails).
+    // Then the same with the default combination by estimated variance (which the first
+    // iteration's reweighting changes; its bias is not exactly zero but far below these
+    // standard errors: docs/path-termination.md measures it in a furnace). Deterministic (fixed seeds).
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let text = std::fs::read_to_string(dir.join("pool.xml")).unwrap();
     let d = desc_from_xml_in(&text, &dir, &[("spp", "256".to_string()), ("res", "24".to_string())]);
@@ -536,7 +539,12 @@ fn the_learned_rules_agree_with_classic_roulette_on_the_pool() {
     s.termination = "rr:albedo".parse().unwrap();
     let (_, classic) = run_with(d.clone(), s.clone(), None);
     let scene = Scene::new(d);
-    for mode in ["ears,split-at=40,valid-at=80,combine=spp", "adrrs,split-at=40,valid-at=80,combine=spp"] {
+    for mode in [
+        "ears,split-at=40,valid-at=80,combine=spp",
+        "adrrs,split-at=40,valid-at=80,combine=spp",
+        "ears,split-at=40,valid-at=80",
+        "adrrs,split-at=40,valid-at=80",
+    ] {
         let r = learned(&scene, &s, mode, 256, None);
         assert_eq!(r.output.stats.nonfinite, 0, "{mode}");
         assert!(r.iterations.iter().any(|i| i.learned), "{mode}: never used the learned factors");

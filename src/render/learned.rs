@@ -63,7 +63,8 @@ pub struct Iteration {
     pub learned: bool,
     /// V_i: mean squared relative error per sample, outliers left out (sets F).
     pub rel_variance: f64,
-    /// The same over every pixel (sets the weight).
+    /// The same over every pixel (sets the weight; the first iteration's weight is set by the
+    /// second iteration's V, since its own is measured against an estimate of its own samples).
     pub rel_variance_all: f64,
     /// C_i: rays per sample.
     pub rays_per_sample: f64,
@@ -306,8 +307,9 @@ impl Combiner {
         }
     }
 
-    /// Gives the images added so far the weight `count / v[(x + y) mod 2]` per pixel (for
-    /// the first iteration alone, whose own V is not an independent measurement).
+    /// Gives the one image added so far the weight `count / v[(x + y) mod 2]` per pixel (for
+    /// the first iteration, whose own V is not an independent measurement): the state is then
+    /// that of adding it with that weight, to rounding.
     fn reweight(&mut self, v: [f64; 2], width: u32) {
         for i in 0..self.sum.len() {
             if self.weight[i] <= 0.0 {
@@ -320,7 +322,11 @@ impl Combiner {
                 self.sum_w2x2[i][c] *= r * r;
             }
             self.weight[i] *= r;
-            self.weight2[i] *= r * r;
+            // One image: Σw² is (Σw)² exactly, so that `variance` still sees a single image
+            // (scaled separately the two could differ in the last bit, and a pixel that no later
+            // pass reaches, as in an interrupted render, would get a variance of rounding noise
+            // over 1e-16).
+            self.weight2[i] = self.weight[i] * self.weight[i];
         }
     }
 
@@ -889,7 +895,9 @@ fn run(
                 // estimate): on a caustic under water it was 39 against 1 100 for the next
                 // two iterations of the same rule, and the first iteration's 22 spp (of about
                 // 1 000) got 26-33% of the image's weight. As the paper does, it takes the second
-                // iteration's V instead, when that arrives.
+                // iteration's V instead, when that arrives (with `pretrain=1` that is the first
+                // learned iteration's V: another rule's, which may weight it up or down, but
+                // measured independently of its samples).
                 if st.iterations.len() == 1 {
                     st.combiner.reweight(other, w);
                     let first = &mut st.iterations[0];
@@ -1189,5 +1197,52 @@ mod tests {
         }
         // mean 3, s² = (4 + 1 + 9)/2 = 7, s²/3 = 7/3.
         assert!((e.film(1, 1).variance_of_mean(0).x - 7.0 / 3.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_reweighted_first_image_is_as_if_added_with_the_new_weight() {
+        // Two pixels of a 2×1 film (one of each checkerboard square), two images: the first
+        // added with weights [1.3, 1.3] then reweighted to count / v, against the first added with
+        // count / v directly; then the same second image on both.
+        let film = |values: [&[f32]; 2]| {
+            let mut t = crate::film::FilmTile::new(0, 0, 2, 1);
+            for (x, vs) in values.iter().enumerate() {
+                for &v in vs.iter() {
+                    t.add(x as u32, 0, Color::new(v, 2.0 * v, 0.5 * v));
+                }
+            }
+            let mut f = Film::new(2, 1);
+            f.merge_tile(&t);
+            f
+        };
+        let first = film([&[1.0, 3.0], &[2.0, 2.5, 7.0]]);
+        let second = film([&[4.0, 6.0, 5.0, 5.0], &[0.5]]);
+        let v = [0.3, 7.0];
+        let mut a = Combiner::new(2);
+        a.add(&first, [1.3, 1.3]);
+        a.reweight(v, 2);
+        // A single image: Σw² = (Σw)² exactly (with 1.3, Σw² and Σw scaled separately leave
+        // pixel 1 at Σw²/(Σw)² = 1 − 1.1e-16), and no variance between images yet.
+        assert!((0..2).all(|i| a.weight2[i] == a.weight[i] * a.weight[i]), "{:?} {:?}", a.weight2, a.weight);
+        assert!(a.variance().iter().all(|c| *c == Color::ZERO), "{:?}", a.variance());
+        let mut b = Combiner::new(2);
+        // Pixel i's weight: count / v[parity(i)] (the driver passes the other square's V).
+        let direct = [first.count(0) as f64 / v[parity(0, 2)], first.count(1) as f64 / v[parity(1, 2)]];
+        b.add(&first, direct);
+        for c in [&mut a, &mut b] {
+            c.add(&second, [2.0, 0.25]);
+        }
+        let close = |x: f32, y: f32| (x - y).abs() <= 1e-6 * y.abs().max(1e-30);
+        for (ma, mb) in a.mean().iter().zip(b.mean()) {
+            assert!((0..3).all(|c| close(ma[c], mb[c])), "means {ma} and {mb}");
+        }
+        for (va, vb) in a.variance().iter().zip(b.variance()) {
+            assert!((0..3).all(|c| close(va[c], vb[c]) && vb[c] > 0.0), "variances {va} and {vb}");
+        }
+        // And the weights are not those of the first add: the test would see a missing reweight.
+        let mut plain = Combiner::new(2);
+        plain.add(&first, [1.3, 1.3]);
+        plain.add(&second, [2.0, 0.25]);
+        assert!(!close(plain.mean()[0].x, b.mean()[0].x) && !close(plain.mean()[1].x, b.mean()[1].x));
     }
 }

@@ -897,7 +897,7 @@ fn run(
                 // 1 000) got 26-33% of the image's weight. As the paper does, it takes the second
                 // iteration's V instead, when that arrives (with `pretrain=1` that is the first
                 // learned iteration's V: another rule's, which may weight it up or down, but
-                // measured independently of its samples).
+                // measured on samples other than its own).
                 if st.iterations.len() == 1 {
                     st.combiner.reweight(other, w);
                     let first = &mut st.iterations[0];

@@ -180,9 +180,9 @@ pub fn square_to_triangle(u: Vec2) -> (f32, f32) {
 
 /// A discrete distribution with a CDF table, sampled by inversion: a guide table (Chen and
 /// Asau's cutpoints: for each of ⌈n/4⌉ equal steps of u, the first entry whose CDF exceeds
-/// it) narrows the search to a few entries, so that sampling a large table (an environment
-/// map's rows of 2048 cells, 16 MB in all) touches three cache lines instead of a binary
-/// search's dozen. The index found is the binary search's, always.
+/// it) narrows the search to a few entries, so that sampling a large table touches two or
+/// three cache lines instead of a binary search's dozen. The index found is the binary
+/// search's, always.
 #[derive(Clone, Debug, Default)]
 pub struct Distribution1D {
     /// (CDF, pmf) of each entry, side by side: a sample reads both from one cache line.
@@ -193,33 +193,114 @@ pub struct Distribution1D {
 
 /// Entries per guide step.
 const GUIDE_EVERY: usize = 4;
+/// Entries per guide step of [`DistributionRows`].
+const ROW_GUIDE_EVERY: usize = 16;
+
+/// Appends the tables of `weights` (its (CDF, pmf) entries and its guide of ⌈n/4⌉ + 1
+/// cutpoints) to `entries` and `guide` and returns its total; appends nothing and returns
+/// None when the weights sum to zero.
+fn build_tables<G: Cut>(weights: &[f32], every: usize, entries: &mut Vec<[f32; 2]>, guide: &mut Vec<G>) -> Option<f64> {
+    let total: f64 = weights.iter().map(|&w| w.max(0.0) as f64).sum();
+    if total <= 0.0 || !total.is_finite() {
+        return None;
+    }
+    let start = entries.len();
+    let mut acc = 0.0f64;
+    for &w in weights {
+        acc += w.max(0.0) as f64;
+        entries.push([(acc / total) as f32, (w.max(0.0) as f64 / total) as f32]);
+    }
+    entries.last_mut().unwrap()[0] = 1.0;
+    let cdf = &entries[start..];
+    let m = cdf.len().div_ceil(every);
+    let mut i = 0usize;
+    for j in 0..=m {
+        let t = j as f32 / m as f32;
+        while i < cdf.len() && cdf[i][0] <= t {
+            i += 1;
+        }
+        guide.push(G::of(i));
+    }
+    Some(total)
+}
+
+/// A guide table's entry: an index into the entries.
+trait Cut: Copy {
+    fn of(i: usize) -> Self;
+    fn get(self) -> usize;
+}
+
+impl Cut for u32 {
+    #[inline]
+    fn of(i: usize) -> u32 {
+        i as u32
+    }
+    #[inline]
+    fn get(self) -> usize {
+        self as usize
+    }
+}
+
+impl Cut for u16 {
+    #[inline]
+    fn of(i: usize) -> u16 {
+        i as u16
+    }
+    #[inline]
+    fn get(self) -> usize {
+        self as usize
+    }
+}
+
+/// One distribution's tables, borrowed: what sampling reads.
+#[derive(Clone, Copy)]
+struct Tables<'a, G> {
+    entries: &'a [[f32; 2]],
+    guide: &'a [G],
+}
+
+impl<G: Cut> Tables<'_, G> {
+    /// The first index whose CDF exceeds `u` (the CDF's length if none): searched between the
+    /// guide entries of u's step, checked against the neighbours (so a u that rounding puts in
+    /// the wrong step falls back to the whole table).
+    #[inline]
+    fn first_above(self, u: f32) -> usize {
+        let m = self.guide.len() - 1;
+        let j = ((u * m as f32) as usize).min(m - 1);
+        let n = self.entries.len();
+        let (lo, hi) = (self.guide[j].get(), self.guide[j + 1].get().min(n - 1));
+        let cdf = |i: usize| self.entries[i][0];
+        let fits = (lo == 0 || cdf(lo - 1) <= u) && lo <= hi && cdf(hi) > u;
+        if !(u >= 0.0 && fits) {
+            return self.entries.partition_point(|e| e[0] <= u);
+        }
+        lo + self.entries[lo..=hi].partition_point(|e| e[0] <= u)
+    }
+
+    /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
+    #[inline]
+    fn sample(self, u: f32) -> (usize, f32) {
+        let n = self.entries.len();
+        if n == 1 {
+            return (0, u);
+        }
+        let mut i = self.first_above(u).min(n - 1);
+        // Skip zero-probability entries that share a CDF value.
+        while self.entries[i][1] == 0.0 && i + 1 < n {
+            i += 1;
+        }
+        let lo = if i == 0 { 0.0 } else { self.entries[i - 1][0] };
+        let p = self.entries[i][1];
+        let ur = if p > 0.0 { ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.0 };
+        (i, ur)
+    }
+}
 
 impl Distribution1D {
     /// Builds from non-negative weights. Returns None when the weights sum to zero.
     pub fn new(weights: &[f32]) -> Option<Self> {
-        let total: f64 = weights.iter().map(|&w| w.max(0.0) as f64).sum();
-        if total <= 0.0 || !total.is_finite() {
-            return None;
-        }
-        let mut cdf = Vec::with_capacity(weights.len());
-        let mut acc = 0.0f64;
-        for &w in weights {
-            acc += w.max(0.0) as f64;
-            cdf.push((acc / total) as f32);
-        }
-        *cdf.last_mut().unwrap() = 1.0;
-        let pmf = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32);
-        let m = cdf.len().div_ceil(GUIDE_EVERY);
-        let mut guide = Vec::with_capacity(m + 1);
-        let mut i = 0usize;
-        for j in 0..=m {
-            let t = j as f32 / m as f32;
-            while i < cdf.len() && cdf[i] <= t {
-                i += 1;
-            }
-            guide.push(i as u32);
-        }
-        let entries = cdf.iter().zip(pmf).map(|(&c, p)| [c, p]).collect();
+        let (mut entries, mut guide) = (Vec::with_capacity(weights.len()), Vec::new());
+        let total = build_tables(weights, GUIDE_EVERY, &mut entries, &mut guide)?;
         Some(Distribution1D { entries, guide, total })
     }
     pub fn len(&self) -> usize {
@@ -237,42 +318,99 @@ impl Distribution1D {
     }
 
     #[inline]
-    fn cdf(&self, i: usize) -> f32 {
-        self.entries[i][0]
+    fn tables(&self) -> Tables<'_, u32> {
+        Tables { entries: &self.entries, guide: &self.guide }
     }
 
-    /// The first index whose CDF exceeds `u` (the CDF's length if none): searched between the
-    /// guide entries of u's step, checked against the neighbours (so a u that rounding puts in
-    /// the wrong step falls back to the whole table).
-    #[inline]
+    #[cfg(test)]
     fn first_above(&self, u: f32) -> usize {
-        let m = self.guide.len() - 1;
-        let j = ((u * m as f32) as usize).min(m - 1);
-        let n = self.entries.len();
-        let (lo, hi) = (self.guide[j] as usize, (self.guide[j + 1] as usize).min(n - 1));
-        let fits = (lo == 0 || self.cdf(lo - 1) <= u) && lo <= hi && self.cdf(hi) > u;
-        if !(u >= 0.0 && fits) {
-            return self.entries.partition_point(|e| e[0] <= u);
-        }
-        lo + self.entries[lo..=hi].partition_point(|e| e[0] <= u)
+        self.tables().first_above(u)
     }
+
     /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
     #[inline]
     pub fn sample(&self, u: f32) -> (usize, f32) {
-        let n = self.entries.len();
-        if n == 1 {
-            return (0, u);
-        }
-        let mut i = self.first_above(u).min(n - 1);
-        // Skip zero-probability entries that share a CDF value.
-        while self.pmf(i) == 0.0 && i + 1 < n {
-            i += 1;
-        }
-        let lo = if i == 0 { 0.0 } else { self.cdf(i - 1) };
-        let p = self.pmf(i);
-        let ur = if p > 0.0 { ((u - lo) / p).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.0 };
-        (i, ur)
+        self.tables().sample(u)
     }
+}
+
+/// Rows of distributions of one length (an environment map's cells, row by row), each
+/// sampled as a [`Distribution1D`] of its weights is, bit for bit, from two flat tables: a
+/// sample of row r reads r's guide and entries and no per-row header. The guide is coarser
+/// (a cutpoint per 16 entries, as u16): a 2048 × 1023 map's guides take 264 KB, which stays
+/// in a core's L2, where a guide per 4 entries as u32 took 2 MB and a cache miss per sample
+/// (the living room's sky: 0.94× the render time). The entries searched between two
+/// cutpoints are about two cache lines.
+#[derive(Clone, Debug, Default)]
+pub struct DistributionRows {
+    len: usize,
+    guide_len: usize,
+    entries: Vec<[f32; 2]>,
+    guides: Vec<u16>,
+    /// Whether each row has positive weight (the others' tables are zeros, never read).
+    valid: Vec<bool>,
+}
+
+impl DistributionRows {
+    /// `rows` rows of `len` ≥ 1 weights each, row r's from `weights(r)`.
+    pub fn new(rows: usize, len: usize, mut weights: impl FnMut(usize) -> Vec<f32>) -> DistributionRows {
+        assert!((1..=u16::MAX as usize).contains(&len), "rows of 1 to 65535 entries");
+        let guide_len = len.div_ceil(ROW_GUIDE_EVERY) + 1;
+        let mut d = DistributionRows {
+            len,
+            guide_len,
+            entries: Vec::with_capacity(rows * len),
+            guides: Vec::with_capacity(rows * guide_len),
+            valid: Vec::with_capacity(rows),
+        };
+        for r in 0..rows {
+            let w = weights(r);
+            assert_eq!(w.len(), len);
+            let ok = build_tables(&w, ROW_GUIDE_EVERY, &mut d.entries, &mut d.guides).is_some();
+            if !ok {
+                d.entries.resize((r + 1) * len, [0.0; 2]);
+                d.guides.resize((r + 1) * guide_len, 0);
+            }
+            d.valid.push(ok);
+        }
+        d
+    }
+
+    #[inline]
+    fn row(&self, r: usize) -> Option<Tables<'_, u16>> {
+        self.valid[r].then(|| Tables {
+            entries: &self.entries[r * self.len..(r + 1) * self.len],
+            guide: &self.guides[r * self.guide_len..(r + 1) * self.guide_len],
+        })
+    }
+
+    /// Samples an index of row `r` (None where the row has no weight).
+    #[inline]
+    pub fn sample(&self, r: usize, u: f32) -> Option<(usize, f32)> {
+        Some(self.row(r)?.sample(u))
+    }
+
+    /// The probability of index `i` in row `r` (0 where the row has no weight).
+    #[inline]
+    pub fn pmf(&self, r: usize, i: usize) -> f32 {
+        if self.valid[r] {
+            self.entries[r * self.len + i][1]
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Asks the CPU to start loading the cache line of `x` (a hint: no effect on results).
+#[inline(always)]
+pub fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally; the address is a valid reference.
+    unsafe {
+        core::arch::x86_64::_mm_prefetch::<{ core::arch::x86_64::_MM_HINT_T0 }>(x as *const T as *const i8)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Exact unpolarised Fresnel reflectance of a dielectric interface.
@@ -423,6 +561,49 @@ mod tests {
                 for u in us {
                     let full = d.entries.partition_point(|e| e[0] <= u);
                     assert_eq!(d.first_above(u), full, "n {n} kind {kind} u {u}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rows_sample_as_their_own_distributions_do() {
+        // Rows of random weights, with zero runs, with weights 10⁻⁹ next to 1, and one of all
+        // zeros, of 1, 37 and 2048 entries (the rows' guide is coarser than a Distribution1D's):
+        // every row samples and weighs each u (random, at every CDF value and beside it, 0 and
+        // 1 − ε) exactly as a Distribution1D of its weights does.
+        let mut s = crate::sampler::Sampler::new(6, 0, 0);
+        for len in [1usize, 37, 2048] {
+            let rows = 7;
+            let w: Vec<Vec<f32>> = (0..rows)
+                .map(|r| {
+                    (0..len)
+                        .map(|i| match r {
+                            3 => 0.0,
+                            5 if i % 5 < 3 => 0.0,
+                            6 if i % 3 != 0 => 1e-9,
+                            6 => 1.0,
+                            _ => s.next_1d(),
+                        })
+                        .collect()
+                })
+                .collect();
+            let d = DistributionRows::new(rows, len, |r| w[r].clone());
+            for (r, wr) in w.iter().enumerate() {
+                let one = Distribution1D::new(wr);
+                assert_eq!(one.is_some(), wr.iter().any(|&x| x > 0.0));
+                let mut us: Vec<f32> = (0..500).map(|_| s.next_1d()).collect();
+                if let Some(o) = &one {
+                    for c in o.entries.iter().map(|e| e[0]) {
+                        us.extend([c, next_float_down(c), next_float_up(c).min(1.0 - f32::EPSILON)]);
+                    }
+                }
+                us.extend([0.0, 1.0 - f32::EPSILON]);
+                for u in us {
+                    assert_eq!(d.sample(r, u), one.as_ref().map(|o| o.sample(u)), "len {len} row {r} u {u}");
+                }
+                for i in 0..len {
+                    assert_eq!(d.pmf(r, i), one.as_ref().map_or(0.0, |o| o.pmf(i)));
                 }
             }
         }

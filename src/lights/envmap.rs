@@ -7,7 +7,7 @@
 //! cell's mean luminance × sin θ, uniformly within a cell in uv; pdf = p_cell·W(H − 1) /
 //! (2π² sin θ).
 
-use crate::math::{channel_mean, luminance, Color, Distribution1D, Mat4, Vec2, Vec3};
+use crate::math::{channel_mean, luminance, prefetch, Color, Distribution1D, DistributionRows, Mat4, Vec2, Vec3};
 use std::f32::consts::PI;
 
 #[derive(Debug)]
@@ -21,7 +21,7 @@ pub struct EnvMap {
     to_local: Mat4,
     /// Rows (H − 1) chosen ∝ their total, then a cell (W) within the row.
     rows: Option<Distribution1D>,
-    cells: Vec<Option<Distribution1D>>,
+    cells: DistributionRows,
 }
 
 impl EnvMap {
@@ -33,15 +33,14 @@ impl EnvMap {
             data.push(pixels[y * w]);
         }
         let at = |x: usize, y: usize| luminance(data[y * (w + 1) + x]).max(0.0);
-        let mut cells = Vec::with_capacity(h - 1);
         let mut row_w = Vec::with_capacity(h - 1);
-        for y in 0..h - 1 {
+        let cells = DistributionRows::new(h - 1, w, |y| {
             let sin = (PI * (y as f32 + 0.5) / (h - 1) as f32).sin();
             let wts: Vec<f32> =
                 (0..w).map(|x| 0.25 * (at(x, y) + at(x + 1, y) + at(x, y + 1) + at(x + 1, y + 1)) * sin).collect();
             row_w.push(wts.iter().sum::<f32>());
-            cells.push(Distribution1D::new(&wts));
-        }
+            wts
+        });
         EnvMap { data, w, h, scale, to_world, to_local: to_world.inverse(), rows: Distribution1D::new(&row_w), cells }
     }
 
@@ -49,14 +48,26 @@ impl EnvMap {
         0.5 / self.w as f32
     }
 
-    fn uv(&self, d_world: Vec3) -> Vec2 {
-        let v = self.to_local.transform_vector3(d_world).normalize_or_zero();
+    /// World direction `d` in the map's frame, normalised.
+    #[inline]
+    fn local(&self, d: Vec3) -> Vec3 {
+        self.to_local.transform_vector3(d).normalize_or_zero()
+    }
+
+    #[inline]
+    fn uv(v: Vec3) -> Vec2 {
         Vec2::new(v.x.atan2(-v.z) * (0.5 / PI), v.y.clamp(-1.0, 1.0).acos() / PI)
     }
 
     /// Radiance arriving from world direction `d` (the direction of travel of an escaping ray).
     pub fn eval(&self, d: Vec3) -> Color {
-        let uv = self.uv(d);
+        self.eval_uv(Self::uv(self.local(d)))
+    }
+
+    /// The data's index of the texel at the top left of the bilinear cell of `uv`, and the
+    /// fractions across it.
+    #[inline]
+    fn texel(&self, uv: Vec2) -> (usize, f32, f32) {
         let (rx, ry) = (self.w as f32, (self.h - 1) as f32);
         let mut u = uv.x - self.half_texel();
         u -= u.floor();
@@ -64,11 +75,16 @@ impl EnvMap {
         let v = uv.y.clamp(0.0, 1.0);
         let (x, y) = (u * rx, v * ry);
         let (ix, iy) = ((x as usize).min(self.w - 1), (y as usize).min(self.h - 2));
-        let (fx, fy) = (x - ix as f32, y - iy as f32);
+        (iy * (self.w + 1) + ix, x - ix as f32, y - iy as f32)
+    }
+
+    #[inline]
+    fn eval_uv(&self, uv: Vec2) -> Color {
+        let (i, fx, fy) = self.texel(uv);
         let stride = self.w + 1;
-        let p = |i: usize, j: usize| self.data[j * stride + i];
-        let v0 = p(ix, iy) * (1.0 - fx) + p(ix + 1, iy) * fx;
-        let v1 = p(ix, iy + 1) * (1.0 - fx) + p(ix + 1, iy + 1) * fx;
+        let p = |k: usize| self.data[k];
+        let v0 = p(i) * (1.0 - fx) + p(i + 1) * fx;
+        let v1 = p(i + stride) * (1.0 - fx) + p(i + stride + 1) * fx;
         (v0 * (1.0 - fy) + v1 * fy) * self.scale
     }
 
@@ -76,8 +92,12 @@ impl EnvMap {
     pub fn sample(&self, u: Vec2) -> Option<(Vec3, Color, f32)> {
         let rows = self.rows.as_ref()?;
         let (y, uy) = rows.sample(u.y);
-        let cells = self.cells[y].as_ref()?;
-        let (x, ux) = cells.sample(u.x);
+        let (x, ux) = self.cells.sample(y, u.x)?;
+        // The texels the radiance below reads (the cell's, unless rounding moves the
+        // direction across its border): their load overlaps the trigonometry before it.
+        let i = y * (self.w + 1) + x;
+        prefetch(&self.data[i]);
+        prefetch(&self.data[i + self.w + 1]);
         let uv = Vec2::new((x as f32 + ux) / self.w as f32 + self.half_texel(), (y as f32 + uy) / (self.h - 1) as f32);
         let (theta, phi) = (uv.y * PI, uv.x * 2.0 * PI);
         let sin = theta.sin();
@@ -86,26 +106,33 @@ impl EnvMap {
         }
         let local = Vec3::new(phi.sin() * sin, theta.cos(), -phi.cos() * sin);
         let d = self.to_world.transform_vector3(local).normalize();
-        // The density of the cell the direction falls in, computed as `pdf` computes it, so
-        // that the two agree even where rounding moves a direction across a cell border.
-        let pdf = self.pdf(d);
-        (pdf > 0.0).then(|| (d, self.eval(d), pdf))
+        // The density and radiance of the cell the direction falls in, computed as `pdf` and
+        // `eval` compute them, so that they agree even where rounding moves a direction across
+        // a cell border.
+        let v = self.local(d);
+        let uv = Self::uv(v);
+        let pdf = self.pdf_local(v, uv);
+        (pdf > 0.0).then(|| (d, self.eval_uv(uv), pdf))
     }
 
     /// The pdf with which [`EnvMap::sample`] picks world direction `d`.
     pub fn pdf(&self, d: Vec3) -> f32 {
-        let (Some(rows), uv) = (self.rows.as_ref(), self.uv(d)) else { return 0.0 };
+        let v = self.local(d);
+        self.pdf_local(v, Self::uv(v))
+    }
+
+    #[inline]
+    fn pdf_local(&self, v: Vec3, uv: Vec2) -> f32 {
+        let Some(rows) = self.rows.as_ref() else { return 0.0 };
         let mut u = uv.x - self.half_texel();
         u -= u.floor();
         let x = ((u * self.w as f32) as usize).min(self.w - 1);
         let y = ((uv.y * (self.h - 1) as f32) as usize).min(self.h - 2);
-        let Some(cells) = &self.cells[y] else { return 0.0 };
-        let v = self.to_local.transform_vector3(d).normalize_or_zero();
         let sin = (v.x * v.x + v.z * v.z).sqrt();
         if sin <= 0.0 {
             return 0.0;
         }
-        rows.pmf(y) * cells.pmf(x) * (self.w * (self.h - 1)) as f32 / (2.0 * PI * PI * sin)
+        rows.pmf(y) * self.cells.pmf(y, x) * (self.w * (self.h - 1)) as f32 / (2.0 * PI * PI * sin)
     }
 
     /// Mean radiance, for choosing among lights (power ∝ 4π²r² · mean as for `constant`).

@@ -390,6 +390,19 @@ impl DistributionRows {
         Some(self.row(r)?.sample(u))
     }
 
+    /// Starts loading the entries a [`DistributionRows::sample`] of row `r` at `u` reads
+    /// (a hint: no effect on results), so that their cache miss overlaps the caller's work.
+    #[inline]
+    pub fn prefetch(&self, r: usize, u: f32) {
+        if let Some(t) = self.row(r) {
+            let m = t.guide.len() - 1;
+            let j = ((u * m as f32) as usize).min(m - 1);
+            let n = t.entries.len();
+            prefetch(&t.entries[t.guide[j].get().saturating_sub(1).min(n - 1)]);
+            prefetch(&t.entries[t.guide[j + 1].get().min(n - 1)]);
+        }
+    }
+
     /// The probability of index `i` in row `r` (0 where the row has no weight).
     #[inline]
     pub fn pmf(&self, r: usize, i: usize) -> f32 {

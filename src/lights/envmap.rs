@@ -92,19 +92,22 @@ impl EnvMap {
     pub fn sample(&self, u: Vec2) -> Option<(Vec3, Color, f32)> {
         let rows = self.rows.as_ref()?;
         let (y, uy) = rows.sample(u.y);
+        // The row's cell entries load while θ's sine and cosine are computed.
+        self.cells.prefetch(y, u.x);
+        let v = (y as f32 + uy) / (self.h - 1) as f32;
+        let theta = v * PI;
+        let (sin, cos) = (theta.sin(), theta.cos());
+        if sin <= 0.0 {
+            return None;
+        }
         let (x, ux) = self.cells.sample(y, u.x)?;
         // The texels the radiance below reads (the cell's, unless rounding moves the
         // direction across its border): their load overlaps the trigonometry before it.
         let i = y * (self.w + 1) + x;
         prefetch(&self.data[i]);
         prefetch(&self.data[i + self.w + 1]);
-        let uv = Vec2::new((x as f32 + ux) / self.w as f32 + self.half_texel(), (y as f32 + uy) / (self.h - 1) as f32);
-        let (theta, phi) = (uv.y * PI, uv.x * 2.0 * PI);
-        let sin = theta.sin();
-        if sin <= 0.0 {
-            return None;
-        }
-        let local = Vec3::new(phi.sin() * sin, theta.cos(), -phi.cos() * sin);
+        let phi = ((x as f32 + ux) / self.w as f32 + self.half_texel()) * 2.0 * PI;
+        let local = Vec3::new(phi.sin() * sin, cos, -phi.cos() * sin);
         let d = self.to_world.transform_vector3(local).normalize();
         // The density and radiance of the cell the direction falls in, computed as `pdf` and
         // `eval` compute them, so that they agree even where rounding moves a direction across

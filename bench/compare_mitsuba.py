@@ -3,7 +3,7 @@
 Run (from anywhere; relative paths are taken from the repository root):
 
     DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \
-        python3 bench/compare_mitsuba.py [--roulette target/release/roulette]
+        python3 bench/compare_mitsuba.py [--roulette target/release/roulette] [--baseline OLD_BINARY]
             [--spp 64] [--res 256] [--reps 3] [--max-depth -1] [--json OUT.json]
             [--accel bvh,embree,embree-fast] [--scenes cornell-box,white-room,...]
 
@@ -225,6 +225,8 @@ def scene_list(args, tmp):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--roulette", default="target/release/roulette")
+    ap.add_argument("--baseline", help="a second roulette binary, run right after the first in every rep "
+                    "(columns baseline-BACKEND), so that the two compare within one run")
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", type=int, default=256)
     ap.add_argument("--reps", type=int, default=3)
@@ -251,6 +253,11 @@ def main():
                                 "--spp", "1", "--quiet", "-o", probe_out], capture_output=True, text=True)
         args.accel = "bvh,embree,embree-fast" if probe.returncode == 0 else "bvh"
     backends = args.accel.split(",")
+    # (column, binary, backend) of every roulette render of a rep.
+    rrs = [(f"roulette-{b}", exe, b) for b in backends]
+    if args.baseline:
+        base = args.baseline if os.path.isabs(args.baseline) else os.path.join(REPO, args.baseline)
+        rrs += [(f"baseline-{b}", base, b) for b in backends]
     tmp = tempfile.mkdtemp(prefix="compare_mitsuba_")
     out_exr = os.path.join(tmp, "x.exr")
     try:
@@ -278,17 +285,17 @@ def main():
                           f"threads={info['threads']} triangles={info['triangles']} "
                           f"load {info['load_s']:.2f} s, warm-up {info['warmup_s']:.2f} s", flush=True)
 
-        names = [f"roulette-{b}" for b in backends] + VARIANTS
+        names = [c for c, _, _ in rrs] + VARIANTS
         results = {s: {k: [] for k in names} for s, _ in scenes}
         tris, pixels = {}, {}
         for rep in range(args.reps):
             for sname, sc in scenes:
                 runs = []
-                for b in backends:
-                    r = run_roulette(exe, sc, b, rep, out_exr)
+                for col, binary, b in rrs:
+                    r = run_roulette(binary, sc, b, rep, out_exr)
                     tris[sname] = r["triangles"]
-                    results[sname][f"roulette-{b}"].append(r)
-                    runs.append((f"roulette-{b}", r))
+                    results[sname][col].append(r)
+                    runs.append((col, r))
                 for v in VARIANTS:
                     wk = workers[(sname, v)]
                     if "error" in wk.info:
@@ -313,7 +320,7 @@ def main():
         print()
         print(f"render only: best of {args.reps} reps, samples/s = pixels·spp / render seconds "
               f"(M = 10^6); image mean = average over reps (± max spread between reps)")
-        rcols = [f"roulette-{b}" for b in backends]
+        rcols = [c for c, _, _ in rrs]
         print("| scene | spp | triangles | " + " | ".join(rcols + VARIANTS) + " | "
               + " | ".join(f"{c}/{v}" for c in rcols for v in VARIANTS) + " | "
               + " | ".join(f"mean {c}" for c in names) + " |")
@@ -334,6 +341,9 @@ def main():
                   + " | ".join(ratio(c, v) for c in rcols for v in VARIANTS) + " | "
                   + " | ".join(means.get(c, "–") for c in names) + " |")
             summary[sname] = {"best_samples_per_s": best, "means": means}
+            if args.baseline:
+                print(f"|   {sname}: roulette / baseline samples/s, same run: "
+                      + ", ".join(f"{b} {ratio(f'roulette-{b}', f'baseline-{b}')}" for b in backends) + " |")
         print()
         print("whole process, best of reps: roulette = its process's wall time (parse, load, build, "
               "render, write); Mitsuba = load_file + first render (llvm: with its JIT)")

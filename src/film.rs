@@ -29,6 +29,7 @@ pub enum Filter {
 #[derive(Clone, Debug)]
 pub struct FilterTable {
     radius: f32,
+    shape: GaussianShape,
     distr: Distribution1D,
     integral: f32,
 }
@@ -36,7 +37,8 @@ pub struct FilterTable {
 impl Filter {
     pub fn gaussian(stddev: f32) -> Filter {
         let radius = 4.0 * stddev;
-        let f = |x: f32| gaussian_eval(x, stddev, radius);
+        let shape = GaussianShape::new(stddev, radius);
+        let f = |x: f32| shape.eval(x);
         let bins = 1024;
         let w: Vec<f32> = (0..bins)
             .map(|i| {
@@ -48,7 +50,7 @@ impl Filter {
             .collect();
         let integral = w.iter().sum::<f32>() * 2.0 * radius / bins as f32;
         let distr = Distribution1D::new(&w).expect("gaussian filter has positive weight");
-        Filter::Gaussian { stddev, table: Box::new(FilterTable { radius, distr, integral }) }
+        Filter::Gaussian { stddev, table: Box::new(FilterTable { radius, shape, distr, integral }) }
     }
 
     pub fn radius(&self) -> f32 {
@@ -85,28 +87,47 @@ impl Filter {
         match self {
             Filter::Box => (u - Vec2::splat(0.5), 1.0),
             Filter::Tent { radius } => (Vec2::new(sample_tent(u.x, *radius), sample_tent(u.y, *radius)), 1.0),
-            Filter::Gaussian { stddev, table } => {
-                let (x, wx) = table.sample(u.x, *stddev);
-                let (y, wy) = table.sample(u.y, *stddev);
+            Filter::Gaussian { table, .. } => {
+                let (x, wx) = table.sample(u.x);
+                let (y, wy) = table.sample(u.y);
                 (Vec2::new(x, y), wx * wy)
             }
         }
     }
 }
 
+#[cfg(test)]
 fn gaussian_eval(x: f32, stddev: f32, radius: f32) -> f32 {
-    let a = -1.0 / (2.0 * stddev * stddev);
-    ((a * x * x).exp() - (a * radius * radius).exp()).max(0.0)
+    GaussianShape::new(stddev, radius).eval(x)
+}
+
+/// exp(a·x²) − exp(a·r²), a = −1/2σ², with its constant term computed once (not per sample).
+#[derive(Clone, Copy, Debug)]
+struct GaussianShape {
+    a: f32,
+    floor: f32,
+}
+
+impl GaussianShape {
+    fn new(stddev: f32, radius: f32) -> GaussianShape {
+        let a = -1.0 / (2.0 * stddev * stddev);
+        GaussianShape { a, floor: (a * radius * radius).exp() }
+    }
+
+    #[inline]
+    fn eval(self, x: f32) -> f32 {
+        ((self.a * x * x).exp() - self.floor).max(0.0)
+    }
 }
 
 impl FilterTable {
-    fn sample(&self, u: f32, stddev: f32) -> (f32, f32) {
+    fn sample(&self, u: f32) -> (f32, f32) {
         let (i, ur) = self.distr.sample(u);
         let n = self.distr.len() as f32;
         let h = 2.0 * self.radius / n;
         let x = -self.radius + h * (i as f32 + ur);
         let pdf = self.distr.pmf(i) / h;
-        let w = gaussian_eval(x, stddev, self.radius) / (pdf * self.integral);
+        let w = self.shape.eval(x) / (pdf * self.integral);
         (x, w)
     }
 }

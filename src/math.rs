@@ -391,16 +391,22 @@ impl DistributionRows {
     }
 
     /// Starts loading the entries a [`DistributionRows::sample`] of row `r` at `u` reads
-    /// (a hint: no effect on results), so that their cache miss overlaps the caller's work.
+    /// (a hint: no effect on results), so that their cache miss overlaps the caller's work;
+    /// returns the range of indices the sample will fall in, but for rounding (None where
+    /// the row has no weight).
     #[inline]
-    pub fn prefetch(&self, r: usize, u: f32) {
-        if let Some(t) = self.row(r) {
-            let m = t.guide.len() - 1;
-            let j = ((u * m as f32) as usize).min(m - 1);
-            let n = t.entries.len();
-            prefetch(&t.entries[t.guide[j].get().saturating_sub(1).min(n - 1)]);
-            prefetch(&t.entries[t.guide[j + 1].get().min(n - 1)]);
+    pub fn prefetch(&self, r: usize, u: f32) -> Option<(usize, usize)> {
+        let t = self.row(r)?;
+        let m = t.guide.len() - 1;
+        let j = ((u * m as f32) as usize).min(m - 1);
+        let n = t.entries.len();
+        let (lo, hi) = (t.guide[j].get().saturating_sub(1).min(n - 1), t.guide[j + 1].get().min(n - 1));
+        // Every cache line of the entries between (8 per line), at most four.
+        for k in (lo..=hi.min(lo + 24)).step_by(8) {
+            prefetch(&t.entries[k]);
         }
+        prefetch(&t.entries[hi]);
+        Some((lo, hi))
     }
 
     /// The probability of index `i` in row `r` (0 where the row has no weight).

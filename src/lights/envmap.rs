@@ -10,6 +10,9 @@
 use crate::math::{channel_mean, luminance, prefetch, Color, Distribution1D, DistributionRows, Mat4, Vec2, Vec3};
 use std::f32::consts::PI;
 
+/// Texels (12 bytes) per 64-byte cache line, rounded down.
+const TEXELS_PER_LINE: usize = 5;
+
 #[derive(Debug)]
 pub struct EnvMap {
     /// (W + 1) × H linear RGB, row 0 at the zenith, the last column a copy of the first.
@@ -92,8 +95,15 @@ impl EnvMap {
     pub fn sample(&self, u: Vec2) -> Option<(Vec3, Color, f32)> {
         let rows = self.rows.as_ref()?;
         let (y, uy) = rows.sample(u.y);
-        // The row's cell entries load while θ's sine and cosine are computed.
-        self.cells.prefetch(y, u.x);
+        // The row's cell entries load while θ's sine and cosine are computed, and with them
+        // the texels of the cells the sample can fall in (at most four cache lines per row).
+        if let Some((lo, hi)) = self.cells.prefetch(y, u.x) {
+            let i = y * (self.w + 1) + lo;
+            for k in (0..=(hi - lo).min(3 * TEXELS_PER_LINE)).step_by(TEXELS_PER_LINE) {
+                prefetch(&self.data[i + k]);
+                prefetch(&self.data[i + k + self.w + 1]);
+            }
+        }
         let v = (y as f32 + uy) / (self.h - 1) as f32;
         let theta = v * PI;
         let (sin, cos) = (theta.sin(), theta.cos());

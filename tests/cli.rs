@@ -81,6 +81,21 @@ fn missing_files() {
 }
 
 #[test]
+fn envmap_too_small_or_too_wide() {
+    // The map's sampling tables need 2 × 3 pixels and index a row's cells with u16: a map
+    // outside that is refused with the file, the line and the reason, not a panic.
+    let d = tmpdir("envmap-size");
+    let meta = roulette::image::ExrMeta { spp: 1, seconds: 0.0, seed: 0 };
+    for (name, w, h, needle) in [("narrow.exr", 1u32, 3u32, "at least 2×3"), ("wide.exr", 65536, 3, "at most 65535")] {
+        let px = vec![roulette::math::Color::ONE; (w * h) as usize];
+        roulette::image::write_exr(&d.join(name), w, h, &px, None, &meta).unwrap();
+        let s =
+            scene_with(&d, &format!(r#"<emitter type="envmap"><string name="filename" value="{name}"/></emitter>"#));
+        expect_error(&d, &[s.to_str().unwrap()], &["s.xml:8:", name, needle]);
+    }
+}
+
+#[test]
 fn unknown_plugin_and_unknown_element() {
     let d = tmpdir("plugin");
     let s = scene_with(&d, r#"<shape type="sphere"><bsdf type="hair"/></shape>"#);

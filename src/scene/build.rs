@@ -500,6 +500,10 @@ fn build_envmap(o: &Object, cache: &ImageCache) -> Result<crate::lights::envmap:
     if w < 2 || h < 3 {
         return Err(SceneError::at(&loc, format!("envmap '{}': {w}×{h} pixels; at least 2×3 needed", path.display())));
     }
+    if w > u16::MAX as usize {
+        // The sampling tables index a row's cells with u16 (DistributionRows).
+        return Err(SceneError::at(&loc, format!("envmap '{}': {w} pixels wide; at most 65535", path.display())));
+    }
     if px.iter().any(|c| !c.is_finite() || c.min_element() < 0.0) {
         return Err(SceneError::at(&loc, format!("envmap '{}': holds negative or non-finite pixels", path.display())));
     }

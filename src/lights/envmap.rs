@@ -104,8 +104,7 @@ impl EnvMap {
                 prefetch(&self.data[i + k + self.w + 1]);
             }
         }
-        let v = (y as f32 + uy) / (self.h - 1) as f32;
-        let theta = v * PI;
+        let theta = (y as f32 + uy) / (self.h - 1) as f32 * PI;
         let (sin, cos) = (theta.sin(), theta.cos());
         if sin <= 0.0 {
             return None;

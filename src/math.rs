@@ -196,7 +196,7 @@ const GUIDE_EVERY: usize = 4;
 /// Entries per guide step of [`DistributionRows`].
 const ROW_GUIDE_EVERY: usize = 16;
 
-/// Appends the tables of `weights` (its (CDF, pmf) entries and its guide of ⌈n/4⌉ + 1
+/// Appends the tables of `weights` (its (CDF, pmf) entries and its guide of ⌈n/every⌉ + 1
 /// cutpoints) to `entries` and `guide` and returns its total; appends nothing and returns
 /// None when the weights sum to zero.
 fn build_tables<G: Cut>(weights: &[f32], every: usize, entries: &mut Vec<[f32; 2]>, guide: &mut Vec<G>) -> Option<f64> {

@@ -265,16 +265,21 @@ impl<G: Cut> Tables<'_, G> {
     /// the wrong step falls back to the whole table).
     #[inline]
     fn first_above(self, u: f32) -> usize {
-        let m = self.guide.len() - 1;
-        let j = ((u * m as f32) as usize).min(m - 1);
-        let n = self.entries.len();
-        let (lo, hi) = (self.guide[j].get(), self.guide[j + 1].get().min(n - 1));
+        let (lo, hi) = self.step(u);
         let cdf = |i: usize| self.entries[i][0];
         let fits = (lo == 0 || cdf(lo - 1) <= u) && lo <= hi && cdf(hi) > u;
         if !(u >= 0.0 && fits) {
             return self.entries.partition_point(|e| e[0] <= u);
         }
         lo + self.entries[lo..=hi].partition_point(|e| e[0] <= u)
+    }
+
+    /// The guide's cutpoints around `u`'s step: the entries `first_above` searches first.
+    #[inline]
+    fn step(self, u: f32) -> (usize, usize) {
+        let m = self.guide.len() - 1;
+        let j = ((u * m as f32) as usize).min(m - 1);
+        (self.guide[j].get(), self.guide[j + 1].get().min(self.entries.len() - 1))
     }
 
     /// Samples an index with probability pmf(i); returns (index, u remapped to [0,1)).
@@ -397,10 +402,9 @@ impl DistributionRows {
     #[inline]
     pub fn prefetch(&self, r: usize, u: f32) -> Option<(usize, usize)> {
         let t = self.row(r)?;
-        let m = t.guide.len() - 1;
-        let j = ((u * m as f32) as usize).min(m - 1);
-        let n = t.entries.len();
-        let (lo, hi) = (t.guide[j].get().saturating_sub(1).min(n - 1), t.guide[j + 1].get().min(n - 1));
+        let (lo, hi) = t.step(u);
+        // From the entry before the step's first: `first_above` reads its CDF too.
+        let lo = lo.saturating_sub(1).min(hi);
         // Every cache line of the entries between (8 per line), at most four.
         for k in (lo..=hi.min(lo + 24)).step_by(8) {
             prefetch(&t.entries[k]);
